@@ -1,0 +1,37 @@
+cmake_minimum_required(VERSION 3.25)
+project(opportune VERSION 0.1.0 LANGUAGES CXX)
+
+# C++20; Debian's Abseil 20220623 pins its own string_view/optional (ABSL_OPTION_USE_STD_*
+# = 0), so its ABI does not depend on our language level.
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+option(OPPORTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(OPPORTUNE_BUILD_TESTS "Build the tests" ON)
+option(OPPORTUNE_BUILD_BENCH "Build the benchmarks" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic -Werror)
+if(OPPORTUNE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(absl REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(tools/opportune)
+
+if(OPPORTUNE_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(OPPORTUNE_BUILD_BENCH AND NOT OPPORTUNE_SANITIZE)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,47 @@
+# The two commands a new user needs: `make demo` and `make test`.
+# Both install what is missing (Debian 12 packages), build, and run.
+.PHONY: all deps build build-asan test test-release test-asan format-check demo bench lint clean
+
+JOBS ?= $(shell nproc)
+CMAKE_FLAGS ?=
+
+all: build
+
+deps:
+	@bash scripts/install-deps.sh
+
+build: deps
+	@cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMANDS=ON $(CMAKE_FLAGS) >/dev/null
+	@cmake --build build -j $(JOBS)
+
+# AddressSanitizer + UndefinedBehaviorSanitizer build of the same sources.
+build-asan: deps
+	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOPPORTUNE_SANITIZE=ON $(CMAKE_FLAGS) >/dev/null
+	@cmake --build build-asan -j $(JOBS)
+
+format-check: deps
+	@files=$$(git ls-files '*.h' '*.cc'); \
+	 if [ -n "$$files" ]; then clang-format --dry-run -Werror $$files; fi
+	@echo "format-check: clean"
+
+test-release: build
+	@cd build && ctest --output-on-failure -j $(JOBS)
+
+test-asan: build-asan
+	@cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
+	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS)
+
+# Every test, in the optimized build and again under ASan+UBSan.
+test: format-check test-release test-asan
+
+demo: build
+	@bash scripts/demo.sh build
+
+bench: build
+	@bash scripts/bench.sh build
+
+lint: build
+	@run-clang-tidy -quiet -p build $$(git ls-files 'core/*.cc' 'tools/*.cc') 2>/dev/null | grep -E 'warning|error' || echo "clang-tidy: clean"
+
+clean:
+	rm -rf build build-asan

@@ -1,0 +1,22 @@
+# The solver library: no gRPC, no protobuf, no I/O threads.
+add_library(opportune_core
+  logic/formula.cc
+  logic/formula_error.cc
+  logic/parser.cc
+  logic/scltl.cc
+  logic/implication.cc
+  automata/bdd.cc
+  automata/label.cc
+  automata/dfa.cc
+  automata/dfa_stepper.cc
+  automata/translate.cc
+  automata/minimize.cc
+  automata/hoa_export.cc
+  automata/dot_export.cc
+  automata/json_export.cc
+)
+target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(opportune_core
+  PUBLIC absl::status absl::statusor absl::strings absl::str_format absl::cord
+         absl::flat_hash_map absl::hash absl::span absl::synchronization
+  PRIVATE nlohmann_json::nlohmann_json)

@@ -1,0 +1,91 @@
+#include "core/logic/formula_error.h"
+
+#include <algorithm>
+#include <vector>
+
+#include "absl/strings/cord.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "absl/types/optional.h"
+
+namespace opportune::logic {
+namespace {
+
+constexpr absl::string_view kPayloadUrl = "type.opportune.dev/opportune.FormulaError";
+
+}  // namespace
+
+absl::string_view FormulaErrorKindName(FormulaErrorKind kind) {
+  switch (kind) {
+    case FormulaErrorKind::kEmpty:
+      return "empty";
+    case FormulaErrorKind::kUnexpectedCharacter:
+      return "unexpected_character";
+    case FormulaErrorKind::kUnterminatedQuote:
+      return "unterminated_quote";
+    case FormulaErrorKind::kEmptyName:
+      return "empty_name";
+    case FormulaErrorKind::kUnexpectedToken:
+      return "unexpected_token";
+    case FormulaErrorKind::kUnexpectedEnd:
+      return "unexpected_end";
+    case FormulaErrorKind::kUnclosedParenthesis:
+      return "unclosed_parenthesis";
+    case FormulaErrorKind::kNestingTooDeep:
+      return "nesting_too_deep";
+    case FormulaErrorKind::kTooManyPropositions:
+      return "too_many_propositions";
+    case FormulaErrorKind::kNotCoSafe:
+      return "not_co_safe";
+  }
+  return "unknown";
+}
+
+absl::Status MakeFormulaError(FormulaErrorKind kind, absl::string_view source,
+                              size_t offset, size_t length, absl::string_view what) {
+  offset = std::min(offset, source.size());
+  const size_t line_start = offset == 0 ? 0 : [&] {
+    const size_t nl = source.rfind('\n', offset - 1);
+    return nl == absl::string_view::npos ? size_t{0} : nl + 1;
+  }();
+  size_t line_end = source.find('\n', offset);
+  if (line_end == absl::string_view::npos) line_end = source.size();
+  const int line =
+      1 + static_cast<int>(std::count(source.begin(), source.begin() + offset, '\n'));
+  const int column = 1 + static_cast<int>(offset - line_start);
+  length =
+      std::max<size_t>(1, std::min(length, line_end > offset ? line_end - offset : 1));
+
+  std::string excerpt(source.substr(line_start, line_end - line_start));
+  // Tabs would misalign the caret; show them as single spaces.
+  std::replace(excerpt.begin(), excerpt.end(), '\t', ' ');
+  std::string caret(offset - line_start, ' ');
+  caret += '^';
+  if (length > 1) caret.append(length - 1, '~');
+
+  absl::Status status(
+      kind == FormulaErrorKind::kTooManyPropositions
+          ? absl::StatusCode::kResourceExhausted
+          : absl::StatusCode::kInvalidArgument,
+      absl::StrCat(line, ":", column, ": error: ", what, "\n  ", excerpt, "\n  ", caret));
+  status.SetPayload(
+      kPayloadUrl, absl::Cord(absl::StrCat(static_cast<int>(kind), ":", line, ":", column,
+                                           ":", length)));
+  return status;
+}
+
+std::optional<FormulaError> GetFormulaError(const absl::Status& status) {
+  absl::optional<absl::Cord> payload = status.GetPayload(kPayloadUrl);
+  if (!payload.has_value()) return std::nullopt;
+  const std::vector<std::string> parts = absl::StrSplit(std::string(*payload), ':');
+  int values[4];
+  if (parts.size() != 4) return std::nullopt;
+  for (int i = 0; i < 4; ++i) {
+    if (!absl::SimpleAtoi(parts[i], &values[i])) return std::nullopt;
+  }
+  return FormulaError{static_cast<FormulaErrorKind>(values[0]), values[1], values[2],
+                      values[3]};
+}
+
+}  // namespace opportune::logic

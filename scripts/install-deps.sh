@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs everything opportune needs to build, test and benchmark, from Debian 12's
+# packages only. Idempotent: packages already present are not touched, and apt is only
+# asked when something is missing. Used by the Makefile, .ci/run and the Dockerfile.
+set -euo pipefail
+
+packages=(
+  build-essential cmake ninja-build pkg-config
+  libabsl-dev          # Status/StatusOr, containers, synchronization, strings
+  libgtest-dev libgmock-dev libbenchmark-dev
+  libcli11-dev         # the command-line parser of the `opportune` tool
+  nlohmann-json3-dev   # JSON export (and later the JSON model format)
+  clang-format clang-tidy
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}"
+sudo_cmd=()
+if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
+export DEBIAN_FRONTEND=noninteractive
+"${sudo_cmd[@]}" apt-get update -qq
+"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"

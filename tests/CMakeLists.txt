@@ -1,0 +1,23 @@
+include(GoogleTest)
+
+function(opportune_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE opportune_core opportune_test_support
+                                         GTest::gtest GTest::gmock GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+add_library(opportune_test_support support/lasso.cc support/random_formula.cc)
+target_include_directories(opportune_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(opportune_test_support PUBLIC opportune_core)
+
+opportune_test(logic_test logic/parser_test.cc logic/formula_test.cc logic/bad_input_test.cc)
+opportune_test(automata_test
+  automata/bdd_test.cc
+  automata/state_count_test.cc
+  automata/translate_oracle_test.cc
+  automata/export_test.cc
+  automata/stepper_test.cc)
+add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
+  -DOPPORTUNE=$<TARGET_FILE:opportune> -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
+target_link_libraries(automata_test PRIVATE nlohmann_json::nlohmann_json)
