@@ -18,5 +18,5 @@ add_library(opportune_core
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core
   PUBLIC absl::status absl::statusor absl::strings absl::str_format absl::cord
-         absl::flat_hash_map absl::hash absl::span absl::synchronization
+         absl::flat_hash_map absl::hash absl::span absl::synchronization absl::time
   PRIVATE nlohmann_json::nlohmann_json)

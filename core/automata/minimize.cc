@@ -99,6 +99,7 @@ class Refiner {
   const std::vector<uint32_t>& canon() const { return canon_; }
   const ClassFunctionTable& table() const { return table_; }
   uint32_t num_classes() const { return num_classes_; }
+  size_t rounds() const { return round_; }
 
  private:
   // The step BDD with frontier nodes replaced by their classes, reduced.
@@ -128,9 +129,10 @@ class Refiner {
 absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
                                       std::string formula,
                                       std::vector<std::string> propositions,
-                                      const TranslateOptions& options) {
+                                      const TranslateOptions& options, size_t* rounds) {
   Refiner refiner(residuals);
   refiner.Run();
+  if (rounds != nullptr) *rounds = refiner.rounds();
   const std::vector<uint32_t>& cls = refiner.classes();
   const ClassFunctionTable& table = refiner.table();
   const uint32_t num_classes = refiner.num_classes();

@@ -20,11 +20,11 @@ namespace opportune::automata {
 // Only states reachable from the initial one exist, so the quotient is the minimal DFA.
 // States are numbered breadth-first from the initial state (which is state 0); the
 // edges of a state are sorted by target, one per target, with an irredundant cover of
-// its guard.
+// its guard. `rounds` (if not null) receives the number of refinement rounds.
 absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
                                       std::string formula,
                                       std::vector<std::string> propositions,
-                                      const TranslateOptions& options);
+                                      const TranslateOptions& options, size_t* rounds);
 
 }  // namespace opportune::automata
 

@@ -8,6 +8,8 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "core/automata/minimize.h"
 #include "core/automata/residual_automaton.h"
 #include "core/logic/implication.h"
@@ -46,30 +48,41 @@ class ResidualBuilder {
     return std::move(out_);
   }
 
+  size_t atoms() const { return atoms_.size(); }
+  size_t implications() const { return implications_; }
+
  private:
   // Atoms: the formula itself, the operand of every X, and every F and U subformula:
   // exactly the subformulas that progression can carry into the next step.
   void CollectAtoms(Formula f) {
     std::vector<bool> seen(store_.size(), false);
     std::vector<Formula> stack{f};
-    AddAtom(f);
+    AddAtom(f, /*recurring=*/false);
     while (!stack.empty()) {
       Formula g = stack.back();
       stack.pop_back();
       if (seen[g->id()]) continue;
       seen[g->id()] = true;
-      if (g->op() == Op::kNext) AddAtom(g->left());
-      if (g->op() == Op::kEventually || g->op() == Op::kUntil) AddAtom(g);
+      if (g->op() == Op::kNext) AddAtom(g->left(), true);
+      if (g->op() == Op::kEventually || g->op() == Op::kUntil) AddAtom(g, true);
       if (g->right() != nullptr) stack.push_back(g->right());
       if (g->left() != nullptr) stack.push_back(g->left());
     }
   }
-  void AddAtom(Formula f) {
+  // `recurring`: the atom can occur in residuals after the first step (X operands, F
+  // and U subformulas). The formula itself is an atom only to name the initial state,
+  // unless it recurs too.
+  void AddAtom(Formula f, bool recurring) {
     if (f->op() == Op::kTrue || f->op() == Op::kFalse) return;
-    if (atom_index_.try_emplace(f->id(), static_cast<int>(atoms_.size())).second) {
+    auto [it, inserted] =
+        atom_index_.try_emplace(f->id(), static_cast<int>(atoms_.size()));
+    if (inserted) {
       atoms_.push_back(f);
+      recurring_.push_back(recurring);
     }
+    if (recurring) recurring_[it->second] = true;
   }
+
   // "f holds from the next position on", as a function modulo K.
   Ref AtomVar(Formula f) {
     if (f->op() == Op::kTrue) return k_;
@@ -82,17 +95,21 @@ class ResidualBuilder {
   // f, g with f & K == g & K are equivalent; every function is kept in the canonical
   // form f & K, which makes them one BDD node. Without it p1 U (p2 U ... U pn) has
   // 2^(n-1) distinct residuals (and step BDDs as large) that only minimization could
-  // merge. The pairs checked are bounded, so K stays cheap on huge formulas.
+  // merge. The pairs checked are bounded, so K stays cheap on huge formulas. Atoms that
+  // never recur stay out of K: every residual carries K, so a constraint on the initial
+  // state's atom would make every step compose that atom's (large) progression.
   void BuildImplicationConstraint() {
     constexpr size_t kMaxAtomsForImplications = 512;
     logic::ImplicationOracle oracle;
     const size_t n = std::min(atoms_.size(), kMaxAtomsForImplications);
     for (size_t i = 0; i < n; ++i) {
       for (size_t j = 0; j < n; ++j) {
-        if (i == j || !oracle.Implies(atoms_[i], atoms_[j])) continue;
+        if (i == j || !recurring_[i] || !recurring_[j]) continue;
+        if (!oracle.Implies(atoms_[i], atoms_[j])) continue;
         const Ref vi = bdd_->Var(out_.num_props + static_cast<int>(i));
         const Ref vj = bdd_->Var(out_.num_props + static_cast<int>(j));
         k_ = bdd_->And(k_, bdd_->Or(bdd_->Not(vi), vj));
+        ++implications_;
       }
     }
   }
@@ -270,7 +287,9 @@ class ResidualBuilder {
   ResidualAutomaton out_;
   BddManager* bdd_ = nullptr;
   Ref k_ = BddManager::kTrue;
+  size_t implications_ = 0;
   std::vector<Formula> atoms_;
+  std::vector<bool> recurring_;
   absl::flat_hash_map<uint32_t, int> atom_index_;
   std::vector<Ref> step_of_atom_;
   absl::flat_hash_map<uint32_t, Ref> step_memo_;
@@ -285,11 +304,25 @@ class ResidualBuilder {
 absl::StatusOr<Dfa> TranslateToDfa(const logic::FormulaStore& store,
                                    logic::Formula formula,
                                    const TranslateOptions& options) {
-  absl::StatusOr<ResidualAutomaton> residuals =
-      ResidualBuilder(store, formula, options).Run();
+  const absl::Time start = absl::Now();
+  ResidualBuilder builder(store, formula, options);
+  absl::StatusOr<ResidualAutomaton> residuals = builder.Run();
   if (!residuals.ok()) return residuals.status();
-  return MinimizeResiduals(*residuals, store.ToString(formula), store.propositions(),
-                           options);
+  const absl::Time explored = absl::Now();
+  size_t rounds = 0;
+  absl::StatusOr<Dfa> dfa = MinimizeResiduals(*residuals, store.ToString(formula),
+                                              store.propositions(), options, &rounds);
+  if (options.stats != nullptr) {
+    TranslationStats& stats = *options.stats;
+    stats.atoms = builder.atoms();
+    stats.implications = builder.implications();
+    stats.residual_states = residuals->step.size();
+    stats.bdd_nodes = residuals->bdd->node_count();
+    stats.refinement_rounds = rounds;
+    stats.explore_seconds = absl::ToDoubleSeconds(explored - start);
+    stats.minimize_seconds = absl::ToDoubleSeconds(absl::Now() - explored);
+  }
+  return dfa;
 }
 
 absl::StatusOr<Dfa> TranslateScLtl(absl::string_view text,

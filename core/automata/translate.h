@@ -27,6 +27,17 @@
 
 namespace opportune::automata {
 
+// What a translation did, for benchmarks and diagnostics.
+struct TranslationStats {
+  size_t atoms = 0;
+  size_t implications = 0;     // atom pairs a -> b proven and used in K
+  size_t residual_states = 0;  // before minimization
+  size_t bdd_nodes = 0;
+  size_t refinement_rounds = 0;
+  double explore_seconds = 0;   // residual exploration (progression)
+  double minimize_seconds = 0;  // partition refinement and guard covers
+};
+
 struct TranslateOptions {
   // Past these limits translation fails with RESOURCE_EXHAUSTED instead of exhausting
   // memory (the conjunction of n F's needs 2^n states).
@@ -35,6 +46,8 @@ struct TranslateOptions {
   size_t max_cubes = size_t{1} << 26;
   // Polled during long translations; returning true aborts with CANCELLED.
   std::function<bool()> should_stop;
+  // If set, filled in by the translation.
+  TranslationStats* stats = nullptr;
 };
 
 // Translates a co-safe NNF formula of `store` (as made by logic::ParseScLtl).

@@ -1,0 +1,5 @@
+add_executable(dfa_bench dfa_bench.cc)
+target_link_libraries(dfa_bench PRIVATE opportune_core benchmark::benchmark)
+if(TARGET opportune_test_support)
+  target_link_libraries(dfa_bench PRIVATE opportune_test_support)
+endif()
