@@ -1,6 +1,7 @@
 #include "core/automata/minimize.h"
 
 #include <algorithm>
+#include <memory>
 #include <utility>
 
 #include "absl/container/flat_hash_map.h"
@@ -35,6 +36,7 @@ class ClassFunctionTable {
     return it->second;
   }
   bool IsLeaf(uint32_t id) const { return id < num_leaves_; }
+  size_t num_nodes() const { return nodes_.size(); }
   const Node& node(uint32_t id) const { return nodes_[id - num_leaves_]; }
 
  private:
@@ -142,8 +144,26 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
     if (representative[cls[q]] == kNoState) representative[cls[q]] = q;
   }
 
-  // Cubes per target class of one class's successor function: the paths of its
-  // canonical BDD (disjoint, and covering the alphabet).
+  // Cubes per target class of one class's successor function, as (target, cube)
+  // pairs. When the canonical BDD has few paths (the usual case) its paths are the
+  // cubes (disjoint, covering the alphabet). A reduced BDD can have exponentially more
+  // paths than nodes, though (((p1 U p2) U p3) ... U p14 has thousands per state), so
+  // then each target's guard is built top-down over the nodes and covered by ISOP.
+  std::vector<double> path_count(table.num_nodes(), -1);
+  auto count_paths = [&](auto& self, uint32_t id) -> double {
+    if (table.IsLeaf(id)) return 1;
+    double& slot = path_count[id - num_classes];
+    if (slot < 0) {
+      const ClassFunctionTable::Node& node = table.node(id);
+      slot = self(self, node.low) + self(self, node.high);
+    }
+    return slot;
+  };
+  std::unique_ptr<BddManager> covers;
+  auto fresh_covers = [&] {
+    covers = std::make_unique<BddManager>(residuals.num_props, options.max_bdd_nodes);
+  };
+  fresh_covers();
   std::vector<std::pair<uint32_t, Cube>> paths;
   auto enumerate = [&](uint32_t root) -> absl::Status {
     paths.clear();
@@ -157,11 +177,6 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
       stack.pop_back();
       if (table.IsLeaf(f.id)) {
         paths.emplace_back(f.id, f.cube);
-        if (paths.size() > options.max_cubes) {
-          return absl::ResourceExhaustedError(
-              absl::StrCat("the automaton of `", formula, "` needs more than ",
-                           options.max_cubes, " guard cubes in one state"));
-        }
         continue;
       }
       const ClassFunctionTable::Node& node = table.node(f.id);
@@ -171,9 +186,58 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
     }
     return absl::OkStatus();
   };
+  std::vector<uint32_t> nodes;
+  auto cover_guards = [&](uint32_t root) -> absl::Status {
+    paths.clear();
+    if (covers->node_count() > (size_t{1} << 22)) fresh_covers();  // bound its memory
+    nodes.clear();
+    absl::flat_hash_map<uint32_t, BddManager::Ref> guard;
+    std::vector<uint32_t> stack{root};
+    guard[root] = BddManager::kTrue;
+    while (!stack.empty()) {  // the internal nodes below root
+      const uint32_t id = stack.back();
+      stack.pop_back();
+      if (table.IsLeaf(id)) continue;
+      nodes.push_back(id);
+      for (uint32_t child : {table.node(id).low, table.node(id).high}) {
+        if (guard.try_emplace(child, BddManager::kFalse).second) stack.push_back(child);
+      }
+    }
+    // Variables increase along every path, so this order visits parents first.
+    std::sort(nodes.begin(), nodes.end(), [&](uint32_t a, uint32_t b) {
+      return table.node(a).var < table.node(b).var;
+    });
+    BddManager& bdd = *covers;
+    for (uint32_t id : nodes) {
+      const ClassFunctionTable::Node& node = table.node(id);
+      const BddManager::Ref g = guard[id];
+      const BddManager::Ref x = bdd.Var(node.var);
+      guard[node.low] = bdd.Or(guard[node.low], bdd.And(g, bdd.Not(x)));
+      guard[node.high] = bdd.Or(guard[node.high], bdd.And(g, x));
+    }
+    for (const auto& [id, g] : guard) {
+      if (!table.IsLeaf(id)) continue;
+      for (const Cube& c : bdd.IrredundantCover(g)) paths.emplace_back(id, c);
+    }
+    if (bdd.exhausted()) {
+      return absl::ResourceExhaustedError(
+          absl::StrCat("the guards of `", formula, "` need more than ",
+                       options.max_bdd_nodes, " BDD nodes"));
+    }
+    return absl::OkStatus();
+  };
+  auto cubes_of = [&](uint32_t root) -> absl::Status {
+    const double count = count_paths(count_paths, root);
+    if (count > options.max_cubes) {
+      return absl::ResourceExhaustedError(
+          absl::StrCat("the automaton of `", formula, "` needs more than ",
+                       options.max_cubes, " guard cubes in one state"));
+    }
+    if (table.IsLeaf(root) || count <= 64) return enumerate(root);
+    return cover_guards(root);
+  };
 
   // Number classes breadth-first from the initial state's class.
-  BddManager covers(residuals.num_props, options.max_bdd_nodes);
   std::vector<StateId> id_of_class(num_classes, kNoState);
   std::vector<uint32_t> order{cls[residuals.initial]};
   id_of_class[order[0]] = 0;
@@ -185,7 +249,10 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
     const uint32_t c = order[i];
     const StateId rep = representative[c];
     parts.accepting.push_back(residuals.accepting[rep]);
-    if (absl::Status s = enumerate(refiner.canon()[rep]); !s.ok()) return s;
+    const uint32_t root = refiner.canon()[rep];
+    if (absl::Status s = cubes_of(root); !s.ok()) return s;
+    // Path cubes still need covering per edge; covered guards are final.
+    const bool enumerated = table.IsLeaf(root) || count_paths(count_paths, root) <= 64;
     std::vector<std::pair<StateId, Cube>> edges;
     edges.reserve(paths.size());
     for (const auto& [target_class, cube] : paths) {
@@ -202,16 +269,17 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
       DfaEdge e{edges[k].first, static_cast<uint32_t>(parts.cubes.size()), 0};
       size_t end = k;
       while (end < edges.size() && edges[end].first == e.target) ++end;
-      if (end - k == 1) {
-        parts.cubes.push_back(edges[k].second);  // one cube: already irredundant
+      if (end - k == 1 || !enumerated) {
+        for (size_t i = k; i < end; ++i) parts.cubes.push_back(edges[i].second);
       } else {
         // Paths of a BDD split a guard needlessly (`a` becomes five cubes when other
         // propositions are tested first); people read these guards, so give them an
         // irredundant cover.
         BddManager::Ref guard = BddManager::kFalse;
-        for (size_t i = k; i < end; ++i)
-          guard = covers.Or(guard, covers.CubeBdd(edges[i].second));
-        for (const Cube& c : covers.IrredundantCover(guard)) parts.cubes.push_back(c);
+        for (size_t i = k; i < end; ++i) {
+          guard = covers->Or(guard, covers->CubeBdd(edges[i].second));
+        }
+        for (const Cube& c : covers->IrredundantCover(guard)) parts.cubes.push_back(c);
       }
       k = end;
       e.cube_end = static_cast<uint32_t>(parts.cubes.size());
@@ -219,7 +287,7 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
     }
   }
   parts.edge_begin.push_back(static_cast<uint32_t>(parts.edges.size()));
-  if (covers.exhausted()) {
+  if (covers->exhausted()) {
     return absl::ResourceExhaustedError(
         absl::StrCat("the guards of `", parts.formula, "` need more than ",
                      options.max_bdd_nodes, " BDD nodes"));

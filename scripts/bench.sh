@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Runs every benchmark binary of the build and prints their tables. Benchmarks are not
+# tests: nothing here asserts a time. Results are published in docs/benchmarks.md.
+set -euo pipefail
+build=${1:-build}
+echo "opportune benchmarks: $(git rev-parse --short HEAD 2>/dev/null || echo unknown), $(date -u +%F), $(nproc) cores"
+echo
+echo "== scLTL -> minimal DFA (bench/dfa_bench)"
+"$build/bench/dfa_bench" --benchmark_counters_tabular=true
