@@ -81,7 +81,9 @@ BENCHMARK(BM_SequencedNext)
     ->Arg(24)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RightUntil)->Arg(4)->Arg(8)->Arg(16)->Arg(24)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_LeftUntil)->DenseRange(4, 12, 4)->Arg(14)->Unit(benchmark::kMillisecond);
+// n = 14 (8,193 states, 7.3M edges) takes about 33 s, nearly all in guard covering;
+// see docs/benchmarks.md.
+BENCHMARK(BM_LeftUntil)->DenseRange(4, 12, 2)->Unit(benchmark::kMillisecond);
 
 // 1,000 random scLTL formulas (up to 12 operators, 3 propositions) per iteration.
 void BM_RandomFormulas(benchmark::State& state) {

@@ -226,15 +226,35 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
     }
     return absl::OkStatus();
   };
-  auto cubes_of = [&](uint32_t root) -> absl::Status {
-    const double count = count_paths(count_paths, root);
-    if (count > options.max_cubes) {
+  // Paths are the cheaper cubes while they are about as many as the nodes (a tree-like
+  // BDD, as for F p1 & ... & F pn); far more paths than nodes means covering guards.
+  std::vector<uint32_t> seen_round(table.num_nodes(), 0);
+  uint32_t seen_stamp = 0;
+  auto prefers_paths = [&](uint32_t root) {
+    if (table.IsLeaf(root)) return true;
+    const double paths = count_paths(count_paths, root);
+    if (paths <= 64) return true;
+    ++seen_stamp;
+    double internal = 0;
+    std::vector<uint32_t> stack{root};
+    while (!stack.empty() && paths > 4 * internal) {
+      const uint32_t id = stack.back();
+      stack.pop_back();
+      if (table.IsLeaf(id) || seen_round[id - num_classes] == seen_stamp) continue;
+      seen_round[id - num_classes] = seen_stamp;
+      ++internal;
+      stack.push_back(table.node(id).low);
+      stack.push_back(table.node(id).high);
+    }
+    return paths <= 4 * internal;
+  };
+  auto cubes_of = [&](uint32_t root, bool use_paths) -> absl::Status {
+    if (count_paths(count_paths, root) > options.max_cubes) {
       return absl::ResourceExhaustedError(
           absl::StrCat("the automaton of `", formula, "` needs more than ",
                        options.max_cubes, " guard cubes in one state"));
     }
-    if (table.IsLeaf(root) || count <= 64) return enumerate(root);
-    return cover_guards(root);
+    return use_paths ? enumerate(root) : cover_guards(root);
   };
 
   // Number classes breadth-first from the initial state's class.
@@ -250,9 +270,9 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
     const StateId rep = representative[c];
     parts.accepting.push_back(residuals.accepting[rep]);
     const uint32_t root = refiner.canon()[rep];
-    if (absl::Status s = cubes_of(root); !s.ok()) return s;
     // Path cubes still need covering per edge; covered guards are final.
-    const bool enumerated = table.IsLeaf(root) || count_paths(count_paths, root) <= 64;
+    const bool enumerated = prefers_paths(root);
+    if (absl::Status s = cubes_of(root, enumerated); !s.ok()) return s;
     std::vector<std::pair<StateId, Cube>> edges;
     edges.reserve(paths.size());
     for (const auto& [target_class, cube] : paths) {
