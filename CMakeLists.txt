@@ -11,7 +11,7 @@ option(OPPORTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSani
 option(OPPORTUNE_BUILD_TESTS "Build the tests" ON)
 option(OPPORTUNE_BUILD_BENCH "Build the benchmarks" ON)
 
-add_compile_options(-Wall -Wextra -Wpedantic -Werror)
+add_compile_options(-Wall -Wextra -Wpedantic -Wold-style-cast -Werror)
 if(OPPORTUNE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)

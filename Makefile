@@ -40,8 +40,11 @@ demo: build
 bench: build
 	@bash scripts/bench.sh build
 
+# clang-tidy over the library and tools (checks: .clang-tidy); fails on any warning.
 lint: build
-	@run-clang-tidy -quiet -p build $$(git ls-files 'core/*.cc' 'tools/*.cc') 2>/dev/null | grep -E 'warning|error' || echo "clang-tidy: clean"
+	@out=$$(for f in $$(git ls-files 'core/*.cc' 'tools/*.cc'); do \
+	  clang-tidy -p build --quiet "$$f" 2>/dev/null; done | grep -E 'warning:|error:'); \
+	 if [ -n "$$out" ]; then echo "$$out"; exit 1; fi; echo "clang-tidy: clean"
 
 clean:
 	rm -rf build build-asan

@@ -45,7 +45,7 @@ class BddManager {
   int VarOf(Ref r) const { return nodes_[r].var; }
   Ref Low(Ref r) const { return nodes_[r].low; }
   Ref High(Ref r) const { return nodes_[r].high; }
-  bool IsTerminal(Ref r) const { return r <= kTrue; }
+  static bool IsTerminal(Ref r) { return r <= kTrue; }
 
   int num_vars() const { return num_vars_; }
   size_t node_count() const { return nodes_.size(); }

@@ -1,6 +1,7 @@
 #include "core/logic/formula_error.h"
 
 #include <algorithm>
+#include <array>
 #include <vector>
 
 #include "absl/strings/cord.h"
@@ -79,7 +80,7 @@ std::optional<FormulaError> GetFormulaError(const absl::Status& status) {
   absl::optional<absl::Cord> payload = status.GetPayload(kPayloadUrl);
   if (!payload.has_value()) return std::nullopt;
   const std::vector<std::string> parts = absl::StrSplit(std::string(*payload), ':');
-  int values[4];
+  std::array<int, 4> values{};
   if (parts.size() != 4) return std::nullopt;
   for (int i = 0; i < 4; ++i) {
     if (!absl::SimpleAtoi(parts[i], &values[i])) return std::nullopt;

@@ -107,9 +107,7 @@ class Lexer {
               "a proposition cannot start with a digit (quote it: \"...\")");
         }
         symbol(c == '1' ? Tok::kTrue : Tok::kFalse, 1);
-      } else if (starts("<->")) {
-        symbol(Tok::kEquiv, 3);
-      } else if (starts("<=>")) {
+      } else if (starts("<->") || starts("<=>")) {
         symbol(Tok::kEquiv, 3);
       } else if (starts("->") || starts("=>")) {
         symbol(Tok::kImplies, 2);

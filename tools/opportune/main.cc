@@ -1,6 +1,7 @@
 // `opportune`: the command-line tool. Thin over the core library; one function per
 // subcommand.
 #include <cstdio>
+#include <exception>
 #include <fstream>
 #include <iostream>
 #include <iterator>
@@ -74,9 +75,7 @@ int RunDfa(const DfaArgs& args) {
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+int Main(int argc, char** argv) {
   CLI::App app{
       "opportune: opportunistic planning for robot fleets with preferences over\n"
       "temporal-logic outcomes (scLTL). Run `opportune SUBCOMMAND --help` for details."};
@@ -123,4 +122,17 @@ int main(int argc, char** argv) {
   }
   if (dfa->parsed()) return RunDfa(dfa_args);
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // The library reports errors as statuses; an exception here is an allocation failure
+  // or a bug, and gets a message instead of an abort.
+  try {
+    return Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "opportune: internal error: " << e.what() << "\n";
+    return 1;
+  }
 }
