@@ -14,6 +14,8 @@ add_library(opportune_core
   automata/hoa_export.cc
   automata/dot_export.cc
   automata/json_export.cc
+  preferences/specification.cc
+  preferences/preference_order.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core

@@ -222,4 +222,40 @@ std::string FormulaStore::ToString(Formula f) const {
   return out;
 }
 
+std::string FormulaStore::CanonicalString(Formula f) const {
+  switch (f->op()) {
+    case Op::kAnd:
+    case Op::kOr: {
+      std::vector<std::string> parts;
+      Formula g = f;
+      while (g->op() == f->op()) {
+        parts.push_back(CanonicalString(g->left()));
+        g = g->right();
+      }
+      parts.push_back(CanonicalString(g));
+      std::sort(parts.begin(), parts.end());
+      std::string out = "(";
+      for (size_t i = 0; i < parts.size(); ++i) {
+        if (i > 0) out += f->op() == Op::kAnd ? " & " : " | ";
+        out += parts[i];
+      }
+      return out + ")";
+    }
+    case Op::kNext:
+    case Op::kEventually:
+    case Op::kAlways:
+      return absl::StrCat(f->op() == Op::kNext         ? "X "
+                          : f->op() == Op::kEventually ? "F "
+                                                       : "G ",
+                          "(", CanonicalString(f->left()), ")");
+    case Op::kUntil:
+    case Op::kRelease:
+      return absl::StrCat("(", CanonicalString(f->left()),
+                          f->op() == Op::kUntil ? ") U (" : ") R (",
+                          CanonicalString(f->right()), ")");
+    default:
+      return ToString(f);
+  }
+}
+
 }  // namespace opportune::logic

@@ -92,6 +92,12 @@ class FormulaStore {
   // back to the same node.
   std::string ToString(Formula f) const;
 
+  // Like ToString, but independent of the order in which nodes were created: the
+  // operands of & and | chains are sorted by their canonical text, and propositions are
+  // printed by name. Equal formulas written differently (F b & F a, F a & F b) print
+  // the same; used for canonical forms and content hashes.
+  std::string CanonicalString(Formula f) const;
+
   size_t size() const { return nodes_.size(); }
 
  private:

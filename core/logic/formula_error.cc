@@ -43,8 +43,8 @@ absl::string_view FormulaErrorKindName(FormulaErrorKind kind) {
   return "unknown";
 }
 
-absl::Status MakeFormulaError(FormulaErrorKind kind, absl::string_view source,
-                              size_t offset, size_t length, absl::string_view what) {
+std::string SourceErrorMessage(absl::string_view source, size_t offset, size_t length,
+                               absl::string_view what, int* line_out, int* column_out) {
   offset = std::min(offset, source.size());
   const size_t line_start = offset == 0 ? 0 : [&] {
     const size_t nl = source.rfind('\n', offset - 1);
@@ -57,22 +57,39 @@ absl::Status MakeFormulaError(FormulaErrorKind kind, absl::string_view source,
   const int column = 1 + static_cast<int>(offset - line_start);
   length =
       std::max<size_t>(1, std::min(length, line_end > offset ? line_end - offset : 1));
-
   std::string excerpt(source.substr(line_start, line_end - line_start));
   // Tabs would misalign the caret; show them as single spaces.
   std::replace(excerpt.begin(), excerpt.end(), '\t', ' ');
   std::string caret(offset - line_start, ' ');
   caret += '^';
   if (length > 1) caret.append(length - 1, '~');
+  if (line_out != nullptr) *line_out = line;
+  if (column_out != nullptr) *column_out = column;
+  return absl::StrCat(line, ":", column, ": error: ", what, "\n  ", excerpt, "\n  ",
+                      caret);
+}
 
-  absl::Status status(
-      kind == FormulaErrorKind::kTooManyPropositions
-          ? absl::StatusCode::kResourceExhausted
-          : absl::StatusCode::kInvalidArgument,
-      absl::StrCat(line, ":", column, ": error: ", what, "\n  ", excerpt, "\n  ", caret));
-  status.SetPayload(
-      kPayloadUrl, absl::Cord(absl::StrCat(static_cast<int>(kind), ":", line, ":", column,
-                                           ":", length)));
+absl::string_view ErrorWhat(absl::string_view message) {
+  const size_t start = message.find(": error: ");
+  if (start == absl::string_view::npos) return message.substr(0, message.find('\n'));
+  const absl::string_view rest = message.substr(start + 9);
+  return rest.substr(0, rest.find('\n'));
+}
+
+absl::Status MakeFormulaError(FormulaErrorKind kind, absl::string_view source,
+                              size_t offset, size_t length, absl::string_view what) {
+  int line = 0;
+  int column = 0;
+  std::string message = SourceErrorMessage(source, offset, length, what, &line, &column);
+  // The caret's length, as SourceErrorMessage clamped it.
+  const size_t tilde = message.rfind('^');
+  const int shown = 1 + static_cast<int>(message.size() - tilde - 1);
+  absl::Status status(kind == FormulaErrorKind::kTooManyPropositions
+                          ? absl::StatusCode::kResourceExhausted
+                          : absl::StatusCode::kInvalidArgument,
+                      message);
+  status.SetPayload(kPayloadUrl, absl::Cord(absl::StrCat(static_cast<int>(kind), ":",
+                                                         line, ":", column, ":", shown)));
   return status;
 }
 

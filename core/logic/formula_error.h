@@ -42,6 +42,14 @@ struct FormulaError {
 absl::Status MakeFormulaError(FormulaErrorKind kind, absl::string_view source,
                               size_t offset, size_t length, absl::string_view what);
 
+// "LINE:COLUMN: error: WHAT\n  <source line>\n  ^~~" for the byte range
+// [offset, offset + length) of `source`; also returns the 1-based line and column.
+std::string SourceErrorMessage(absl::string_view source, size_t offset, size_t length,
+                               absl::string_view what, int* line, int* column);
+
+// The first line of a message made by SourceErrorMessage, without its position: WHAT.
+absl::string_view ErrorWhat(absl::string_view message);
+
 // The payload of a status made by MakeFormulaError, if any.
 std::optional<FormulaError> GetFormulaError(const absl::Status& status);
 
