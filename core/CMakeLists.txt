@@ -16,6 +16,7 @@ add_library(opportune_core
   automata/json_export.cc
   preferences/specification.cc
   preferences/preference_order.cc
+  preferences/preference_automaton.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core
