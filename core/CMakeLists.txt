@@ -17,6 +17,7 @@ add_library(opportune_core
   preferences/specification.cc
   preferences/preference_order.cc
   preferences/preference_automaton.cc
+  preferences/preference_export.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core

@@ -7,3 +7,6 @@ echo "opportune benchmarks: $(git rev-parse --short HEAD 2>/dev/null || echo unk
 echo
 echo "== scLTL -> minimal DFA (bench/dfa_bench)"
 "$build/bench/dfa_bench" --benchmark_counters_tabular=true
+echo
+echo "== Preference automata (bench/preference_bench)"
+"$build/bench/preference_bench" --benchmark_counters_tabular=true

@@ -22,5 +22,6 @@ add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
 target_link_libraries(automata_test PRIVATE nlohmann_json::nlohmann_json)
 opportune_test(preferences_test preferences/preference_order_test.cc
-  preferences/preference_automaton_test.cc)
+  preferences/preference_automaton_test.cc preferences/preference_export_test.cc)
+target_link_libraries(preferences_test PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -99,12 +99,7 @@ int PreferenceAutomaton::NodeFor(OutcomeSet satisfied) const {
   return it->second;
 }
 
-StateId PreferenceAutomaton::Step(StateId state, Label label) const {
-  label &=
-      propositions_.size() >= 64 ? ~Label{0} : (Label{1} << propositions_.size()) - 1;
-  absl::MutexLock lock(&mu_);
-  auto memo = transitions_.find(TransitionKey{state, label});
-  if (memo != transitions_.end()) return memo->second;
+StateId PreferenceAutomaton::Successor(StateId state, Label label) const {
   std::vector<StateId> next(arity_);
   for (int i = 0; i < arity_; ++i) {
     Label local = 0;
@@ -115,9 +110,25 @@ StateId PreferenceAutomaton::Step(StateId state, Label label) const {
     next[i] =
         dfas_[i]->Successor(tuples_[static_cast<size_t>(state) * arity_ + i], local);
   }
-  const StateId successor = Intern(next);
+  return Intern(next);
+}
+
+StateId PreferenceAutomaton::Step(StateId state, Label label) const {
+  label &=
+      propositions_.size() >= 64 ? ~Label{0} : (Label{1} << propositions_.size()) - 1;
+  absl::MutexLock lock(&mu_);
+  auto memo = transitions_.find(TransitionKey{state, label});
+  if (memo != transitions_.end()) return memo->second;
+  const StateId successor = Successor(state, label);
   transitions_.emplace(TransitionKey{state, label}, successor);
   return successor;
+}
+
+StateId PreferenceAutomaton::ComputeStep(StateId state, Label label) const {
+  label &=
+      propositions_.size() >= 64 ? ~Label{0} : (Label{1} << propositions_.size()) - 1;
+  absl::MutexLock lock(&mu_);
+  return Successor(state, label);
 }
 
 OutcomeSet PreferenceAutomaton::Satisfied(StateId state) const {
@@ -194,7 +205,7 @@ absl::StatusOr<ExplicitPreferenceDfa> Expand(const PreferenceAutomaton& automato
           max_transitions, " transitions (", order.size(), " states so far)"));
     }
     for (size_t l = 0; l < k; ++l) {
-      const StateId t = automaton.Step(order[i], out.letters[l]);
+      const StateId t = automaton.ComputeStep(order[i], out.letters[l]);
       auto [it, inserted] = local.try_emplace(t, static_cast<StateId>(order.size()));
       if (inserted) order.push_back(t);
       out.delta.push_back(it->second);

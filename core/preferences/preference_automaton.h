@@ -54,6 +54,9 @@ class PreferenceAutomaton {
   StateId initial() const { return 0; }
   // Memoized successor; O(1) after the first call for (state, label).
   StateId Step(StateId state, Label label) const;
+  // The same successor without memoizing the transition (the target state is still
+  // interned): for one-pass expansions that keep their own table.
+  StateId ComputeStep(StateId state, Label label) const;
 
   // Satisfied outcomes of a state (components in accepting states), its node.
   OutcomeSet Satisfied(StateId state) const;
@@ -75,6 +78,7 @@ class PreferenceAutomaton {
   PreferenceAutomaton() = default;
   StateId Intern(const std::vector<StateId>& tuple) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  StateId Successor(StateId state, Label label) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   int NodeFor(OutcomeSet satisfied) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   std::shared_ptr<const PreferenceOrder> order_;

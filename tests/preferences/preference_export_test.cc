@@ -1,0 +1,74 @@
+// Exports of the preference automaton read back: JSON by nlohmann::json against the
+// automaton, DOT by counting nodes and edges.
+#include "core/preferences/preference_export.h"
+
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_split.h"
+#include "gtest/gtest.h"
+#include "nlohmann/json.hpp"
+
+namespace opportune::preferences {
+namespace {
+
+std::shared_ptr<const PreferenceAutomaton> Po(const std::string& name) {
+  std::ifstream in(std::string(OPPORTUNE_SOURCE_DIR) + "/examples/" + name);
+  std::ostringstream text;
+  text << in.rdbuf();
+  absl::StatusOr<Specification> spec = ParseSpecification(text.str(), name);
+  absl::StatusOr<PreferenceOrder> order = BuildPreferenceOrder(*spec);
+  return *PreferenceAutomaton::Build(std::make_shared<const PreferenceOrder>(*order));
+}
+
+size_t Count(const std::string& text, absl::string_view needle) {
+  size_t n = 0;
+  for (absl::string_view line : absl::StrSplit(text, '\n'))
+    n += absl::StrContains(line, needle);
+  return n;
+}
+
+TEST(PreferenceExport, JsonDescribesOrderGraphAndMinimizedAutomaton) {
+  auto a = Po("po2.pref");
+  const ExplicitPreferenceDfa full = *Expand(*a, *AllLetters(*a));
+  const ExplicitPreferenceDfa min = MinimizeMoore(full);
+  const nlohmann::json doc = nlohmann::json::parse(PreferenceJson(*a, full, min));
+  EXPECT_EQ(doc["hash"], a->order().hash());
+  EXPECT_EQ(doc["outcomes"].size(), 4u);
+  EXPECT_EQ(doc["nodes"].size(), 6u);
+  EXPECT_EQ(doc["graph"].size(), 12u);
+  EXPECT_EQ(doc["states_before_minimization"], 16);
+  EXPECT_EQ(doc["states"].size(), 6u);
+  EXPECT_EQ(doc["letters"], 32);
+  // Every state's edge guards name each target once, and targets are valid states.
+  for (const auto& s : doc["states"]) {
+    for (const auto& e : s["edges"]) {
+      EXPECT_LT(e["target"].get<int>(), 6);
+      EXPECT_FALSE(e["guard"].get<std::string>().empty());
+    }
+  }
+  // The bottom node is one, with an empty MP set.
+  int bottoms = 0;
+  for (const auto& n : doc["nodes"]) bottoms += n["bottom"].get<bool>() ? 1 : 0;
+  EXPECT_EQ(bottoms, 1);
+}
+
+TEST(PreferenceExport, DotHasEveryNodeStateAndEdge) {
+  auto a = Po("po1.pref");
+  const ExplicitPreferenceDfa full = *Expand(*a, *AllLetters(*a));
+  const ExplicitPreferenceDfa min = MinimizeMoore(full);
+  const std::string graph = PreferenceGraphDot(*a);
+  EXPECT_EQ(Count(graph, " -> "), a->GraphEdges().size());
+  EXPECT_EQ(Count(graph, "[label="), static_cast<size_t>(a->num_nodes()));
+  EXPECT_TRUE(absl::StrContains(graph, "{B, E}"));
+  EXPECT_TRUE(absl::StrContains(graph, "nothing satisfied"));
+  const std::string dfa = PreferenceDfaDot(*a, min);
+  EXPECT_EQ(Count(dfa, "\\nnode "), static_cast<size_t>(min.num_states));
+  // From the initial state of PO1, the letter {a} leads to {A}: a guard mentions a.
+  EXPECT_TRUE(absl::StrContains(dfa, "label=\"a & !b & !e\"")) << dfa;
+}
+
+}  // namespace
+}  // namespace opportune::preferences
