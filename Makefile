@@ -35,6 +35,7 @@ test-asan: build-asan
 test: format-check test-release test-asan
 
 demo: build
+	@bash scripts/install-deps.sh --demo
 	@bash scripts/demo.sh build
 
 bench: build

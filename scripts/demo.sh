@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The main job, at this stage of the pipeline: translate the outcome formulas of the
-# paper's two preference objectives (PO1, PO2) into their minimal good-prefix DFAs and
-# print them. Regions A-F are the propositions a-f (F is the eventually operator, so a
+# The main job, at this stage of the pipeline: the paper's two preference objectives
+# (PO1, PO2): their outcome formulas as minimal good-prefix DFAs, then the
+# specifications as preference automata and preference graphs (rendered to SVG in
+# build/demo/ when Graphviz is installed). Regions A-F are the propositions a-f (F is the eventually operator, so a
 # region literally named F would be written "F" in quotes).
 set -euo pipefail
 build=${1:-build}
@@ -34,3 +35,21 @@ show "PO2 outcome F" '!(a | b | c | d) U f'
 echo
 echo "=== The same automaton in HOA v1 (for Spot's autfilt and other tools)"
 "$opportune" dfa '!(b | c | d | f) U a' --format hoa
+
+echo
+echo "##### The preferences themselves: examples/po1.pref and examples/po2.pref"
+mkdir -p "$build/demo"
+for po in po1 po2; do
+  printf '\n=== %s\n' "examples/$po.pref"
+  sed -n '/^[^#]/p' "examples/$po.pref"
+  echo "---"
+  "$opportune" pref "examples/$po.pref"
+  if command -v dot >/dev/null 2>&1; then
+    "$opportune" pref "examples/$po.pref" --svg "$build/demo/$po-graph.svg" >/dev/null
+    "$opportune" pref "examples/$po.pref" --format dot | dot -Tsvg -o "$build/demo/$po-automaton.svg"
+    echo "(drawn: $build/demo/$po-graph.svg, $build/demo/$po-automaton.svg)"
+  fi
+done
+echo
+echo "The same PO1 in the authors' exchange format has the same hash:"
+"$opportune" pref examples/po1.prefscltl | grep hash

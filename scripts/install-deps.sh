@@ -13,6 +13,9 @@ packages=(
   clang-format clang-tidy
 )
 
+# `--demo` adds what only the demo uses: Graphviz renders the preference graphs.
+if [ "${1:-}" = "--demo" ]; then packages+=(graphviz); fi
+
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
