@@ -105,7 +105,7 @@ StateId PreferenceAutomaton::Successor(StateId state, Label label) const {
     Label local = 0;
     const std::vector<int>& map = local_to_global_[i];
     for (size_t j = 0; j < map.size(); ++j) {
-      if ((label >> map[j]) & 1) local |= Label{1} << j;
+      if (((label >> map[j]) & 1) != 0) local |= Label{1} << j;
     }
     next[i] =
         dfas_[i]->Successor(tuples_[static_cast<size_t>(state) * arity_ + i], local);
@@ -143,8 +143,8 @@ int PreferenceAutomaton::NodeOf(StateId state) const {
 
 std::vector<StateId> PreferenceAutomaton::Tuple(StateId state) const {
   absl::MutexLock lock(&mu_);
-  return std::vector<StateId>(tuples_.begin() + static_cast<size_t>(state) * arity_,
-                              tuples_.begin() + static_cast<size_t>(state + 1) * arity_);
+  return {tuples_.begin() + static_cast<size_t>(state) * arity_,
+          tuples_.begin() + static_cast<size_t>(state + 1) * arity_};
 }
 
 size_t PreferenceAutomaton::num_states() const {
@@ -196,8 +196,8 @@ absl::StatusOr<ExplicitPreferenceDfa> Expand(const PreferenceAutomaton& automato
   out.letters = std::move(letters);
   const size_t k = out.letters.size();
   absl::flat_hash_map<StateId, StateId> local;  // automaton state -> explicit state
-  std::vector<StateId> order{automaton.initial()};
-  local[automaton.initial()] = 0;
+  std::vector<StateId> order{PreferenceAutomaton::initial()};
+  local[PreferenceAutomaton::initial()] = 0;
   for (size_t i = 0; i < order.size(); ++i) {
     if ((i + 1) * k > max_transitions) {
       return absl::ResourceExhaustedError(absl::StrCat(

@@ -51,7 +51,7 @@ class PreferenceAutomaton {
   Label LabelOf(const std::vector<std::string>& true_propositions) const;
 
   // The tuple of initial states, before any letter is read.
-  StateId initial() const { return 0; }
+  static StateId initial() { return 0; }
   // Memoized successor; O(1) after the first call for (state, label).
   StateId Step(StateId state, Label label) const;
   // The same successor without memoizing the transition (the target state is still

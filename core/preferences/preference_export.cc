@@ -38,7 +38,7 @@ std::vector<std::map<StateId, std::string>> GroupedEdges(
         for (Label l : ls) {
           std::vector<std::string> props;
           for (int p = 0; p < num_props; ++p) {
-            if ((l >> p) & 1) props.push_back(a.propositions()[p]);
+            if (((l >> p) & 1) != 0) props.push_back(a.propositions()[p]);
           }
           sets.push_back(absl::StrCat("{", absl::StrJoin(props, ","), "}"));
         }
@@ -67,7 +67,7 @@ std::string StateLabel(const PreferenceAutomaton& a, const ExplicitPreferenceDfa
 std::vector<std::string> Labels(const PreferenceOrder& order, OutcomeSet set) {
   std::vector<std::string> labels;
   for (int i = 0; i < order.size(); ++i) {
-    if ((set >> i) & 1) labels.push_back(order.outcome(i).Label());
+    if (((set >> i) & 1) != 0) labels.push_back(order.outcome(i).Label());
   }
   return labels;
 }

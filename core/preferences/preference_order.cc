@@ -252,14 +252,11 @@ class Builder {
     // Formulas occupy one line of the file: shift the formula's column.
     const std::optional<logic::FormulaError> e = logic::GetFormulaError(f.status());
     const size_t offset = o.formula_position.offset + (e.has_value() ? e->column - 1 : 0);
-    return absl::Status(
-        f.status().code(),
-        absl::StrCat(spec_.file, ":",
-                     logic::SourceErrorMessage(
-                         spec_.source, offset, e.has_value() ? e->length : 1,
-                         absl::StrCat("in outcome `", o.name,
-                                      "`: ", logic::ErrorWhat(f.status().message())),
-                         nullptr, nullptr)));
+    const std::string what = absl::StrCat("in outcome `", o.name,
+                                          "`: ", logic::ErrorWhat(f.status().message()));
+    const std::string message = logic::SourceErrorMessage(
+        spec_.source, offset, e.has_value() ? e->length : 1, what, nullptr, nullptr);
+    return {f.status().code(), absl::StrCat(spec_.file, ":", message)};
   }
 
   int Find(int x) {

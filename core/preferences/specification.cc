@@ -1,5 +1,6 @@
 #include "core/preferences/specification.h"
 
+#include <array>
 #include <cctype>
 #include <utility>
 
@@ -42,10 +43,10 @@ absl::string_view CompletionName(Completion c) {
 namespace {
 
 bool IsNameStart(char c) {
-  return std::isalpha(static_cast<unsigned char>(c)) || c == '_';
+  return std::isalpha(static_cast<unsigned char>(c)) != 0 || c == '_';
 }
 bool IsNameChar(char c) {
-  return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+  return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '_';
 }
 
 // One line of the input, with the offset of its first byte in the whole text.
@@ -344,7 +345,7 @@ class Parser {
             OffsetOf(fields[0]), std::max<size_t>(1, fields[0].size()),
             absl::StrCat("unknown relation `", fields[0], "` (expected >, >=, ~ or <>)"));
       }
-      int ends[2];
+      std::array<int, 2> ends{};
       for (int e = 0; e < 2; ++e) {
         absl::string_view f = fields[1 + e];
         if (!absl::SimpleAtoi(f, &ends[e]) || ends[e] < 0 || ends[e] >= count) {
