@@ -22,6 +22,7 @@ find_package(absl REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(LibLZMA REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(tools/opportune)

@@ -18,9 +18,13 @@ add_library(opportune_core
   preferences/preference_order.cc
   preferences/preference_automaton.cc
   preferences/preference_export.cc
+  mdp/mdp.cc
+  mdp/line_reader.cc
+  mdp/prism_explicit.cc
+  planning/qualitative.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core
   PUBLIC absl::status absl::statusor absl::strings absl::str_format absl::cord
          absl::flat_hash_map absl::hash absl::span absl::synchronization absl::time
-  PRIVATE nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json LibLZMA::LibLZMA)

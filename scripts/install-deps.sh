@@ -10,6 +10,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev         # the command-line parser of the `opportune` tool
   nlohmann-json3-dev   # JSON export (and later the JSON model format)
+  liblzma-dev          # reads PRISM exports compressed with xz (the QVBS models)
   clang-format clang-tidy
 )
 

@@ -1,0 +1,133 @@
+#include "core/mdp/mdp.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+
+namespace opportune::mdp {
+
+int Mdp::proposition_index(const std::string& name) const {
+  auto it = std::find(propositions_.begin(), propositions_.end(), name);
+  return it == propositions_.end() ? -1 : static_cast<int>(it - propositions_.begin());
+}
+
+MdpBuilder::MdpBuilder(std::vector<std::string> propositions, Options options)
+    : options_(options) {
+  m_.propositions_ = std::move(propositions);
+  action_ids_[""] = 0;
+}
+
+void MdpBuilder::Reserve(size_t states, size_t choices, size_t transitions) {
+  m_.choice_begin_.reserve(states + 1);
+  m_.label_.reserve(states);
+  m_.transition_begin_.reserve(choices + 1);
+  m_.state_of_choice_.reserve(choices);
+  m_.action_.reserve(choices);
+  m_.successor_.reserve(transitions);
+  m_.probability_.reserve(transitions);
+}
+
+void MdpBuilder::AddState(Label label) {
+  if (!m_.label_.empty())
+    m_.choice_begin_.push_back(static_cast<ChoiceIndex>(m_.action_.size()));
+  m_.label_.push_back(label);
+}
+
+void MdpBuilder::AddChoice(const std::string& action) {
+  if (!m_.action_.empty()) {
+    m_.transition_begin_.push_back(static_cast<uint32_t>(m_.successor_.size()));
+  }
+  auto [it, inserted] =
+      action_ids_.try_emplace(action, static_cast<uint32_t>(m_.action_names_.size()));
+  if (inserted) m_.action_names_.push_back(action);
+  m_.action_.push_back(it->second);
+  m_.state_of_choice_.push_back(static_cast<StateIndex>(m_.label_.size() - 1));
+}
+
+void MdpBuilder::AddTransition(StateIndex successor, double probability) {
+  m_.successor_.push_back(successor);
+  m_.probability_.push_back(probability);
+}
+
+void MdpBuilder::AddInitialState(StateIndex s) { m_.initial_.push_back(s); }
+
+void MdpBuilder::SetLabel(StateIndex s, Label label) { m_.label_[s] = label; }
+
+absl::StatusOr<Mdp> MdpBuilder::Build() && {
+  Mdp& m = m_;
+  if (m.label_.empty()) return absl::InvalidArgumentError("the model has no states");
+  // Close the row groups.
+  m.choice_begin_.push_back(static_cast<ChoiceIndex>(m.action_.size()));
+  m.transition_begin_.push_back(static_cast<uint32_t>(m.successor_.size()));
+  if (m.action_.empty()) m.transition_begin_.assign(1, 0);
+  const size_t n = m.label_.size();
+  for (StateIndex s = 0; s < n; ++s) {
+    if (m.choice_begin_[s] == m.choice_begin_[s + 1]) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("state ", s,
+                       " has no choice (every state needs at least one; give deadlocks a "
+                       "self-loop)"));
+    }
+    if (!options_.allow_duplicate_actions) {
+      for (ChoiceIndex c = m.choice_begin_[s]; c < m.choice_begin_[s + 1]; ++c) {
+        for (ChoiceIndex d = m.choice_begin_[s]; d < c; ++d) {
+          if (m.action_[c] == m.action_[d]) {
+            return absl::InvalidArgumentError(
+                absl::StrCat("state ", s, ": choices ", d - m.choice_begin_[s], " and ",
+                             c - m.choice_begin_[s], " have the same action name `",
+                             m.action(c), "`"));
+          }
+        }
+      }
+    }
+  }
+  for (ChoiceIndex c = 0; c < m.action_.size(); ++c) {
+    const StateIndex s = m.state_of_choice_[c];
+    const size_t local = c - m.choice_begin_[s];
+    if (m.transition_begin_[c] == m.transition_begin_[c + 1]) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("state ", s, ", choice ", local, ": no transitions"));
+    }
+    double sum = 0;
+    for (size_t t = m.transition_begin_[c]; t < m.transition_begin_[c + 1]; ++t) {
+      const double p = m.probability_[t];
+      if (!(p > 0 && p <= 1)) {  // also rejects NaN
+        return absl::InvalidArgumentError(
+            absl::StrCat("state ", s, ", choice ", local, ": probability ", p,
+                         " to state ", m.successor_[t], " is not in (0, 1]"));
+      }
+      if (m.successor_[t] >= n) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("state ", s, ", choice ", local, ": successor ", m.successor_[t],
+                         " is out of range (the model has ", n, " states)"));
+      }
+      sum += p;
+    }
+    if (std::abs(sum - 1) > kProbabilityTolerance) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("state ", s, ", choice ", local, ": probabilities sum to ", sum,
+                       ", not 1 (tolerance ", kProbabilityTolerance, ")"));
+    }
+  }
+  if (m.initial_.empty())
+    return absl::InvalidArgumentError("the model has no initial state");
+  for (StateIndex s : m.initial_) {
+    if (s >= n) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "initial state ", s, " is out of range (the model has ", n, " states)"));
+    }
+  }
+  const size_t props = m.propositions_.size();
+  const Label allowed = props >= 64 ? ~Label{0} : (Label{1} << props) - 1;
+  for (StateIndex s = 0; s < n; ++s) {
+    if ((m.label_[s] & ~allowed) != 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("state ", s, " carries an undeclared proposition"));
+    }
+  }
+  return std::move(m);
+}
+
+}  // namespace opportune::mdp

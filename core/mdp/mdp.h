@@ -1,0 +1,104 @@
+// A labeled MDP in compressed sparse rows with row groups: the choices of state s are
+// choice_begin(s) .. choice_begin(s+1), the transitions of choice c are
+// transition_begin(c) .. transition_begin(c+1), each a (successor, probability).
+// Labels are proposition bitsets. Built once by MdpBuilder (which validates), then
+// immutable and shareable between threads. About 12 bytes per transition, 8 per
+// choice and 16 per state.
+#ifndef OPPORTUNE_CORE_MDP_MDP_H_
+#define OPPORTUNE_CORE_MDP_MDP_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/status/statusor.h"
+#include "absl/types/span.h"
+
+namespace opportune::mdp {
+
+using StateIndex = uint32_t;
+using ChoiceIndex = uint32_t;
+using Label = uint64_t;  // bit i: proposition i holds
+
+// Probabilities of one choice must sum to 1 within this tolerance (PRISM writes
+// probabilities with 16-17 significant digits; sums of many drift by ~1e-15).
+inline constexpr double kProbabilityTolerance = 1e-6;
+
+class Mdp {
+ public:
+  size_t num_states() const { return choice_begin_.size() - 1; }
+  size_t num_choices() const { return transition_begin_.size() - 1; }
+  size_t num_transitions() const { return successor_.size(); }
+
+  ChoiceIndex choice_begin(StateIndex s) const { return choice_begin_[s]; }
+  ChoiceIndex choice_end(StateIndex s) const { return choice_begin_[s + 1]; }
+  size_t transition_begin(ChoiceIndex c) const { return transition_begin_[c]; }
+  size_t transition_end(ChoiceIndex c) const { return transition_begin_[c + 1]; }
+  StateIndex successor(size_t t) const { return successor_[t]; }
+  double probability(size_t t) const { return probability_[t]; }
+  // The state a choice belongs to.
+  StateIndex state_of_choice(ChoiceIndex c) const { return state_of_choice_[c]; }
+
+  // Action name of a choice ("" when unnamed).
+  const std::string& action(ChoiceIndex c) const { return action_names_[action_[c]]; }
+
+  Label label(StateIndex s) const { return label_[s]; }
+  const std::vector<std::string>& propositions() const { return propositions_; }
+  // Index of a proposition, or -1.
+  int proposition_index(const std::string& name) const;
+  const std::vector<StateIndex>& initial_states() const { return initial_; }
+
+ private:
+  friend class MdpBuilder;
+  std::vector<ChoiceIndex> choice_begin_{0};
+  std::vector<uint32_t> transition_begin_{0};  // < 2^32 transitions
+  std::vector<StateIndex> successor_;
+  std::vector<double> probability_;
+  std::vector<StateIndex> state_of_choice_;
+  std::vector<uint32_t> action_;
+  std::vector<std::string> action_names_{""};
+  std::vector<Label> label_;
+  std::vector<std::string> propositions_;
+  std::vector<StateIndex> initial_;
+};
+
+// Builds an Mdp state by state: for each state in order, its choices, each with its
+// transitions. Errors name the state, the choice and what is wrong.
+class MdpBuilder {
+ public:
+  struct Options {
+    // PRISM allows several unnamed (or equally named) choices at a state; JSON models
+    // must name their actions uniquely.
+    bool allow_duplicate_actions = false;
+  };
+  explicit MdpBuilder(std::vector<std::string> propositions, Options options);
+  explicit MdpBuilder(std::vector<std::string> propositions)
+      : MdpBuilder(std::move(propositions), Options()) {}
+
+  void Reserve(size_t states, size_t choices, size_t transitions);
+  // Starts the next state (states are numbered from 0 in call order).
+  void AddState(Label label);
+  // Starts a choice of the current state.
+  void AddChoice(const std::string& action);
+  void AddTransition(StateIndex successor, double probability);
+  void AddInitialState(StateIndex s);
+  // Sets the label of an already added state.
+  void SetLabel(StateIndex s, Label label);
+
+  // Validates: probabilities in (0, 1] summing to 1 within kProbabilityTolerance,
+  // successors and initial states in range, at least one choice per state, at least one
+  // transition per choice, no duplicate action names at a state (unless allowed), at
+  // least one state and one initial state.
+  absl::StatusOr<Mdp> Build() &&;
+
+ private:
+  Mdp m_;
+  Options options_;
+  absl::flat_hash_map<std::string, uint32_t>
+      action_ids_;  // name -> index in action_names_
+};
+
+}  // namespace opportune::mdp
+
+#endif  // OPPORTUNE_CORE_MDP_MDP_H_

@@ -1,0 +1,217 @@
+#include "core/mdp/prism_explicit.h"
+
+#include <charconv>
+#include <vector>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "core/mdp/line_reader.h"
+
+namespace opportune::mdp {
+namespace {
+
+absl::Status At(const LineReader& r, absl::string_view what) {
+  return absl::InvalidArgumentError(
+      absl::StrCat(r.name(), ":", r.line_number(), ": ", what));
+}
+
+template <typename T>
+bool ParseNumber(absl::string_view s, T& out) {
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+  return ec == std::errc() && end == s.data() + s.size();
+}
+
+// The next line that is neither blank nor a # comment.
+absl::StatusOr<bool> NextContent(LineReader& r, absl::string_view& line) {
+  while (true) {
+    absl::StatusOr<bool> more = r.Next(line);
+    if (!more.ok() || !*more) return more;
+    line = absl::StripAsciiWhitespace(line);
+    if (!line.empty() && line[0] != '#') return true;
+  }
+}
+
+struct Labels {
+  std::vector<std::string> names;
+  std::vector<std::vector<int>> of_state;  // label indices per state (sparse)
+};
+
+absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
+  Labels labels;
+  labels.of_state.resize(num_states);
+  absl::string_view line;
+  absl::StatusOr<bool> more = NextContent(r, line);
+  if (!more.ok()) return more.status();
+  if (!*more) return At(r, "empty label file: expected `0=\"init\" 1=\"...\"`");
+  // 0="init" 1="deadlock" ...
+  for (absl::string_view item : absl::StrSplit(line, ' ', absl::SkipEmpty())) {
+    const size_t eq = item.find('=');
+    int index = -1;
+    if (eq == absl::string_view::npos || !ParseNumber(item.substr(0, eq), index) ||
+        index != static_cast<int>(labels.names.size()) || item.size() < eq + 3 ||
+        item[eq + 1] != '"' || item.back() != '"') {
+      return At(r, absl::StrCat("expected `", labels.names.size(),
+                                "=\"name\"` but found `", item, "`"));
+    }
+    labels.names.emplace_back(item.substr(eq + 2, item.size() - eq - 3));
+  }
+  if (labels.names.size() > 64) {
+    return At(r, absl::StrCat(labels.names.size(), " labels; at most 64 are supported"));
+  }
+  while (true) {
+    more = NextContent(r, line);
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    const size_t colon = line.find(':');
+    StateIndex s = 0;
+    if (colon == absl::string_view::npos || !ParseNumber(line.substr(0, colon), s)) {
+      return At(r, absl::StrCat("expected `state: label ...` but found `", line, "`"));
+    }
+    if (s >= num_states) {
+      return At(r, absl::StrCat("state ", s, " is out of range (the model has ",
+                                num_states, " states)"));
+    }
+    for (absl::string_view item :
+         absl::StrSplit(line.substr(colon + 1), ' ', absl::SkipEmpty())) {
+      int index = -1;
+      if (!ParseNumber(item, index) || index < 0 ||
+          index >= static_cast<int>(labels.names.size())) {
+        return At(r, absl::StrCat("unknown label `", item, "` (the header declares ",
+                                  labels.names.size(), ")"));
+      }
+      labels.of_state[s].push_back(index);
+    }
+  }
+  return labels;
+}
+
+absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab) {
+  absl::string_view line;
+  absl::StatusOr<bool> more = NextContent(tra, line);
+  if (!more.ok()) return more.status();
+  if (!*more)
+    return At(tra, "empty transition file: expected `states choices transitions`");
+  std::vector<absl::string_view> header = absl::StrSplit(line, ' ', absl::SkipEmpty());
+  size_t counts[3];
+  if (header.size() != 3 || !ParseNumber(header[0], counts[0]) ||
+      !ParseNumber(header[1], counts[1]) || !ParseNumber(header[2], counts[2])) {
+    return At(tra, absl::StrCat("expected `states choices transitions` but found `", line,
+                                "`"));
+  }
+  const auto [num_states, num_choices, num_transitions] =
+      std::tuple(counts[0], counts[1], counts[2]);
+  if (num_states == 0 || num_states > (size_t{1} << 31) ||
+      num_transitions > (size_t{1} << 31)) {
+    return At(tra, "the header's counts are out of range");
+  }
+  absl::StatusOr<Labels> labels = ReadLabels(lab, num_states);
+  if (!labels.ok()) return labels.status();
+
+  MdpBuilder::Options options;
+  options.allow_duplicate_actions = true;
+  MdpBuilder builder(labels->names, options);
+  builder.Reserve(num_states, num_choices, num_transitions);
+  auto label_of = [&](size_t s) {
+    Label l = 0;
+    for (int i : labels->of_state[s]) l |= Label{1} << i;
+    return l;
+  };
+  size_t states = 0;
+  size_t choices = 0;
+  size_t transitions = 0;
+  int64_t current_state = -1;
+  int64_t current_choice = -1;
+  while (true) {
+    more = NextContent(tra, line);
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    std::vector<absl::string_view> f = absl::StrSplit(line, ' ', absl::SkipEmpty());
+    StateIndex source = 0;
+    int64_t choice = 0;
+    StateIndex target = 0;
+    double p = 0;
+    if ((f.size() != 4 && f.size() != 5) || !ParseNumber(f[0], source) ||
+        !ParseNumber(f[1], choice) || !ParseNumber(f[2], target) ||
+        !ParseNumber(f[3], p)) {
+      return At(tra,
+                absl::StrCat("expected `source choice target probability [action]` but "
+                             "found `",
+                             line, "`"));
+    }
+    if (source >= num_states || target >= num_states) {
+      return At(tra, absl::StrCat("state ", source >= num_states ? source : target,
+                                  " is out of range (the header says ", num_states,
+                                  " states)"));
+    }
+    if (source < current_state || (source == current_state && choice < current_choice)) {
+      return At(tra, "transitions are not sorted by source and choice");
+    }
+    while (current_state <
+           static_cast<int64_t>(source)) {  // states without lines fail later
+      ++current_state;
+      builder.AddState(label_of(current_state));
+      ++states;
+      current_choice = -1;
+    }
+    if (choice != current_choice) {
+      if (choice != current_choice + 1) {
+        return At(tra,
+                  absl::StrCat("state ", source, ": choice ", choice, " follows choice ",
+                               current_choice, " (choices are numbered 0, 1, ...)"));
+      }
+      builder.AddChoice(f.size() == 5 ? std::string(f[4]) : "");
+      current_choice = choice;
+      ++choices;
+    }
+    if (!(p > 0 && p <= 1)) {
+      return At(tra, absl::StrCat("probability ", f[3], " is not in (0, 1]"));
+    }
+    builder.AddTransition(target, p);
+    ++transitions;
+  }
+  while (current_state + 1 < static_cast<int64_t>(num_states)) {
+    ++current_state;
+    builder.AddState(label_of(current_state));
+    ++states;
+  }
+  if (choices != num_choices || transitions != num_transitions) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        tra.name(), ": the header announces ", num_choices, " choices and ",
+        num_transitions, " transitions, the file has ", choices, " and ", transitions));
+  }
+  for (int i = 0; i < static_cast<int>(labels->names.size()); ++i) {
+    if (labels->names[i] != "init") continue;
+    for (size_t s = 0; s < num_states; ++s) {
+      for (int l : labels->of_state[s]) {
+        if (l == i) builder.AddInitialState(static_cast<StateIndex>(s));
+      }
+    }
+  }
+  absl::StatusOr<Mdp> mdp = std::move(builder).Build();
+  if (!mdp.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(tra.name(), ": ", mdp.status().message()));
+  }
+  return mdp;
+}
+
+}  // namespace
+
+absl::StatusOr<Mdp> ReadPrismExplicit(const std::string& tra_path,
+                                      const std::string& lab_path) {
+  absl::StatusOr<std::unique_ptr<LineReader>> tra = LineReader::Open(tra_path);
+  if (!tra.ok()) return tra.status();
+  absl::StatusOr<std::unique_ptr<LineReader>> lab = LineReader::Open(lab_path);
+  if (!lab.ok()) return lab.status();
+  return Read(**tra, **lab);
+}
+
+absl::StatusOr<Mdp> ParsePrismExplicit(const std::string& tra_text,
+                                       const std::string& lab_text) {
+  std::unique_ptr<LineReader> tra = LineReader::FromString(tra_text, "model.tra");
+  std::unique_ptr<LineReader> lab = LineReader::FromString(lab_text, "model.lab");
+  return Read(*tra, *lab);
+}
+
+}  // namespace opportune::mdp

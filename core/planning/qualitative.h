@@ -1,0 +1,71 @@
+// Qualitative reachability on an Mdp (a model or a product, which is an Mdp too):
+// the states from which some strategy reaches `target` while avoiding `avoid`
+// (!avoid U target) with positive probability (Pmax > 0) or with probability 1
+// (Pmax = 1), each with a memoryless strategy that achieves it, and the permissive set
+// of choices. Optionally only `enabled` choices may be used (the improvement MDP).
+//
+// Time: the positive region is one backward breadth-first pass over predecessor
+// lists, O(states + transitions). The almost-sure region alternates (a) removing
+// losing states and, through predecessor lists, every choice that can enter them,
+// with per-state counts of remaining choices (amortized O(transitions) over the whole
+// run), and (b) one backward pass that keeps only states that can still reach the
+// target; it stops when (b) removes nothing. Each round removes the whole losing
+// attractor at once, so rounds stay few.
+#ifndef OPPORTUNE_CORE_PLANNING_QUALITATIVE_H_
+#define OPPORTUNE_CORE_PLANNING_QUALITATIVE_H_
+
+#include <limits>
+#include <vector>
+
+#include "core/mdp/mdp.h"
+#include "core/util/bitset.h"
+
+namespace opportune::planning {
+
+using mdp::ChoiceIndex;
+using mdp::StateIndex;
+
+inline constexpr ChoiceIndex kNoChoice = std::numeric_limits<ChoiceIndex>::max();
+
+// Reverse edges: for each state, the choices with a transition into it (a choice that
+// reaches a state twice is listed twice). Build once, reuse for every query.
+class Predecessors {
+ public:
+  explicit Predecessors(const mdp::Mdp& m);
+  const ChoiceIndex* begin(StateIndex s) const { return choices_.data() + begin_[s]; }
+  const ChoiceIndex* end(StateIndex s) const { return choices_.data() + begin_[s + 1]; }
+
+ private:
+  std::vector<uint32_t> begin_;
+  std::vector<ChoiceIndex> choices_;
+};
+
+struct ReachabilityQuery {
+  const Bitset* target = nullptr;   // required, one bit per state
+  const Bitset* avoid = nullptr;    // optional, one bit per state
+  const Bitset* enabled = nullptr;  // optional, one bit per choice
+};
+
+struct ReachabilityResult {
+  Bitset region;  // per state
+  // Per state in the region and not in the target: a choice of a memoryless strategy
+  // that wins (positive: reaches the target with positive probability; almost-sure:
+  // stays in the region and gets closer to the target with positive probability at
+  // every step, hence reaches it with probability 1). kNoChoice elsewhere.
+  std::vector<ChoiceIndex> strategy;
+  // Per choice: for the positive region, the choices of region states with a
+  // successor in the region; for the almost-sure region, the choices of region states
+  // all of whose successors are in the region (any strategy that plays each of them
+  // with positive probability wins almost surely).
+  Bitset permissive;
+  size_t rounds = 0;  // almost-sure: outer rounds
+};
+
+ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
+                                  const ReachabilityQuery& q);
+ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
+                                    const ReachabilityQuery& q);
+
+}  // namespace opportune::planning
+
+#endif  // OPPORTUNE_CORE_PLANNING_QUALITATIVE_H_

@@ -1,0 +1,59 @@
+// The QVBS models exported by PRISM (../shared/benchmarks/qvbs): they load, and both
+// qualitative regions have exactly the sizes PRISM reports in that folder's README.
+#include <string>
+
+#include "core/mdp/prism_explicit.h"
+#include "core/planning/qualitative.h"
+#include "gtest/gtest.h"
+
+namespace opportune::planning {
+namespace {
+
+struct Reference {
+  const char* name;
+  size_t states, choices, transitions;
+  bool with_avoid;
+  size_t almost_sure;
+  size_t outside_positive;
+};
+
+class Qvbs : public ::testing::TestWithParam<Reference> {};
+
+TEST_P(Qvbs, RegionsHaveThePrismSizes) {
+  const Reference& ref = GetParam();
+  const std::string base =
+      std::string(OPPORTUNE_SHARED_DIR) + "/benchmarks/qvbs/" + ref.name;
+  absl::StatusOr<mdp::Mdp> m = mdp::ReadPrismExplicit(base + ".tra.xz", base + ".lab");
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_EQ(m->num_states(), ref.states);
+  EXPECT_EQ(m->num_choices(), ref.choices);
+  EXPECT_EQ(m->num_transitions(), ref.transitions);
+  auto label_set = [&](const std::string& label) {
+    const int p = m->proposition_index(label);
+    EXPECT_GE(p, 0) << label;
+    Bitset set(m->num_states());
+    for (StateIndex s = 0; s < m->num_states(); ++s) {
+      if (((m->label(s) >> p) & 1) != 0) set.Set(s);
+    }
+    return set;
+  };
+  const Bitset target = label_set("target");
+  const Bitset avoid = ref.with_avoid ? label_set("avoid") : Bitset();
+  const ReachabilityQuery q{&target, ref.with_avoid ? &avoid : nullptr, nullptr};
+  const Predecessors pred(*m);
+  const ReachabilityResult as = AlmostSureRegion(*m, pred, q);
+  const ReachabilityResult pos = PositiveRegion(*m, pred, q);
+  EXPECT_EQ(as.region.Count(), ref.almost_sure);
+  EXPECT_EQ(m->num_states() - pos.region.Count(), ref.outside_positive);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Prism, Qvbs,
+    ::testing::Values(Reference{"zc", 307768, 569227, 712132, false, 56442, 87155},
+                      Reference{"pz", 397435, 2145026, 2313746, false, 397435, 0},
+                      Reference{"csma", 1460287, 1471059, 2396727, true, 710317, 31622},
+                      Reference{"cons", 1258240, 5008128, 6236736, false, 583956, 27270}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+}  // namespace
+}  // namespace opportune::planning
