@@ -10,3 +10,6 @@ echo "== scLTL -> minimal DFA (bench/dfa_bench)"
 echo
 echo "== Preference automata (bench/preference_bench)"
 "$build/bench/preference_bench" --benchmark_counters_tabular=true
+echo
+echo "== Qualitative reachability on the QVBS models (bench/reach_bench)"
+"$build/bench/reach_bench" ../shared/benchmarks/qvbs
