@@ -22,6 +22,7 @@ add_library(opportune_core
   mdp/line_reader.cc
   mdp/prism_explicit.cc
   planning/qualitative.cc
+  planning/product.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core

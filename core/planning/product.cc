@@ -1,0 +1,121 @@
+#include "core/planning/product.h"
+
+#include <limits>
+#include <string>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/strings/str_cat.h"
+
+namespace opportune::planning {
+namespace {
+
+constexpr uint32_t kUnknown = std::numeric_limits<uint32_t>::max();
+
+// Maps model labels to automaton labels by proposition name.
+absl::StatusOr<std::vector<int>> PropositionMap(const mdp::Mdp& model,
+                                                const std::vector<std::string>& props) {
+  std::vector<int> model_bit;
+  for (const std::string& p : props) {
+    const int i = model.proposition_index(p);
+    if (i < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("the specification uses proposition `", p,
+                       "`, which the model does not declare"));
+    }
+    model_bit.push_back(i);
+  }
+  return model_bit;
+}
+
+template <typename Step>
+absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& model_bit,
+                              uint32_t initial, Step step,
+                              const ProductOptions& options) {
+  // Distinct model labels get dense ids; table[label_id][q] caches the automaton step.
+  absl::flat_hash_map<mdp::Label, uint32_t> label_ids;
+  std::vector<uint64_t> automaton_label;  // per label id
+  std::vector<uint32_t> label_of_state(model.num_states());
+  for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
+    auto [it, inserted] =
+        label_ids.try_emplace(model.label(s), static_cast<uint32_t>(label_ids.size()));
+    if (inserted) {
+      uint64_t l = 0;
+      for (size_t i = 0; i < model_bit.size(); ++i) {
+        if (((model.label(s) >> model_bit[i]) & 1) != 0) l |= uint64_t{1} << i;
+      }
+      automaton_label.push_back(l);
+    }
+    label_of_state[s] = it->second;
+  }
+  std::vector<std::vector<uint32_t>> table(label_ids.size());
+  auto next = [&](uint32_t q, mdp::StateIndex s) {
+    std::vector<uint32_t>& column = table[label_of_state[s]];
+    if (column.size() <= q) column.resize(q + 1, kUnknown);
+    uint32_t& slot = column[q];
+    if (slot == kUnknown) slot = step(q, automaton_label[label_of_state[s]]);
+    return slot;
+  };
+
+  Product p;
+  absl::flat_hash_map<uint64_t, mdp::StateIndex> index;
+  auto intern = [&](mdp::StateIndex s, uint32_t q) {
+    auto [it, inserted] = index.try_emplace(
+        (uint64_t{s} << 32) | q, static_cast<mdp::StateIndex>(p.model_state.size()));
+    if (inserted) {
+      p.model_state.push_back(s);
+      p.automaton_state.push_back(q);
+    }
+    return it->second;
+  };
+  mdp::MdpBuilder::Options builder_options;
+  builder_options.allow_duplicate_actions = true;  // the model was validated already
+  mdp::MdpBuilder builder(model.propositions(), builder_options);
+  std::vector<mdp::StateIndex> initial_states;
+  for (mdp::StateIndex s0 : model.initial_states()) {
+    initial_states.push_back(intern(s0, next(initial, s0)));
+  }
+  for (size_t i = 0; i < p.model_state.size(); ++i) {
+    if (p.model_state.size() > options.max_states) {
+      return absl::ResourceExhaustedError(
+          absl::StrCat("the product has more than ", options.max_states, " states"));
+    }
+    const mdp::StateIndex s = p.model_state[i];
+    const uint32_t q = p.automaton_state[i];
+    builder.AddState(model.label(s));
+    for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
+      builder.AddChoice(model.action(c));
+      for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
+        const mdp::StateIndex target = model.successor(t);
+        builder.AddTransition(intern(target, next(q, target)), model.probability(t));
+      }
+    }
+  }
+  for (mdp::StateIndex s : initial_states) builder.AddInitialState(s);
+  absl::StatusOr<mdp::Mdp> m = std::move(builder).Build();
+  if (!m.ok()) return m.status();
+  p.mdp = *std::move(m);
+  return p;
+}
+
+}  // namespace
+
+absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model, const automata::Dfa& dfa,
+                                     const ProductOptions& options) {
+  absl::StatusOr<std::vector<int>> map = PropositionMap(model, dfa.propositions());
+  if (!map.ok()) return map.status();
+  return Build(
+      model, *map, dfa.initial(),
+      [&](uint32_t q, uint64_t label) { return dfa.Successor(q, label); }, options);
+}
+
+absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model,
+                                     const preferences::PreferenceAutomaton& automaton,
+                                     const ProductOptions& options) {
+  absl::StatusOr<std::vector<int>> map = PropositionMap(model, automaton.propositions());
+  if (!map.ok()) return map.status();
+  return Build(
+      model, *map, preferences::PreferenceAutomaton::initial(),
+      [&](uint32_t q, uint64_t label) { return automaton.Step(q, label); }, options);
+}
+
+}  // namespace opportune::planning

@@ -1,0 +1,176 @@
+// The product against its definition: random small MDPs and random formulas; every
+// product state, choice and transition is checked against the model and the DFA's own
+// transition function, and the product holds exactly the reachable pairs.
+#include "core/planning/product.h"
+
+#include <algorithm>
+#include <bit>
+#include <deque>
+#include <random>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "core/automata/translate.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/support/lasso.h"
+#include "tests/support/random_formula.h"
+
+namespace opportune::planning {
+namespace {
+
+mdp::Mdp RandomLabeledMdp(std::mt19937_64& rng) {
+  auto pick = [&](int lo, int hi) {
+    return std::uniform_int_distribution<int>(lo, hi)(rng);
+  };
+  const int n = pick(1, 25);
+  mdp::MdpBuilder b({"a", "b", "c", "unused"});
+  for (int s = 0; s < n; ++s) {
+    b.AddState(static_cast<mdp::Label>(pick(0, 15)));
+    const int choices = pick(1, 3);
+    for (int c = 0; c < choices; ++c) {
+      b.AddChoice(absl::StrCat("act", c));
+      const int k = std::min(pick(1, 3), n);  // distinct successors: at most n
+      std::set<int> targets;
+      while (static_cast<int>(targets.size()) < k) targets.insert(pick(0, n - 1));
+      for (int t : targets) b.AddTransition(t, 1.0 / k);
+    }
+  }
+  b.AddInitialState(0);
+  if (n > 1 && pick(0, 1) == 0) b.AddInitialState(n - 1);
+  return *std::move(b).Build();
+}
+
+automata::Label DfaLabel(const automata::Dfa& dfa, const mdp::Mdp& m, mdp::StateIndex s) {
+  std::vector<std::string> props;
+  for (size_t i = 0; i < m.propositions().size(); ++i) {
+    if (((m.label(s) >> i) & 1) != 0) props.push_back(m.propositions()[i]);
+  }
+  return dfa.LabelOf(props);
+}
+
+TEST(Product, MatchesTheDefinitionOnRandomModelsAndFormulas) {
+  std::mt19937_64 rng(77);
+  size_t total_states = 0;
+  for (int i = 0; i < 1500; ++i) {
+    const mdp::Mdp m = RandomLabeledMdp(rng);
+    const std::string formula =
+        testing::Print(testing::RandomScLtl(rng, 3, 8), {"a", "b", "c"}, 1);
+    absl::StatusOr<automata::Dfa> dfa = automata::TranslateScLtl(formula);
+    ASSERT_TRUE(dfa.ok());
+    absl::StatusOr<Product> p = BuildProduct(m, *dfa);
+    ASSERT_TRUE(p.ok()) << p.status();
+    const mdp::Mdp& pm = p->mdp;
+    // Pairs are distinct.
+    std::set<std::pair<mdp::StateIndex, uint32_t>> pairs;
+    for (mdp::StateIndex x = 0; x < pm.num_states(); ++x) {
+      ASSERT_TRUE(pairs.emplace(p->model_state[x], p->automaton_state[x]).second);
+    }
+    // Initial states: (s0, delta(q0, L(s0))).
+    ASSERT_EQ(pm.initial_states().size(), m.initial_states().size());
+    for (size_t k = 0; k < m.initial_states().size(); ++k) {
+      const mdp::StateIndex s0 = m.initial_states()[k];
+      const mdp::StateIndex x0 = pm.initial_states()[k];
+      EXPECT_EQ(p->model_state[x0], s0);
+      EXPECT_EQ(p->automaton_state[x0],
+                dfa->Successor(dfa->initial(), DfaLabel(*dfa, m, s0)));
+    }
+    // Every product choice mirrors the model's, each transition moves the DFA on the
+    // successor's label.
+    for (mdp::StateIndex x = 0; x < pm.num_states(); ++x) {
+      const mdp::StateIndex s = p->model_state[x];
+      ASSERT_EQ(pm.choice_end(x) - pm.choice_begin(x),
+                m.choice_end(s) - m.choice_begin(s));
+      EXPECT_EQ(pm.label(x), m.label(s));
+      for (uint32_t k = 0; k < m.choice_end(s) - m.choice_begin(s); ++k) {
+        const mdp::ChoiceIndex pc = pm.choice_begin(x) + k;
+        const mdp::ChoiceIndex mc = m.choice_begin(s) + k;
+        EXPECT_EQ(pm.action(pc), m.action(mc));
+        ASSERT_EQ(pm.transition_end(pc) - pm.transition_begin(pc),
+                  m.transition_end(mc) - m.transition_begin(mc));
+        for (size_t j = 0; j < m.transition_end(mc) - m.transition_begin(mc); ++j) {
+          const size_t pt = pm.transition_begin(pc) + j;
+          const size_t mt = m.transition_begin(mc) + j;
+          const mdp::StateIndex y = pm.successor(pt);
+          EXPECT_EQ(pm.probability(pt), m.probability(mt));
+          EXPECT_EQ(p->model_state[y], m.successor(mt));
+          EXPECT_EQ(
+              p->automaton_state[y],
+              dfa->Successor(p->automaton_state[x], DfaLabel(*dfa, m, m.successor(mt))));
+        }
+      }
+    }
+    // Exactly the reachable pairs: an independent search over (s, q) finds as many.
+    std::set<std::pair<mdp::StateIndex, uint32_t>> seen;
+    std::deque<std::pair<mdp::StateIndex, uint32_t>> queue;
+    for (mdp::StateIndex s0 : m.initial_states()) {
+      auto start =
+          std::make_pair(s0, dfa->Successor(dfa->initial(), DfaLabel(*dfa, m, s0)));
+      if (seen.insert(start).second) queue.push_back(start);
+    }
+    while (!queue.empty()) {
+      const auto [s, q] = queue.front();
+      queue.pop_front();
+      for (size_t t = m.transition_begin(m.choice_begin(s));
+           t < m.transition_end(m.choice_end(s) - 1); ++t) {
+        const auto next = std::make_pair(
+            m.successor(t), dfa->Successor(q, DfaLabel(*dfa, m, m.successor(t))));
+        if (seen.insert(next).second) queue.push_back(next);
+      }
+    }
+    EXPECT_EQ(seen, pairs);
+    total_states += pm.num_states();
+  }
+  EXPECT_GT(total_states, 15000u);
+}
+
+TEST(Product, UndeclaredPropositionsAreAnError) {
+  mdp::MdpBuilder b({"a"});
+  b.AddState(1);
+  b.AddChoice("stay");
+  b.AddTransition(0, 1);
+  b.AddInitialState(0);
+  const mdp::Mdp m = *std::move(b).Build();
+  absl::StatusOr<Product> p = BuildProduct(m, *automata::TranslateScLtl("F a & F typo"));
+  ASSERT_FALSE(p.ok());
+  EXPECT_THAT(std::string(p.status().message()), ::testing::HasSubstr("`typo`"));
+}
+
+TEST(Product, WithAPreferenceAutomatonTracksNodes) {
+  // A line a <- 0 -> b where the robot picks a side; PO1-like preferences.
+  mdp::MdpBuilder b({"a", "b", "e"});
+  b.AddState(0);
+  b.AddChoice("left");
+  b.AddTransition(1, 1);
+  b.AddChoice("right");
+  b.AddTransition(2, 1);
+  b.AddState(1);  // a
+  b.AddChoice("stay");
+  b.AddTransition(1, 1);
+  b.AddState(2);  // b
+  b.AddChoice("stay");
+  b.AddTransition(2, 1);
+  b.SetLabel(1, 1);
+  b.SetLabel(2, 2);
+  b.AddInitialState(0);
+  const mdp::Mdp m = *std::move(b).Build();
+  auto spec = preferences::ParseSpecification(
+      "outcome A = F a\noutcome B = F b\noutcome E = F e\nB > A\nE > A\n");
+  auto order = preferences::BuildPreferenceOrder(*spec);
+  auto automaton = preferences::PreferenceAutomaton::Build(
+      std::make_shared<const preferences::PreferenceOrder>(*order));
+  absl::StatusOr<Product> p = BuildProduct(m, **automaton);
+  ASSERT_TRUE(p.ok()) << p.status();
+  EXPECT_EQ(p->mdp.num_states(), 3u);
+  std::set<std::string> nodes;
+  for (mdp::StateIndex x = 0; x < p->mdp.num_states(); ++x) {
+    const auto node = (*automaton)->node((*automaton)->NodeOf(p->automaton_state[x]));
+    nodes.insert(node.IsBottom()
+                     ? "bottom"
+                     : (*automaton)->order().outcome(std::countr_zero(node.mp)).Label());
+  }
+  EXPECT_EQ(nodes, (std::set<std::string>{"bottom", "A", "B"}));
+}
+
+}  // namespace
+}  // namespace opportune::planning
