@@ -55,3 +55,16 @@ expect_run(pref_json 0 "\"states_before_minimization\": 8" ${OPPORTUNE} pref "${
 file(WRITE "${dir}/cycle.pref" "outcome a = F a\noutcome b = F b\na > b\nb > a\n")
 expect_run(pref_cycle 2 "cycle.pref:3:3: error: strict preference has a cycle" ${OPPORTUNE} pref "${dir}/cycle.pref")
 expect_run(pref_missing 2 "cannot open" ${OPPORTUNE} pref "${dir}/nothing.pref")
+
+# opportune reach
+file(WRITE "${dir}/m.tra" "3 4 6\n0 0 1 0.5 go\n0 0 2 0.5 go\n0 1 0 1 wait\n1 0 1 1\n2 0 0 0.25 back\n2 0 2 0.75 back\n")
+file(WRITE "${dir}/m.lab" "0=\"init\" 1=\"goal\"\n0: 0\n1: 1\n")
+expect_run(reach_as 0 "Pmax = 1 for goal: 3 states (1 of 1 initial)" ${OPPORTUNE} reach --tra "${dir}/m.tra" --lab "${dir}/m.lab" --target goal --states "${dir}/m.states")
+file(READ "${dir}/m.states" states)
+if(NOT states STREQUAL "0\n1\n2\n")
+  message(SEND_ERROR "reach --states wrote '${states}'")
+endif()
+expect_run(reach_positive 0 "Pmax > 0 for goal: 3 states" ${OPPORTUNE} reach --tra "${dir}/m.tra" --lab "${dir}/m.lab" --target goal --positive)
+expect_run(reach_unknown_label 2 "no label `nope`" ${OPPORTUNE} reach --tra "${dir}/m.tra" --lab "${dir}/m.lab" --target nope)
+file(WRITE "${dir}/bad.tra" "3 4 6\n0 0 1 1.5\n")
+expect_run(reach_bad_model 2 "bad.tra:2: probability 1.5 is not in (0, 1]" ${OPPORTUNE} reach --tra "${dir}/bad.tra" --lab "${dir}/m.lab" --target goal)

@@ -12,8 +12,12 @@
 
 #include "CLI/CLI.hpp"
 #include "absl/status/status.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "core/automata/dfa_export.h"
 #include "core/automata/translate.h"
+#include "core/mdp/prism_explicit.h"
+#include "core/planning/qualitative.h"
 #include "core/preferences/preference_automaton.h"
 #include "core/preferences/preference_export.h"
 
@@ -140,6 +144,77 @@ int RunPref(const PrefArgs& args) {
   return 0;
 }
 
+struct ReachArgs {
+  std::string tra;
+  std::string lab;
+  std::string target;
+  std::string avoid;
+  bool positive = false;
+  std::string states_file;
+};
+
+int RunReach(const ReachArgs& args) {
+  namespace planning = opportune::planning;
+  auto fail = [](const absl::Status& s) {
+    std::cerr << "opportune reach: " << s.message() << "\n";
+    return kExitInputError;
+  };
+  absl::Time t = absl::Now();
+  auto phase = [&t](const char* name) {
+    const absl::Time now = absl::Now();
+    std::cout << "  " << name << ": " << absl::ToDoubleMilliseconds(now - t) << " ms\n";
+    t = now;
+  };
+  std::cout << "phases:\n";
+  absl::StatusOr<opportune::mdp::Mdp> m =
+      opportune::mdp::ReadPrismExplicit(args.tra, args.lab);
+  if (!m.ok()) return fail(m.status());
+  phase("load");
+  auto label_set = [&](const std::string& name) -> absl::StatusOr<opportune::Bitset> {
+    const int p = m->proposition_index(name);
+    if (p < 0) {
+      return absl::InvalidArgumentError("the model has no label `" + name + "`");
+    }
+    opportune::Bitset set(m->num_states());
+    for (opportune::mdp::StateIndex s = 0; s < m->num_states(); ++s) {
+      if (((m->label(s) >> p) & 1) != 0) set.Set(s);
+    }
+    return set;
+  };
+  absl::StatusOr<opportune::Bitset> target = label_set(args.target);
+  if (!target.ok()) return fail(target.status());
+  absl::StatusOr<opportune::Bitset> avoid =
+      args.avoid.empty() ? opportune::Bitset(m->num_states()) : label_set(args.avoid);
+  if (!avoid.ok()) return fail(avoid.status());
+  const planning::Predecessors pred(*m);
+  phase("predecessors");
+  const planning::ReachabilityQuery q{&*target, args.avoid.empty() ? nullptr : &*avoid,
+                                      nullptr};
+  const planning::ReachabilityResult r = args.positive
+                                             ? planning::PositiveRegion(*m, pred, q)
+                                             : planning::AlmostSureRegion(*m, pred, q);
+  phase(args.positive ? "positive region" : "almost-sure region");
+  size_t initial_in = 0;
+  for (opportune::mdp::StateIndex s : m->initial_states())
+    initial_in += r.region.Test(s) ? 1 : 0;
+  std::cout << "model: " << m->num_states() << " states, " << m->num_choices()
+            << " choices, " << m->num_transitions() << " transitions\n"
+            << (args.positive ? "Pmax > 0" : "Pmax = 1") << " for "
+            << (args.avoid.empty() ? "" : "!" + args.avoid + " U ") << args.target << ": "
+            << r.region.Count() << " states (" << initial_in << " of "
+            << m->initial_states().size() << " initial)";
+  if (!args.positive) std::cout << ", " << r.rounds << " rounds";
+  std::cout << "\n";
+  if (!args.states_file.empty()) {
+    std::string out;
+    for (opportune::mdp::StateIndex s = 0; s < m->num_states(); ++s) {
+      if (r.region.Test(s)) out += std::to_string(s) + "\n";
+    }
+    if (absl::Status s = WriteAll(args.states_file, out); !s.ok()) return fail(s);
+  }
+  return 0;
+}
+
 int Main(int argc, char** argv) {
   CLI::App app{
       "opportune: opportunistic planning for robot fleets with preferences over\n"
@@ -213,6 +288,31 @@ int Main(int argc, char** argv) {
   pref->add_option("--svg", pref_args.svg,
                    "Also render the preference graph to this SVG file (needs Graphviz)");
 
+  ReachArgs reach_args;
+  CLI::App* reach = app.add_subcommand(
+      "reach",
+      "Qualitative reachability on a model exported by PRISM (-exportmodel: .tra and\n"
+      ".lab, optionally .xz-compressed): the almost-sure region (Pmax = 1, default) or\n"
+      "the positive region (Pmax > 0) of reaching a labeled target, optionally avoiding "
+      "a\n"
+      "labeled set (!avoid U target).");
+  reach->footer(
+      "Example:\n"
+      "  opportune reach --tra csma.tra.xz --lab csma.lab --target target --avoid avoid\n"
+      "Prints the time of each phase and the region's size; --states writes the "
+      "region's\n"
+      "state indices (the model's own numbering, one a line) for comparison with PRISM.");
+  reach->add_option("--tra", reach_args.tra, "Transition file (.tra or .tra.xz)")
+      ->required();
+  reach->add_option("--lab", reach_args.lab, "Label file (.lab or .lab.xz)")->required();
+  reach->add_option("--target", reach_args.target, "Label of the target states")
+      ->required();
+  reach->add_option("--avoid", reach_args.avoid, "Label of states to avoid (optional)");
+  reach->add_flag("--positive", reach_args.positive,
+                  "Positive region instead of almost-sure");
+  reach->add_option("--states", reach_args.states_file,
+                    "Write the region's states to FILE");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -220,6 +320,7 @@ int Main(int argc, char** argv) {
   }
   if (dfa->parsed()) return RunDfa(dfa_args);
   if (pref->parsed()) return RunPref(pref_args);
+  if (reach->parsed()) return RunReach(reach_args);
   return 0;
 }
 
