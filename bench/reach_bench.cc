@@ -27,7 +27,8 @@ double Best(F f) {
 
 // One plain backward BFS from the target over all choices: the cost floor of any
 // graph-based qualitative algorithm.
-size_t BackwardPass(const mdp::Mdp& m, const planning::Predecessors& pred, const Bitset& target) {
+size_t BackwardPass(const mdp::Mdp& m, const planning::Predecessors& pred,
+                    const Bitset& target) {
   Bitset seen(m.num_states());
   std::vector<mdp::StateIndex> queue;
   for (mdp::StateIndex s = 0; s < m.num_states(); ++s) {
@@ -54,8 +55,9 @@ size_t BackwardPass(const mdp::Mdp& m, const planning::Predecessors& pred, const
 int main(int argc, char** argv) {
   using namespace opportune;
   const std::string dir = argc > 1 ? argv[1] : "../shared/benchmarks/qvbs";
-  std::printf("%-5s %10s %11s %8s %8s %9s %9s %9s %7s %7s\n", "model", "states", "transitions",
-              "load_s", "pass_s", "pos_s", "as_s", "as/pass", "rounds", "B/tr");
+  std::printf("%-5s %10s %11s %8s %8s %9s %9s %9s %7s %7s\n", "model", "states",
+              "transitions", "load_s", "pass_s", "pos_s", "as_s", "as/pass", "rounds",
+              "B/tr");
   for (const char* name : {"zc", "pz", "csma", "cons"}) {
     const std::string base = dir + "/" + name;
     absl::StatusOr<mdp::Mdp> m = absl::UnknownError("");
@@ -76,18 +78,20 @@ int main(int argc, char** argv) {
       if (avoid_p >= 0 && ((m->label(s) >> avoid_p) & 1)) avoid.Set(s);
     }
     const planning::Predecessors pred(*m);
-    const planning::ReachabilityQuery q{&target, avoid_p >= 0 ? &avoid : nullptr, nullptr};
+    const planning::ReachabilityQuery q{&target, avoid_p >= 0 ? &avoid : nullptr,
+                                        nullptr};
     size_t rounds = 0;
     const double pass = Best([&] { BackwardPass(*m, pred, target); });
     const double pos = Best([&] { planning::PositiveRegion(*m, pred, q); });
-    const double as = Best([&] { rounds = planning::AlmostSureRegion(*m, pred, q).rounds; });
+    const double as =
+        Best([&] { rounds = planning::AlmostSureRegion(*m, pred, q).rounds; });
     // Model bytes: CSR arrays (successor 4 + probability 8 per transition, 4 + 4 + 4 per
     // choice, 4 + 8 per state) plus predecessor lists (4 per transition, 4 per state).
-    const double bytes = 16.0 * m->num_transitions() + 12.0 * m->num_choices() +
-                         16.0 * m->num_states();
+    const double bytes =
+        16.0 * m->num_transitions() + 12.0 * m->num_choices() + 16.0 * m->num_states();
     std::printf("%-5s %10zu %11zu %8.2f %8.4f %9.4f %9.4f %9.2f %7zu %7.1f\n", name,
-                m->num_states(), m->num_transitions(), load, pass, pos, as, as / pass, rounds,
-                bytes / m->num_transitions());
+                m->num_states(), m->num_transitions(), load, pass, pos, as, as / pass,
+                rounds, bytes / m->num_transitions());
   }
   return 0;
 }
