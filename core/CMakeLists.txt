@@ -21,6 +21,7 @@ add_library(opportune_core
   mdp/mdp.cc
   mdp/line_reader.cc
   mdp/prism_explicit.cc
+  mdp/json_format.cc
   planning/qualitative.cc
   planning/product.cc
 )
