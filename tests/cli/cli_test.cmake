@@ -68,3 +68,12 @@ expect_run(reach_positive 0 "Pmax > 0 for goal: 3 states" ${OPPORTUNE} reach --t
 expect_run(reach_unknown_label 2 "no label `nope`" ${OPPORTUNE} reach --tra "${dir}/m.tra" --lab "${dir}/m.lab" --target nope)
 file(WRITE "${dir}/bad.tra" "3 4 6\n0 0 1 1.5\n")
 expect_run(reach_bad_model 2 "bad.tra:2: probability 1.5 is not in (0, 1]" ${OPPORTUNE} reach --tra "${dir}/bad.tra" --lab "${dir}/m.lab" --target goal)
+
+# opportune mdp
+expect_run(mdp_summary 0 "transitions:  6" ${OPPORTUNE} mdp "${dir}/m.tra" --lab "${dir}/m.lab")
+expect_run(mdp_convert 0 "" ${OPPORTUNE} mdp "${dir}/m.tra" --lab "${dir}/m.lab" --to json -o "${dir}/m.json")
+expect_run(mdp_json 0 "choices:      4" ${OPPORTUNE} mdp "${dir}/m.json")
+expect_run(reach_json 0 "Pmax = 1 for goal: 3 states" ${OPPORTUNE} reach --model "${dir}/m.json" --target goal)
+expect_run(mdp_needs_lab 2 "needs --lab" ${OPPORTUNE} mdp "${dir}/m.tra")
+file(WRITE "${dir}/bad.json" "{\"initial\": [0], \"states\": [{\"choices\": []}]}")
+expect_run(mdp_bad_json 2 "state 0 has no choice" ${OPPORTUNE} mdp "${dir}/bad.json")

@@ -12,10 +12,12 @@
 
 #include "CLI/CLI.hpp"
 #include "absl/status/status.h"
+#include "absl/strings/match.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/automata/dfa_export.h"
 #include "core/automata/translate.h"
+#include "core/mdp/json_format.h"
 #include "core/mdp/prism_explicit.h"
 #include "core/planning/qualitative.h"
 #include "core/preferences/preference_automaton.h"
@@ -144,6 +146,58 @@ int RunPref(const PrefArgs& args) {
   return 0;
 }
 
+// A model from a JSON file, or a PRISM export (.tra[.xz] with its .lab[.xz]).
+absl::StatusOr<opportune::mdp::Mdp> LoadModel(const std::string& path,
+                                              const std::string& lab) {
+  if (absl::EndsWith(path, ".json") || path == "-") {
+    std::string text;
+    if (absl::Status s = ReadAll(path, text); !s.ok()) return s;
+    return opportune::mdp::ParseMdpJson(text, path);
+  }
+  if (lab.empty()) {
+    return absl::InvalidArgumentError(
+        "`" + path + "` is not a .json model; a PRISM transition file needs --lab FILE");
+  }
+  return opportune::mdp::ReadPrismExplicit(path, lab);
+}
+
+struct MdpArgs {
+  std::string model;
+  std::string lab;
+  std::string to;
+  std::string output;
+};
+
+int RunMdp(const MdpArgs& args) {
+  absl::StatusOr<opportune::mdp::Mdp> m = LoadModel(args.model, args.lab);
+  if (!m.ok()) {
+    std::cerr << "opportune mdp: " << m.status().message() << "\n";
+    return kExitInputError;
+  }
+  std::string out;
+  if (args.to == "json") {
+    out = opportune::mdp::MdpToJson(*m);
+  } else {
+    out = "states:       " + std::to_string(m->num_states()) +
+          "\nchoices:      " + std::to_string(m->num_choices()) +
+          "\ntransitions:  " + std::to_string(m->num_transitions()) +
+          "\ninitial:      " + std::to_string(m->initial_states().size()) +
+          " state(s)\npropositions:\n";
+    for (size_t p = 0; p < m->propositions().size(); ++p) {
+      size_t count = 0;
+      for (opportune::mdp::StateIndex s = 0; s < m->num_states(); ++s) {
+        count += ((m->label(s) >> p) & 1) != 0 ? 1 : 0;
+      }
+      out += "  " + m->propositions()[p] + ": " + std::to_string(count) + " states\n";
+    }
+  }
+  if (absl::Status s = WriteAll(args.output, out); !s.ok()) {
+    std::cerr << "opportune mdp: " << s.message() << "\n";
+    return kExitInputError;
+  }
+  return 0;
+}
+
 struct ReachArgs {
   std::string tra;
   std::string lab;
@@ -166,8 +220,7 @@ int RunReach(const ReachArgs& args) {
     t = now;
   };
   std::cout << "phases:\n";
-  absl::StatusOr<opportune::mdp::Mdp> m =
-      opportune::mdp::ReadPrismExplicit(args.tra, args.lab);
+  absl::StatusOr<opportune::mdp::Mdp> m = LoadModel(args.tra, args.lab);
   if (!m.ok()) return fail(m.status());
   phase("load");
   auto label_set = [&](const std::string& name) -> absl::StatusOr<opportune::Bitset> {
@@ -288,6 +341,23 @@ int Main(int argc, char** argv) {
   pref->add_option("--svg", pref_args.svg,
                    "Also render the preference graph to this SVG file (needs Graphviz)");
 
+  MdpArgs mdp_args;
+  CLI::App* mdp_cmd = app.add_subcommand(
+      "mdp",
+      "Read a labeled MDP (JSON, or PRISM's explicit export), validate it, print a\n"
+      "summary or convert it.");
+  mdp_cmd->footer(
+      "Examples:\n"
+      "  opportune mdp model.json\n"
+      "  opportune mdp zc.tra.xz --lab zc.lab --to json -o zc.json\n"
+      "The JSON format is described in docs/formats.md.");
+  mdp_cmd->add_option("model", mdp_args.model, "A .json model or a PRISM .tra[.xz] file")
+      ->required();
+  mdp_cmd->add_option("--lab", mdp_args.lab, "PRISM label file for a .tra model");
+  mdp_cmd->add_option("--to", mdp_args.to, "Convert: json")
+      ->check(CLI::IsMember({"json"}));
+  mdp_cmd->add_option("-o,--output", mdp_args.output, "Write to FILE instead of stdout");
+
   ReachArgs reach_args;
   CLI::App* reach = app.add_subcommand(
       "reach",
@@ -302,9 +372,11 @@ int Main(int argc, char** argv) {
       "Prints the time of each phase and the region's size; --states writes the "
       "region's\n"
       "state indices (the model's own numbering, one a line) for comparison with PRISM.");
-  reach->add_option("--tra", reach_args.tra, "Transition file (.tra or .tra.xz)")
+  reach
+      ->add_option("--tra,--model", reach_args.tra,
+                   "The model: a .json model, or PRISM's .tra (.tra.xz) with --lab")
       ->required();
-  reach->add_option("--lab", reach_args.lab, "Label file (.lab or .lab.xz)")->required();
+  reach->add_option("--lab", reach_args.lab, "PRISM label file (.lab or .lab.xz)");
   reach->add_option("--target", reach_args.target, "Label of the target states")
       ->required();
   reach->add_option("--avoid", reach_args.avoid, "Label of states to avoid (optional)");
@@ -321,6 +393,7 @@ int Main(int argc, char** argv) {
   if (dfa->parsed()) return RunDfa(dfa_args);
   if (pref->parsed()) return RunPref(pref_args);
   if (reach->parsed()) return RunReach(reach_args);
+  if (mdp_cmd->parsed()) return RunMdp(mdp_args);
   return 0;
 }
 
