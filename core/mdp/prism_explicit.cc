@@ -1,5 +1,6 @@
 #include "core/mdp/prism_explicit.h"
 
+#include <array>
 #include <charconv>
 #include <vector>
 
@@ -43,7 +44,7 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
   absl::string_view line;
   absl::StatusOr<bool> more = NextContent(r, line);
   if (!more.ok()) return more.status();
-  if (!*more) return At(r, "empty label file: expected `0=\"init\" 1=\"...\"`");
+  if (!*more) return At(r, R"(empty label file: expected `0="init" 1="..."`)");
   // 0="init" 1="deadlock" ...
   for (absl::string_view item : absl::StrSplit(line, ' ', absl::SkipEmpty())) {
     const size_t eq = item.find('=');
@@ -93,7 +94,7 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab) {
   if (!*more)
     return At(tra, "empty transition file: expected `states choices transitions`");
   std::vector<absl::string_view> header = absl::StrSplit(line, ' ', absl::SkipEmpty());
-  size_t counts[3];
+  std::array<size_t, 3> counts{};
   if (header.size() != 3 || !ParseNumber(header[0], counts[0]) ||
       !ParseNumber(header[1], counts[1]) || !ParseNumber(header[2], counts[2])) {
     return At(tra, absl::StrCat("expected `states choices transitions` but found `", line,

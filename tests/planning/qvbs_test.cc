@@ -24,7 +24,9 @@ TEST_P(Qvbs, RegionsHaveThePrismSizes) {
   const std::string base =
       std::string(OPPORTUNE_SHARED_DIR) + "/benchmarks/qvbs/" + ref.name;
   absl::StatusOr<mdp::Mdp> m = mdp::ReadPrismExplicit(base + ".tra.xz", base + ".lab");
-  ASSERT_TRUE(m.ok()) << m.status();
+  // The models live in the shared folder beside the checkout (as CI lays it out).
+  ASSERT_TRUE(m.ok()) << m.status() << " (expected the QVBS models in "
+                      << OPPORTUNE_SHARED_DIR << "/benchmarks/qvbs)";
   EXPECT_EQ(m->num_states(), ref.states);
   EXPECT_EQ(m->num_choices(), ref.choices);
   EXPECT_EQ(m->num_transitions(), ref.transitions);
