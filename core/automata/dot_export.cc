@@ -3,24 +3,13 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/automata/dfa_export.h"
+#include "core/util/escape.h"
 
 namespace opportune::automata {
-namespace {
-
-std::string DotEscaped(absl::string_view s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out;
-}
-
-}  // namespace
-
 std::string ToDot(const Dfa& dfa) {
   std::string out = "digraph dfa {\n  rankdir=LR;\n";
-  absl::StrAppend(&out, "  label=\"", DotEscaped(dfa.formula()), "\";\n  labelloc=t;\n");
+  absl::StrAppend(&out, "  label=\"", EscapeQuotes(dfa.formula()),
+                  "\";\n  labelloc=t;\n");
   out += "  node [shape=circle];\n  start [shape=point];\n";
   for (StateId q = 0; q < static_cast<StateId>(dfa.num_states()); ++q) {
     absl::StrAppend(&out, "  ", q,
@@ -30,7 +19,7 @@ std::string ToDot(const Dfa& dfa) {
   for (StateId q = 0; q < static_cast<StateId>(dfa.num_states()); ++q) {
     for (const DfaEdge& e : dfa.Edges(q)) {
       absl::StrAppend(&out, "  ", q, " -> ", e.target, " [label=\"",
-                      DotEscaped(dfa.GuardText(e)), "\"];\n");
+                      EscapeQuotes(dfa.GuardText(e)), "\"];\n");
     }
   }
   out += "}\n";

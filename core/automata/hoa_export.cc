@@ -2,18 +2,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/automata/dfa_export.h"
+#include "core/util/escape.h"
 
 namespace opportune::automata {
 namespace {
 
 std::string Quoted(absl::string_view s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  out += '"';
-  return out;
+  return absl::StrCat("\"", EscapeQuotes(s), "\"");
 }
 
 // HOA label syntax: proposition numbers, `!`, `&`, `|`, `t`.

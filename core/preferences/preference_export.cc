@@ -6,19 +6,11 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/automata/bdd.h"
+#include "core/util/escape.h"
 #include "nlohmann/json.hpp"
 
 namespace opportune::preferences {
 namespace {
-
-std::string Escaped(absl::string_view s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out;
-}
 
 // Per state: target -> guard text (an irredundant cover of the letters leading there).
 std::vector<std::map<StateId, std::string>> GroupedEdges(
@@ -85,7 +77,7 @@ std::string PreferenceGraphDot(const PreferenceAutomaton& a) {
       "  label=\"preference graph: an edge points to the better node\";\n  labelloc=t;\n";
   for (int n = 0; n < a.num_nodes(); ++n) {
     absl::StrAppend(&out, "  n", n, " [label=\"",
-                    Escaped(NodeLabel(a.order(), a.node(n))), "\"];\n");
+                    EscapeQuotes(NodeLabel(a.order(), a.node(n))), "\"];\n");
   }
   for (const auto& [worse, better] : a.GraphEdges()) {
     absl::StrAppend(&out, "  n", worse, " -> n", better, ";\n");
@@ -100,14 +92,15 @@ std::string PreferenceDfaDot(const PreferenceAutomaton& a,
       "digraph preference_dfa {\n  rankdir=LR;\n  node [shape=box, style=rounded];\n"
       "  start [shape=point];\n";
   for (int q = 0; q < dfa.num_states; ++q) {
-    absl::StrAppend(&out, "  ", q, " [label=\"", q, "\\n", Escaped(StateLabel(a, dfa, q)),
-                    "\"", dfa.satisfied[q] != 0 ? ", peripheries=2" : "", "];\n");
+    absl::StrAppend(&out, "  ", q, " [label=\"", q, "\\n",
+                    EscapeQuotes(StateLabel(a, dfa, q)), "\"",
+                    dfa.satisfied[q] != 0 ? ", peripheries=2" : "", "];\n");
   }
   absl::StrAppend(&out, "  start -> ", dfa.initial, ";\n");
   const auto edges = GroupedEdges(a, dfa);
   for (int q = 0; q < dfa.num_states; ++q) {
     for (const auto& [target, guard] : edges[q]) {
-      absl::StrAppend(&out, "  ", q, " -> ", target, " [label=\"", Escaped(guard),
+      absl::StrAppend(&out, "  ", q, " -> ", target, " [label=\"", EscapeQuotes(guard),
                       "\"];\n");
     }
   }

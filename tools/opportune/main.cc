@@ -34,6 +34,12 @@ struct DfaArgs {
   std::string output;
 };
 
+// Prints "opportune COMMAND: message" and returns the input-error exit status.
+int Fail(absl::string_view command, const absl::Status& s) {
+  std::cerr << "opportune " << command << ": " << s.message() << "\n";
+  return kExitInputError;
+}
+
 absl::Status ReadAll(const std::string& path, std::string& out) {
   if (path == "-") {
     out.assign(std::istreambuf_iterator<char>(std::cin),
@@ -63,15 +69,13 @@ int RunDfa(const DfaArgs& args) {
   std::string text = args.formula;
   if (!args.file.empty()) {
     if (absl::Status s = ReadAll(args.file, text); !s.ok()) {
-      std::cerr << "opportune dfa: " << s.message() << "\n";
-      return kExitInputError;
+      return Fail("dfa", s);
     }
   }
   absl::StatusOr<opportune::automata::Dfa> dfa =
       opportune::automata::TranslateScLtl(text);
   if (!dfa.ok()) {
-    std::cerr << "opportune dfa: " << dfa.status().message() << "\n";
-    return kExitInputError;
+    return Fail("dfa", dfa.status());
   }
   std::string rendered;
   if (args.format == "hoa") rendered = opportune::automata::ToHoa(*dfa);
@@ -79,8 +83,7 @@ int RunDfa(const DfaArgs& args) {
   if (args.format == "json") rendered = opportune::automata::ToJson(*dfa);
   if (args.format == "summary") rendered = opportune::automata::ToSummary(*dfa);
   if (absl::Status s = WriteAll(args.output, rendered); !s.ok()) {
-    std::cerr << "opportune dfa: " << s.message() << "\n";
-    return kExitInputError;
+    return Fail("dfa", s);
   }
   return 0;
 }
@@ -94,10 +97,7 @@ struct PrefArgs {
 
 int RunPref(const PrefArgs& args) {
   namespace pref = opportune::preferences;
-  auto fail = [](const absl::Status& s) {
-    std::cerr << "opportune pref: " << s.message() << "\n";
-    return kExitInputError;
-  };
+  auto fail = [](const absl::Status& s) { return Fail("pref", s); };
   std::string text;
   if (absl::Status s = ReadAll(args.file, text); !s.ok()) return fail(s);
   absl::StatusOr<pref::Specification> spec = pref::ParseSpecification(text, args.file);
@@ -171,8 +171,7 @@ struct MdpArgs {
 int RunMdp(const MdpArgs& args) {
   absl::StatusOr<opportune::mdp::Mdp> m = LoadModel(args.model, args.lab);
   if (!m.ok()) {
-    std::cerr << "opportune mdp: " << m.status().message() << "\n";
-    return kExitInputError;
+    return Fail("mdp", m.status());
   }
   std::string out;
   if (args.to == "json") {
@@ -192,8 +191,7 @@ int RunMdp(const MdpArgs& args) {
     }
   }
   if (absl::Status s = WriteAll(args.output, out); !s.ok()) {
-    std::cerr << "opportune mdp: " << s.message() << "\n";
-    return kExitInputError;
+    return Fail("mdp", s);
   }
   return 0;
 }
@@ -209,10 +207,7 @@ struct ReachArgs {
 
 int RunReach(const ReachArgs& args) {
   namespace planning = opportune::planning;
-  auto fail = [](const absl::Status& s) {
-    std::cerr << "opportune reach: " << s.message() << "\n";
-    return kExitInputError;
-  };
+  auto fail = [](const absl::Status& s) { return Fail("reach", s); };
   absl::Time t = absl::Now();
   auto phase = [&t](const char* name) {
     const absl::Time now = absl::Now();
