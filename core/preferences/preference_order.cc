@@ -186,18 +186,9 @@ class Builder {
     for (int a = 0; a < k; ++a) {
       if (((closure[a] >> a) & 1) == 0) continue;
       const std::vector<int> cycle = Path(a, a);
-      std::vector<std::string> steps;
-      std::vector<std::string> lines;
-      for (int r : cycle) {
-        steps.push_back(Name(spec_.relations[r].left));
-        lines.push_back(absl::StrCat(spec_.relations[r].position.line));
-      }
-      steps.push_back(Name(spec_.relations[cycle.front()].left));
-      return Error(
-          spec_.relations[cycle.front()].position.offset,
-          absl::StrCat("strict preference has a cycle: ", absl::StrJoin(steps, " > "),
-                       " (lines ", absl::StrJoin(lines, ", "),
-                       "); strict preference must be a partial order"));
+      return Error(spec_.relations[cycle.front()].position.offset,
+                   absl::StrCat("strict preference has a cycle: ", Chain(cycle),
+                                "; strict preference must be a partial order"));
     }
     for (const RelationDecl& rel : spec_.relations) {
       if (rel.relation != Relation::kIncomparable) continue;
@@ -211,20 +202,10 @@ class Builder {
       }
       for (const auto& [x, y] : {std::pair{a, b}, std::pair{b, a}}) {
         if (((closure[x] >> y) & 1) == 0) continue;
-        const std::vector<int> chain = Path(x, y);
-        std::vector<std::string> steps;
-        std::vector<std::string> lines;
-        for (int r : chain) {
-          steps.push_back(Name(spec_.relations[r].left));
-          lines.push_back(absl::StrCat(spec_.relations[r].position.line));
-        }
-        steps.push_back(Name(spec_.relations[chain.back()].right));
-        return Error(
-            rel.position.offset,
-            absl::StrCat(Name(rel.left), " <> ", Name(rel.right), " (line ",
-                         rel.position.line, ") contradicts ", absl::StrJoin(steps, " > "),
-                         " (line", lines.size() > 1 ? "s " : " ",
-                         absl::StrJoin(lines, ", "), "), which makes them comparable"));
+        return Error(rel.position.offset,
+                     absl::StrCat(Name(rel.left), " <> ", Name(rel.right), " (line ",
+                                  rel.position.line, ") contradicts ", Chain(Path(x, y)),
+                                  ", which makes them comparable"));
       }
     }
     return Finish(members, closure);
@@ -235,6 +216,20 @@ class Builder {
     return absl::InvalidArgumentError(absl::StrCat(
         spec_.file, ":",
         logic::SourceErrorMessage(spec_.source, offset, 1, what, nullptr, nullptr)));
+  }
+
+  // "`a` > `b` > `c` (lines 4, 5)" for a chain of strict relations (a cycle ends where
+  // it started).
+  std::string Chain(const std::vector<int>& relations) const {
+    std::vector<std::string> steps;
+    std::vector<std::string> lines;
+    for (int r : relations) {
+      steps.push_back(Name(spec_.relations[r].left));
+      lines.push_back(absl::StrCat(spec_.relations[r].position.line));
+    }
+    steps.push_back(Name(spec_.relations[relations.back()].right));
+    return absl::StrCat(absl::StrJoin(steps, " > "), " (line",
+                        lines.size() > 1 ? "s " : " ", absl::StrJoin(lines, ", "), ")");
   }
 
   std::string Name(int outcome) const {
