@@ -22,6 +22,8 @@ add_library(opportune_core
   mdp/line_reader.cc
   mdp/prism_explicit.cc
   mdp/json_format.cc
+  mdp/gridworld.cc
+  mdp/model_files.cc
   planning/qualitative.cc
   planning/product.cc
 )

@@ -1,5 +1,6 @@
 #include "core/mdp/json_format.h"
 
+#include <cstdint>
 #include <limits>
 
 #include "absl/strings/str_cat.h"
@@ -48,6 +49,21 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name)
   }
   const json& states = doc["states"];
   MdpBuilder builder(props);
+  size_t num_variables = 0;
+  if (doc.contains("variables")) {
+    const json& v = doc["variables"];
+    if (!v.is_array()) return Bad(name, "variables", "expected an array of names");
+    std::vector<std::string> names;
+    for (size_t i = 0; i < v.size(); ++i) {
+      if (!v[i].is_string() || v[i].get<std::string>().empty()) {
+        return Bad(name, absl::StrCat("variables[", i, "]"), "expected a name");
+      }
+      names.push_back(v[i].get<std::string>());
+    }
+    num_variables = names.size();
+    builder.SetVariables(std::move(names));
+  }
+  std::vector<int32_t> values;
   for (size_t s = 0; s < states.size(); ++s) {
     const std::string path = absl::StrCat("states[", s, "]");
     const json& state = states[s];
@@ -73,6 +89,24 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name)
       }
     }
     builder.AddState(label);
+    if (num_variables > 0) {
+      const std::string vpath = path + ".values";
+      if (!state.contains("values") || !state["values"].is_array() ||
+          state["values"].size() != num_variables) {
+        return Bad(name, vpath,
+                   absl::StrCat("expected an array of ", num_variables,
+                                " integers, one per variable"));
+      }
+      values.clear();
+      for (const json& v : state["values"]) {
+        if (!v.is_number_integer() || v.get<int64_t>() < INT32_MIN ||
+            v.get<int64_t>() > INT32_MAX) {
+          return Bad(name, vpath, "expected 32-bit integers");
+        }
+        values.push_back(static_cast<int32_t>(v.get<int64_t>()));
+      }
+      builder.SetValuation(static_cast<StateIndex>(s), values);
+    }
     if (!state.contains("choices") || !state["choices"].is_array()) {
       return Bad(name, path + ".choices", "expected an array of choices");
     }
@@ -148,11 +182,17 @@ std::string MdpToJson(const Mdp& m) {
       }
       choices.push_back({{"action", unique_name(c)}, {"transitions", ts}});
     }
-    states.push_back({{"labels", labels}, {"choices", choices}});
+    json state = {{"labels", labels}, {"choices", choices}};
+    if (!m.variables().empty()) {
+      state["values"] =
+          std::vector<int32_t>(m.valuation(s).begin(), m.valuation(s).end());
+    }
+    states.push_back(std::move(state));
   }
   json doc = {{"propositions", m.propositions()},
               {"initial", m.initial_states()},
               {"states", states}};
+  if (!m.variables().empty()) doc["variables"] = m.variables();
   return doc.dump() + "\n";
 }
 

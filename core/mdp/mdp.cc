@@ -5,12 +5,44 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 
 namespace opportune::mdp {
 
 int Mdp::proposition_index(const std::string& name) const {
   auto it = std::find(propositions_.begin(), propositions_.end(), name);
   return it == propositions_.end() ? -1 : static_cast<int>(it - propositions_.begin());
+}
+
+absl::Span<const int32_t> Mdp::valuation(StateIndex s) const {
+  const size_t k = variables_.size();
+  return absl::MakeConstSpan(values_).subspan(s * k, k);
+}
+
+absl::StatusOr<StateIndex> Mdp::FindState(absl::Span<const int32_t> values) const {
+  if (values.size() != variables_.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("a state of this model has ", variables_.size(), " variables (",
+                     absl::StrJoin(variables_, ", "), "), not ", values.size()));
+  }
+  for (StateIndex s = 0; s < num_states(); ++s) {
+    if (std::equal(values.begin(), values.end(), valuation(s).begin())) return s;
+  }
+  std::string wanted;
+  for (size_t i = 0; i < values.size(); ++i) {
+    absl::StrAppend(&wanted, i == 0 ? "" : ",", variables_[i], "=", values[i]);
+  }
+  return absl::NotFoundError(absl::StrCat("the model has no state (", wanted, ")"));
+}
+
+std::string Mdp::StateName(StateIndex s) const {
+  if (variables_.empty()) return absl::StrCat(s);
+  std::string name = "(";
+  const absl::Span<const int32_t> v = valuation(s);
+  for (size_t i = 0; i < v.size(); ++i) {
+    absl::StrAppend(&name, i == 0 ? "" : ",", variables_[i], "=", v[i]);
+  }
+  return name + ")";
 }
 
 MdpBuilder::MdpBuilder(std::vector<std::string> propositions, Options options)
@@ -54,6 +86,20 @@ void MdpBuilder::AddTransition(StateIndex successor, double probability) {
 void MdpBuilder::AddInitialState(StateIndex s) { m_.initial_.push_back(s); }
 
 void MdpBuilder::SetLabel(StateIndex s, Label label) { m_.label_[s] = label; }
+
+void MdpBuilder::SetVariables(std::vector<std::string> names) {
+  m_.variables_ = std::move(names);
+}
+
+void MdpBuilder::SetValuation(StateIndex s, absl::Span<const int32_t> values) {
+  const size_t k = m_.variables_.size();
+  if (m_.values_.size() < (size_t{s} + 1) * k) {
+    m_.values_.resize((size_t{s} + 1) * k);
+    has_valuation_.resize(size_t{s} + 1);
+  }
+  std::copy_n(values.begin(), std::min(k, values.size()), m_.values_.begin() + s * k);
+  has_valuation_[s] = values.size() == k;
+}
 
 absl::StatusOr<Mdp> MdpBuilder::Build() && {
   Mdp& m = m_;
@@ -127,7 +173,44 @@ absl::StatusOr<Mdp> MdpBuilder::Build() && {
           absl::StrCat("state ", s, " carries an undeclared proposition"));
     }
   }
+  if (absl::Status s = ValidateValuations(); !s.ok()) return s;
   return std::move(m);
+}
+
+absl::Status MdpBuilder::ValidateValuations() {
+  const size_t k = m_.variables_.size();
+  if (k == 0) return absl::OkStatus();
+  const size_t n = m_.label_.size();
+  for (size_t i = 0; i < k; ++i) {
+    for (size_t j = 0; j < i; ++j) {
+      if (m_.variables_[i] == m_.variables_[j]) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("state variable `", m_.variables_[i], "` is declared twice"));
+      }
+    }
+  }
+  has_valuation_.resize(std::max(n, has_valuation_.size()));
+  for (StateIndex s = 0; s < has_valuation_.size(); ++s) {
+    if (s >= n) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "a valuation is given for state ", s, " but the model has ", n, " states"));
+    }
+    if (!has_valuation_[s]) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("state ", s, " has no valuation of the ", k, " state variables"));
+    }
+  }
+  absl::flat_hash_map<absl::Span<const int32_t>, StateIndex> seen;
+  seen.reserve(n);
+  for (StateIndex s = 0; s < n; ++s) {
+    auto [it, inserted] = seen.try_emplace(m_.valuation(s), s);
+    if (!inserted) {
+      return absl::InvalidArgumentError(absl::StrCat("states ", it->second, " and ", s,
+                                                     " have the same valuation ",
+                                                     m_.StateName(s)));
+    }
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace opportune::mdp

@@ -49,6 +49,16 @@ class Mdp {
   int proposition_index(const std::string& name) const;
   const std::vector<StateIndex>& initial_states() const { return initial_; }
 
+  // Optional named integer variables per state (PRISM's .sta file, a gridworld's x, y
+  // and battery): they let people name states by what they mean. Empty when absent.
+  const std::vector<std::string>& variables() const { return variables_; }
+  absl::Span<const int32_t> valuation(StateIndex s) const;
+  // The state with exactly these values (one per variable), or NOT_FOUND. Linear in the
+  // number of states: meant for queries, not for inner loops.
+  absl::StatusOr<StateIndex> FindState(absl::Span<const int32_t> values) const;
+  // "(x=2,y=1,battery=4)" when the model has variables, else the index.
+  std::string StateName(StateIndex s) const;
+
  private:
   friend class MdpBuilder;
   std::vector<ChoiceIndex> choice_begin_{0};
@@ -61,6 +71,8 @@ class Mdp {
   std::vector<Label> label_;
   std::vector<std::string> propositions_;
   std::vector<StateIndex> initial_;
+  std::vector<std::string> variables_;
+  std::vector<int32_t> values_;  // num_states x variables, row-major
 };
 
 // Builds an Mdp state by state: for each state in order, its choices, each with its
@@ -85,18 +97,26 @@ class MdpBuilder {
   void AddInitialState(StateIndex s);
   // Sets the label of an already added state.
   void SetLabel(StateIndex s, Label label);
+  // Declares the state variables; then every state needs SetValuation before Build.
+  void SetVariables(std::vector<std::string> names);
+  // Values of state s (any order of states; s may be added later).
+  void SetValuation(StateIndex s, absl::Span<const int32_t> values);
 
   // Validates: probabilities in (0, 1] summing to 1 within kProbabilityTolerance,
   // successors and initial states in range, at least one choice per state, at least one
   // transition per choice, no duplicate action names at a state (unless allowed), at
-  // least one state and one initial state.
+  // least one state and one initial state; with variables, every state has a
+  // valuation and no two states share one.
   absl::StatusOr<Mdp> Build() &&;
 
  private:
+  absl::Status ValidateValuations();
+
   Mdp m_;
   Options options_;
   absl::flat_hash_map<std::string, uint32_t>
       action_ids_;  // name -> index in action_names_
+  std::vector<bool> has_valuation_;
 };
 
 }  // namespace opportune::mdp

@@ -6,6 +6,8 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/mdp/line_reader.h"
 
@@ -87,7 +89,65 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
   return labels;
 }
 
-absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab) {
+// .sta: "(x,y,b)", then "state:(v1,v2,v3)" for every state; booleans read as 1/0.
+absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
+  absl::string_view line;
+  absl::StatusOr<bool> more = NextContent(r, line);
+  if (!more.ok()) return more.status();
+  if (!*more) return At(r, "empty state file: expected `(var1,var2,...)`");
+  auto tuple = [](absl::string_view text, std::vector<absl::string_view>& out) {
+    if (text.size() < 2 || text.front() != '(' || text.back() != ')') return false;
+    out = absl::StrSplit(text.substr(1, text.size() - 2), ',');
+    return true;
+  };
+  std::vector<absl::string_view> items;
+  if (!tuple(line, items) || items.empty() || items[0].empty()) {
+    return At(r, absl::StrCat("expected `(var1,var2,...)` but found `", line, "`"));
+  }
+  builder.SetVariables(std::vector<std::string>(items.begin(), items.end()));
+  const size_t k = items.size();
+  std::vector<int32_t> values(k);
+  std::vector<bool> seen(num_states);
+  while (true) {
+    more = NextContent(r, line);
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    const size_t colon = line.find(':');
+    StateIndex s = 0;
+    if (colon == absl::string_view::npos || !ParseNumber(line.substr(0, colon), s) ||
+        !tuple(line.substr(colon + 1), items)) {
+      return At(r, absl::StrCat("expected `state:(value,...)` but found `", line, "`"));
+    }
+    if (s >= num_states) {
+      return At(r, absl::StrCat("state ", s, " is out of range (the model has ",
+                                num_states, " states)"));
+    }
+    if (seen[s]) return At(r, absl::StrCat("state ", s, " is listed twice"));
+    seen[s] = true;
+    if (items.size() != k) {
+      return At(r, absl::StrCat("state ", s, " has ", items.size(), " values for ", k,
+                                " variables"));
+    }
+    for (size_t i = 0; i < k; ++i) {
+      if (items[i] == "true" || items[i] == "false") {
+        values[i] = items[i] == "true" ? 1 : 0;
+      } else if (!ParseNumber(items[i], values[i])) {
+        return At(r, absl::StrCat("value `", items[i], "` of state ", s,
+                                  " is not an integer or a boolean"));
+      }
+    }
+    builder.SetValuation(s, values);
+  }
+  for (size_t s = 0; s < num_states; ++s) {
+    if (!seen[s]) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(r.name(), ": state ", s, " has no line (every state needs one)"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta) {
   absl::string_view line;
   absl::StatusOr<bool> more = NextContent(tra, line);
   if (!more.ok()) return more.status();
@@ -113,6 +173,9 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab) {
   options.allow_duplicate_actions = true;
   MdpBuilder builder(labels->names, options);
   builder.Reserve(num_states, num_choices, num_transitions);
+  if (sta != nullptr) {
+    if (absl::Status s = ReadStates(*sta, num_states, builder); !s.ok()) return s;
+  }
   auto label_of = [&](size_t s) {
     Label l = 0;
     for (int i : labels->of_state[s]) l |= Label{1} << i;
@@ -200,19 +263,75 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab) {
 }  // namespace
 
 absl::StatusOr<Mdp> ReadPrismExplicit(const std::string& tra_path,
-                                      const std::string& lab_path) {
+                                      const std::string& lab_path,
+                                      const std::string& sta_path) {
   absl::StatusOr<std::unique_ptr<LineReader>> tra = LineReader::Open(tra_path);
   if (!tra.ok()) return tra.status();
   absl::StatusOr<std::unique_ptr<LineReader>> lab = LineReader::Open(lab_path);
   if (!lab.ok()) return lab.status();
-  return Read(**tra, **lab);
+  std::unique_ptr<LineReader> sta;
+  if (!sta_path.empty()) {
+    absl::StatusOr<std::unique_ptr<LineReader>> opened = LineReader::Open(sta_path);
+    if (!opened.ok()) return opened.status();
+    sta = *std::move(opened);
+  }
+  return Read(**tra, **lab, sta.get());
 }
 
 absl::StatusOr<Mdp> ParsePrismExplicit(const std::string& tra_text,
-                                       const std::string& lab_text) {
+                                       const std::string& lab_text,
+                                       const std::string& sta_text) {
   std::unique_ptr<LineReader> tra = LineReader::FromString(tra_text, "model.tra");
   std::unique_ptr<LineReader> lab = LineReader::FromString(lab_text, "model.lab");
-  return Read(*tra, *lab);
+  std::unique_ptr<LineReader> sta;
+  if (!sta_text.empty()) sta = LineReader::FromString(sta_text, "model.sta");
+  return Read(*tra, *lab, sta.get());
+}
+
+PrismFiles MdpToPrismExplicit(const Mdp& m) {
+  PrismFiles files;
+  const int init = m.proposition_index("init");
+  files.tra =
+      absl::StrCat(m.num_states(), " ", m.num_choices(), " ", m.num_transitions(), "\n");
+  for (StateIndex s = 0; s < m.num_states(); ++s) {
+    for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
+      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+        absl::StrAppend(&files.tra, s, " ", c - m.choice_begin(s), " ", m.successor(t),
+                        " ", absl::StrFormat("%.17g", m.probability(t)));
+        if (!m.action(c).empty()) absl::StrAppend(&files.tra, " ", m.action(c));
+        files.tra += '\n';
+      }
+    }
+  }
+  // Label 0 is "init" and says which states are initial; a proposition of that name
+  // is folded into it (PRISM's own exports have init == the initial states).
+  files.lab = "0=\"init\"";
+  std::vector<int> number(m.propositions().size(), 0);
+  int next = 1;
+  for (size_t p = 0; p < m.propositions().size(); ++p) {
+    if (static_cast<int>(p) == init) continue;
+    number[p] = next++;
+    absl::StrAppend(&files.lab, " ", number[p], "=\"", m.propositions()[p], "\"");
+  }
+  files.lab += '\n';
+  std::vector<bool> initial(m.num_states());
+  for (StateIndex s : m.initial_states()) initial[s] = true;
+  for (StateIndex s = 0; s < m.num_states(); ++s) {
+    std::string items = initial[s] ? " 0" : "";
+    for (size_t p = 0; p < m.propositions().size(); ++p) {
+      if (static_cast<int>(p) != init && ((m.label(s) >> p) & 1) != 0) {
+        absl::StrAppend(&items, " ", number[p]);
+      }
+    }
+    if (!items.empty()) absl::StrAppend(&files.lab, s, ":", items, "\n");
+  }
+  if (!m.variables().empty()) {
+    files.sta = absl::StrCat("(", absl::StrJoin(m.variables(), ","), ")\n");
+    for (StateIndex s = 0; s < m.num_states(); ++s) {
+      absl::StrAppend(&files.sta, s, ":(", absl::StrJoin(m.valuation(s), ","), ")\n");
+    }
+  }
+  return files;
 }
 
 }  // namespace opportune::mdp

@@ -74,6 +74,17 @@ expect_run(mdp_summary 0 "transitions:  6" ${OPPORTUNE} mdp "${dir}/m.tra" --lab
 expect_run(mdp_convert 0 "" ${OPPORTUNE} mdp "${dir}/m.tra" --lab "${dir}/m.lab" --to json -o "${dir}/m.json")
 expect_run(mdp_json 0 "choices:      4" ${OPPORTUNE} mdp "${dir}/m.json")
 expect_run(reach_json 0 "Pmax = 1 for goal: 3 states" ${OPPORTUNE} reach --model "${dir}/m.json" --target goal)
-expect_run(mdp_needs_lab 2 "needs --lab" ${OPPORTUNE} mdp "${dir}/m.tra")
+expect_run(mdp_needs_lab 2 "needs its label file (--lab FILE)" ${OPPORTUNE} mdp "${dir}/m.tra")
 file(WRITE "${dir}/bad.json" "{\"initial\": [0], \"states\": [{\"choices\": []}]}")
 expect_run(mdp_bad_json 2 "state 0 has no choice" ${OPPORTUNE} mdp "${dir}/bad.json")
+
+# Gridworlds, state files and PRISM output
+file(WRITE "${dir}/g.grid" "size 3 2\nbattery 2\nobstacle 1,1\nstochastic 1,0 N E\nregion goal 2,0..1\nstart 0,0\n")
+expect_run(mdp_grid 0 "variables:    x, y, battery" ${OPPORTUNE} mdp "${dir}/g.grid")
+expect_run(mdp_grid_to_prism 0 "" ${OPPORTUNE} mdp "${dir}/g.grid" --to prism -o "${dir}/g")
+expect_run(mdp_prism_with_sta 0 "transitions:  49" ${OPPORTUNE} mdp "${dir}/g.tra" --lab "${dir}/g.lab" --sta "${dir}/g.sta")
+expect_run(reach_grid 0 "Pmax = 1 for goal: 9 states (1 of 1 initial)" ${OPPORTUNE} reach --model "${dir}/g.grid" --target goal)
+expect_run(mdp_prism_needs_output 2 "give -o BASE" ${OPPORTUNE} mdp "${dir}/g.grid" --to prism)
+file(WRITE "${dir}/bad.grid" "size 3 2\nstochastic 1,0 up\n")
+expect_run(mdp_bad_grid 2 "bad.grid:2: expected a direction (N, E, S, W) but found `up`" ${OPPORTUNE} mdp "${dir}/bad.grid")
+expect_run(mdp_grid_with_lab 2 "label and state files belong to PRISM models only" ${OPPORTUNE} mdp "${dir}/g.grid" --lab "${dir}/g.lab")

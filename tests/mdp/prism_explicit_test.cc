@@ -83,6 +83,49 @@ TEST(PrismExplicit, MalformedFilesAreRejectedPrecisely) {
   }
 }
 
+TEST(PrismExplicit, StateFilesNameTheStates) {
+  absl::StatusOr<Mdp> m =
+      ParsePrismExplicit(kTra, kLab, "(s,done)\n0:(0,false)\n1:(1,true)\n2:(-2,false)\n");
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_EQ(m->variables(), (std::vector<std::string>{"s", "done"}));
+  EXPECT_EQ(m->StateName(1), "(s=1,done=1)");
+  EXPECT_EQ(m->StateName(2), "(s=-2,done=0)");
+  EXPECT_EQ(*m->FindState(std::vector<int32_t>{-2, 0}), 2u);
+  EXPECT_EQ(m->FindState(std::vector<int32_t>{5, 0}).status().code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ(m->FindState(std::vector<int32_t>{5}).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  // Written back, the three files read to the same model.
+  const PrismFiles files = MdpToPrismExplicit(*m);
+  absl::StatusOr<Mdp> again = ParsePrismExplicit(files.tra, files.lab, files.sta);
+  ASSERT_TRUE(again.ok()) << again.status();
+  const PrismFiles files_again = MdpToPrismExplicit(*again);
+  EXPECT_EQ(files_again.tra, files.tra);
+  EXPECT_EQ(files_again.lab, files.lab);
+  EXPECT_EQ(files_again.sta, files.sta);
+  EXPECT_EQ(again->propositions(), m->propositions());
+}
+
+TEST(PrismExplicit, MalformedStateFilesAreRejectedPrecisely) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"s\n0:(0)\n", "model.sta:1: expected `(var1,var2,...)`"},
+      {"()\n", "model.sta:1: expected `(var1,var2,...)`"},
+      {"(s)\n0:(0)\n1:(1)\n", "model.sta: state 2 has no line"},
+      {"(s)\n0:(0)\n0:(1)\n", "model.sta:3: state 0 is listed twice"},
+      {"(s)\n0:(0)\n7:(1)\n", "model.sta:3: state 7 is out of range"},
+      {"(s)\n0 (0)\n", "model.sta:2: expected `state:(value,...)`"},
+      {"(s)\n0:(0,1)\n", "model.sta:2: state 0 has 2 values for 1 variables"},
+      {"(s)\n0:(0.5)\n", "value `0.5` of state 0 is not an integer or a boolean"},
+      {"(s)\n0:(1)\n1:(1)\n2:(2)\n", "states 0 and 1 have the same valuation (s=1)"},
+  };
+  for (const auto& [sta, mentions] : cases) {
+    absl::StatusOr<Mdp> m = ParsePrismExplicit(kTra, kLab, sta);
+    ASSERT_FALSE(m.ok()) << sta;
+    EXPECT_EQ(m.status().code(), absl::StatusCode::kInvalidArgument) << sta;
+    EXPECT_THAT(std::string(m.status().message()), HasSubstr(mentions)) << sta;
+  }
+}
+
 TEST(PrismExplicit, MissingFilesAreNotFound) {
   absl::StatusOr<Mdp> m = ReadPrismExplicit("/nonexistent/x.tra", "/nonexistent/x.lab");
   EXPECT_EQ(m.status().code(), absl::StatusCode::kNotFound);

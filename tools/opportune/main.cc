@@ -13,11 +13,13 @@
 #include "CLI/CLI.hpp"
 #include "absl/status/status.h"
 #include "absl/strings/match.h"
+#include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/automata/dfa_export.h"
 #include "core/automata/translate.h"
 #include "core/mdp/json_format.h"
+#include "core/mdp/model_files.h"
 #include "core/mdp/prism_explicit.h"
 #include "core/planning/qualitative.h"
 #include "core/preferences/preference_automaton.h"
@@ -146,42 +148,51 @@ int RunPref(const PrefArgs& args) {
   return 0;
 }
 
-// A model from a JSON file, or a PRISM export (.tra[.xz] with its .lab[.xz]).
-absl::StatusOr<opportune::mdp::Mdp> LoadModel(const std::string& path,
-                                              const std::string& lab) {
-  if (absl::EndsWith(path, ".json") || path == "-") {
-    std::string text;
-    if (absl::Status s = ReadAll(path, text); !s.ok()) return s;
-    return opportune::mdp::ParseMdpJson(text, path);
-  }
-  if (lab.empty()) {
-    return absl::InvalidArgumentError(
-        "`" + path + "` is not a .json model; a PRISM transition file needs --lab FILE");
-  }
-  return opportune::mdp::ReadPrismExplicit(path, lab);
+// The model options shared by every subcommand that reads a model.
+void AddModelOptions(CLI::App* cmd, opportune::mdp::ModelFiles& files) {
+  cmd->add_option("--lab", files.lab, "PRISM label file (.lab or .lab.xz)");
+  cmd->add_option("--sta", files.sta,
+                  "PRISM state file (.sta): names states by their variables");
 }
 
 struct MdpArgs {
-  std::string model;
-  std::string lab;
+  opportune::mdp::ModelFiles files;
   std::string to;
   std::string output;
 };
 
 int RunMdp(const MdpArgs& args) {
-  absl::StatusOr<opportune::mdp::Mdp> m = LoadModel(args.model, args.lab);
+  absl::StatusOr<opportune::mdp::Mdp> m = opportune::mdp::LoadModelFiles(args.files);
   if (!m.ok()) {
     return Fail("mdp", m.status());
   }
   std::string out;
   if (args.to == "json") {
     out = opportune::mdp::MdpToJson(*m);
+  } else if (args.to == "prism") {
+    if (args.output.empty() || args.output == "-") {
+      return Fail("mdp", absl::InvalidArgumentError(
+                             "--to prism writes three files: give -o BASE for "
+                             "BASE.tra, BASE.lab and BASE.sta"));
+    }
+    const opportune::mdp::PrismFiles files = opportune::mdp::MdpToPrismExplicit(*m);
+    for (const auto& [ext, text] :
+         {std::pair{".tra", &files.tra}, std::pair{".lab", &files.lab},
+          std::pair{".sta", &files.sta}}) {
+      if (text->empty()) continue;
+      if (absl::Status s = WriteAll(args.output + ext, *text); !s.ok()) {
+        return Fail("mdp", s);
+      }
+    }
+    return 0;
   } else {
     out = "states:       " + std::to_string(m->num_states()) +
           "\nchoices:      " + std::to_string(m->num_choices()) +
           "\ntransitions:  " + std::to_string(m->num_transitions()) +
           "\ninitial:      " + std::to_string(m->initial_states().size()) +
-          " state(s)\npropositions:\n";
+          " state(s)\nvariables:    " +
+          (m->variables().empty() ? "none" : absl::StrJoin(m->variables(), ", ")) +
+          "\npropositions:\n";
     for (size_t p = 0; p < m->propositions().size(); ++p) {
       size_t count = 0;
       for (opportune::mdp::StateIndex s = 0; s < m->num_states(); ++s) {
@@ -197,8 +208,7 @@ int RunMdp(const MdpArgs& args) {
 }
 
 struct ReachArgs {
-  std::string tra;
-  std::string lab;
+  opportune::mdp::ModelFiles files;
   std::string target;
   std::string avoid;
   bool positive = false;
@@ -215,7 +225,7 @@ int RunReach(const ReachArgs& args) {
     t = now;
   };
   std::cout << "phases:\n";
-  absl::StatusOr<opportune::mdp::Mdp> m = LoadModel(args.tra, args.lab);
+  absl::StatusOr<opportune::mdp::Mdp> m = opportune::mdp::LoadModelFiles(args.files);
   if (!m.ok()) return fail(m.status());
   phase("load");
   auto label_set = [&](const std::string& name) -> absl::StatusOr<opportune::Bitset> {
@@ -339,25 +349,30 @@ int Main(int argc, char** argv) {
   MdpArgs mdp_args;
   CLI::App* mdp_cmd = app.add_subcommand(
       "mdp",
-      "Read a labeled MDP (JSON, or PRISM's explicit export), validate it, print a\n"
-      "summary or convert it.");
+      "Read a labeled MDP (JSON, a gridworld config, or PRISM's explicit export),\n"
+      "validate it, print a summary or convert it.");
   mdp_cmd->footer(
       "Examples:\n"
       "  opportune mdp model.json\n"
+      "  opportune mdp examples/cleaning-robot.grid --to json -o robot.json\n"
       "  opportune mdp zc.tra.xz --lab zc.lab --to json -o zc.json\n"
-      "The JSON format is described in docs/formats.md.");
-  mdp_cmd->add_option("model", mdp_args.model, "A .json model or a PRISM .tra[.xz] file")
+      "  opportune mdp robot.json --to prism -o robot   # robot.tra, .lab, .sta\n"
+      "The formats are described in docs/formats.md.");
+  mdp_cmd
+      ->add_option("model", mdp_args.files.model,
+                   "A .json model, a .grid gridworld or a PRISM .tra[.xz] file")
       ->required();
-  mdp_cmd->add_option("--lab", mdp_args.lab, "PRISM label file for a .tra model");
-  mdp_cmd->add_option("--to", mdp_args.to, "Convert: json")
-      ->check(CLI::IsMember({"json"}));
+  AddModelOptions(mdp_cmd, mdp_args.files);
+  mdp_cmd->add_option("--to", mdp_args.to, "Convert: json, prism")
+      ->check(CLI::IsMember({"json", "prism"}));
   mdp_cmd->add_option("-o,--output", mdp_args.output, "Write to FILE instead of stdout");
 
   ReachArgs reach_args;
   CLI::App* reach = app.add_subcommand(
       "reach",
-      "Qualitative reachability on a model exported by PRISM (-exportmodel: .tra and\n"
-      ".lab, optionally .xz-compressed): the almost-sure region (Pmax = 1, default) or\n"
+      "Qualitative reachability on a model (.json, .grid, or PRISM's -exportmodel .tra\n"
+      "and .lab, optionally .xz-compressed): the almost-sure region (Pmax = 1, default) "
+      "or\n"
       "the positive region (Pmax > 0) of reaching a labeled target, optionally avoiding "
       "a\n"
       "labeled set (!avoid U target).");
@@ -368,10 +383,10 @@ int Main(int argc, char** argv) {
       "region's\n"
       "state indices (the model's own numbering, one a line) for comparison with PRISM.");
   reach
-      ->add_option("--tra,--model", reach_args.tra,
-                   "The model: a .json model, or PRISM's .tra (.tra.xz) with --lab")
+      ->add_option("--tra,--model", reach_args.files.model,
+                   "The model: .json, .grid, or PRISM's .tra (.tra.xz) with --lab")
       ->required();
-  reach->add_option("--lab", reach_args.lab, "PRISM label file (.lab or .lab.xz)");
+  AddModelOptions(reach, reach_args.files);
   reach->add_option("--target", reach_args.target, "Label of the target states")
       ->required();
   reach->add_option("--avoid", reach_args.avoid, "Label of states to avoid (optional)");
