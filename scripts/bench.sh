@@ -13,3 +13,6 @@ echo "== Preference automata (bench/preference_bench)"
 echo
 echo "== Qualitative reachability on the QVBS models (bench/reach_bench)"
 "$build/bench/reach_bench" ../shared/benchmarks/qvbs
+echo
+echo "== Gridworld families: load, almost-sure region, product (bench/gridworld_bench)"
+"$build/bench/gridworld_bench"

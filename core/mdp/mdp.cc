@@ -68,13 +68,23 @@ void MdpBuilder::AddState(Label label) {
 }
 
 void MdpBuilder::AddChoice(const std::string& action) {
-  if (!m_.action_.empty()) {
-    m_.transition_begin_.push_back(static_cast<uint32_t>(m_.successor_.size()));
-  }
   auto [it, inserted] =
       action_ids_.try_emplace(action, static_cast<uint32_t>(m_.action_names_.size()));
   if (inserted) m_.action_names_.push_back(action);
-  m_.action_.push_back(it->second);
+  AddChoiceById(it->second);
+}
+
+void MdpBuilder::SetActionNames(std::vector<std::string> names) {
+  action_ids_.clear();
+  for (uint32_t i = 0; i < names.size(); ++i) action_ids_.try_emplace(names[i], i);
+  m_.action_names_ = std::move(names);
+}
+
+void MdpBuilder::AddChoiceById(uint32_t action_id) {
+  if (!m_.action_.empty()) {
+    m_.transition_begin_.push_back(static_cast<uint32_t>(m_.successor_.size()));
+  }
+  m_.action_.push_back(action_id);
   m_.state_of_choice_.push_back(static_cast<StateIndex>(m_.label_.size() - 1));
 }
 
@@ -109,6 +119,12 @@ absl::StatusOr<Mdp> MdpBuilder::Build() && {
   m.transition_begin_.push_back(static_cast<uint32_t>(m.successor_.size()));
   if (m.action_.empty()) m.transition_begin_.assign(1, 0);
   const size_t n = m.label_.size();
+  for (ChoiceIndex c = 0; c < m.action_.size(); ++c) {
+    if (m.action_[c] >= m.action_names_.size()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("choice ", c, ": unknown action id ", m.action_[c]));
+    }
+  }
   for (StateIndex s = 0; s < n; ++s) {
     if (m.choice_begin_[s] == m.choice_begin_[s + 1]) {
       return absl::InvalidArgumentError(
@@ -132,6 +148,7 @@ absl::StatusOr<Mdp> MdpBuilder::Build() && {
   for (ChoiceIndex c = 0; c < m.action_.size(); ++c) {
     const StateIndex s = m.state_of_choice_[c];
     const size_t local = c - m.choice_begin_[s];
+
     if (m.transition_begin_[c] == m.transition_begin_[c + 1]) {
       return absl::InvalidArgumentError(
           absl::StrCat("state ", s, ", choice ", local, ": no transitions"));

@@ -42,6 +42,9 @@ class Mdp {
 
   // Action name of a choice ("" when unnamed).
   const std::string& action(ChoiceIndex c) const { return action_names_[action_[c]]; }
+  // Actions are interned: action(c) == action_names()[action_id(c)].
+  uint32_t action_id(ChoiceIndex c) const { return action_[c]; }
+  const std::vector<std::string>& action_names() const { return action_names_; }
 
   Label label(StateIndex s) const { return label_[s]; }
   const std::vector<std::string>& propositions() const { return propositions_; }
@@ -93,6 +96,10 @@ class MdpBuilder {
   void AddState(Label label);
   // Starts a choice of the current state.
   void AddChoice(const std::string& action);
+  // Declares the interned action names up front (names[0] must be ""), so that choices
+  // can be added by id without hashing a name per choice.
+  void SetActionNames(std::vector<std::string> names);
+  void AddChoiceById(uint32_t action_id);
   void AddTransition(StateIndex successor, double probability);
   void AddInitialState(StateIndex s);
   // Sets the label of an already added state.

@@ -1,7 +1,9 @@
 #include "core/planning/product.h"
 
+#include <algorithm>
 #include <limits>
 #include <string>
+#include <utility>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
@@ -27,9 +29,46 @@ absl::StatusOr<std::vector<int>> PropositionMap(const mdp::Mdp& model,
   return model_bit;
 }
 
+// Product state ids of (model state, automaton state) pairs. Automaton states get a
+// dense slab of one id per model state, in order of discovery, while the slabs'
+// memory stays within about that of the product itself; later ones share a hash map.
+// Dense slabs turn the hot lookup into one array access.
+class PairIndex {
+ public:
+  PairIndex(size_t model_states, size_t model_transitions)
+      : model_states_(model_states),
+        max_slabs_(std::max<size_t>(1, std::max(model_transitions, size_t{1} << 22) /
+                                           std::max<size_t>(1, model_states))) {}
+
+  // The id of (s, q), or `fresh` (returned with true) when the pair is new.
+  std::pair<mdp::StateIndex, bool> Intern(mdp::StateIndex s, uint32_t q,
+                                          mdp::StateIndex fresh) {
+    if (q >= slab_of_.size()) slab_of_.resize(q + 1, kUnknown);
+    if (slab_of_[q] == kUnknown && slabs_.size() < max_slabs_) {
+      slab_of_[q] = static_cast<uint32_t>(slabs_.size());
+      slabs_.emplace_back(model_states_, kUnknown);
+    }
+    if (slab_of_[q] != kUnknown) {
+      mdp::StateIndex& slot = slabs_[slab_of_[q]][s];
+      if (slot != kUnknown) return {slot, false};
+      slot = fresh;
+      return {fresh, true};
+    }
+    auto [it, inserted] = overflow_.try_emplace((uint64_t{s} << 32) | q, fresh);
+    return {it->second, inserted};
+  }
+
+ private:
+  size_t model_states_;
+  size_t max_slabs_;
+  std::vector<uint32_t> slab_of_;  // per automaton state
+  std::vector<std::vector<mdp::StateIndex>> slabs_;
+  absl::flat_hash_map<uint64_t, mdp::StateIndex> overflow_;
+};
+
 template <typename Step>
 absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& model_bit,
-                              uint32_t initial, Step step,
+                              uint32_t initial, size_t max_automaton_states, Step step,
                               const ProductOptions& options) {
   // Distinct model labels get dense ids; table[label_id][q] caches the automaton step.
   absl::flat_hash_map<mdp::Label, uint32_t> label_ids;
@@ -57,19 +96,30 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   };
 
   Product p;
-  absl::flat_hash_map<uint64_t, mdp::StateIndex> index;
+  PairIndex index(model.num_states(), model.num_transitions());
   auto intern = [&](mdp::StateIndex s, uint32_t q) {
-    auto [it, inserted] = index.try_emplace(
-        (uint64_t{s} << 32) | q, static_cast<mdp::StateIndex>(p.model_state.size()));
+    const auto [id, inserted] =
+        index.Intern(s, q, static_cast<mdp::StateIndex>(p.model_state.size()));
     if (inserted) {
       p.model_state.push_back(s);
       p.automaton_state.push_back(q);
     }
-    return it->second;
+    return id;
   };
   mdp::MdpBuilder::Options builder_options;
   builder_options.allow_duplicate_actions = true;  // the model was validated already
   mdp::MdpBuilder builder(model.propositions(), builder_options);
+  builder.SetActionNames(model.action_names());
+  // Reserve for the largest product we expect (untouched capacity costs address space,
+  // not memory), so the arrays are written once instead of being copied as they grow:
+  // first-touching memory is the dominant cost on virtual machines.
+  const size_t copies = std::min<size_t>(max_automaton_states, 16);
+  const size_t cap = size_t{1} << 31;
+  builder.Reserve(std::min(cap, model.num_states() * copies),
+                  std::min(cap, model.num_choices() * copies),
+                  std::min(cap, model.num_transitions() * copies));
+  p.model_state.reserve(std::min(cap, model.num_states() * copies));
+  p.automaton_state.reserve(std::min(cap, model.num_states() * copies));
   std::vector<mdp::StateIndex> initial_states;
   for (mdp::StateIndex s0 : model.initial_states()) {
     initial_states.push_back(intern(s0, next(initial, s0)));
@@ -83,7 +133,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     const uint32_t q = p.automaton_state[i];
     builder.AddState(model.label(s));
     for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
-      builder.AddChoice(model.action(c));
+      builder.AddChoiceById(model.action_id(c));
       for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
         const mdp::StateIndex target = model.successor(t);
         builder.AddTransition(intern(target, next(q, target)), model.probability(t));
@@ -104,7 +154,7 @@ absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model, const automata::Dfa&
   absl::StatusOr<std::vector<int>> map = PropositionMap(model, dfa.propositions());
   if (!map.ok()) return map.status();
   return Build(
-      model, *map, dfa.initial(),
+      model, *map, dfa.initial(), dfa.num_states(),
       [&](uint32_t q, uint64_t label) { return dfa.Successor(q, label); }, options);
 }
 
@@ -115,6 +165,7 @@ absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model,
   if (!map.ok()) return map.status();
   return Build(
       model, *map, preferences::PreferenceAutomaton::initial(),
+      std::numeric_limits<size_t>::max(),
       [&](uint32_t q, uint64_t label) { return automaton.Step(q, label); }, options);
 }
 

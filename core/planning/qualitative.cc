@@ -1,5 +1,7 @@
 #include "core/planning/qualitative.h"
 
+#include <limits>
+
 namespace opportune::planning {
 
 Predecessors::Predecessors(const mdp::Mdp& m) : begin_(m.num_states() + 1, 0) {
@@ -23,30 +25,42 @@ bool Avoided(const ReachabilityQuery& q, StateIndex s) {
   return q.avoid != nullptr && q.avoid->Test(s) && !q.target->Test(s);
 }
 
-// Backward breadth-first search from the target over choices allowed by `usable`,
-// restricted to states allowed by `allowed`. Marks `reached` and records for each
-// reached non-target state the choice that reached it (a successor one step closer).
-template <typename Usable, typename Allowed>
+// Backward breadth-first search from the target over choices allowed by `usable`.
+// `visited` comes in with the states the search must not enter (dead or avoided) and
+// leaves with the reached states added: one bit test per predecessor entry. Records
+// for each reached non-target state the choice that reached it (a successor one step
+// closer to the target).
+template <typename Usable>
 void BackwardSearch(const mdp::Mdp& m, const Predecessors& pred, const Bitset& target,
-                    Usable usable, Allowed allowed, Bitset& reached,
-                    std::vector<ChoiceIndex>& strategy, std::vector<StateIndex>& queue) {
+                    Usable usable, Bitset& visited, std::vector<ChoiceIndex>& strategy,
+                    std::vector<StateIndex>& queue) {
   queue.clear();
-  for (StateIndex s = 0; s < m.num_states(); ++s) {
-    if (target.Test(s) && allowed(s)) {
-      reached.Set(s);
-      queue.push_back(s);
-    }
-  }
+  target.ForEach([&](size_t s) {
+    if (visited.Test(s)) return;
+    visited.Set(s);
+    queue.push_back(StateIndex(s));
+  });
   for (size_t head = 0; head < queue.size(); ++head) {
     const StateIndex t = queue[head];
     for (const ChoiceIndex* c = pred.begin(t); c != pred.end(t); ++c) {
       const StateIndex s = m.state_of_choice(*c);
-      if (reached.Test(s) || !allowed(s) || !usable(*c)) continue;
-      reached.Set(s);
+      if (visited.Test(s) || !usable(*c)) continue;
+      visited.Set(s);
       strategy[s] = *c;
       queue.push_back(s);
     }
   }
+}
+
+// The states the search may enter: all but the avoided ones.
+Bitset Blocked(const ReachabilityQuery& q, size_t n) {
+  Bitset blocked(n);
+  if (q.avoid != nullptr) {
+    q.avoid->ForEach([&](size_t s) {
+      if (!q.target->Test(s)) blocked.Set(s);
+    });
+  }
+  return blocked;
 }
 
 }  // namespace
@@ -57,9 +71,12 @@ ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
   ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
                        Bitset(m.num_choices()), 1};
   std::vector<StateIndex> queue;
+  const Bitset blocked = Blocked(q, n);
+  r.region = blocked;
   BackwardSearch(
-      m, pred, *q.target, [&](ChoiceIndex c) { return Enabled(q, c); },
-      [&](StateIndex s) { return !Avoided(q, s); }, r.region, r.strategy, queue);
+      m, pred, *q.target, [&](ChoiceIndex c) { return Enabled(q, c); }, r.region,
+      r.strategy, queue);
+  r.region &= blocked.Complement();
   for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
     const StateIndex s = m.state_of_choice(c);
     if (!r.region.Test(s) || q.target->Test(s) || !Enabled(q, c)) continue;
@@ -78,25 +95,37 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
   const size_t n = m.num_states();
   const Bitset& target = *q.target;
   Bitset alive_state(n, true);
-  Bitset alive_choice(m.num_choices());
-  std::vector<uint32_t> live_choices(n, 0);
-  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
-    if (Enabled(q, c)) {
-      alive_choice.Set(c);
-      ++live_choices[m.state_of_choice(c)];
-    }
-  }
+  Bitset alive_choice =
+      q.enabled != nullptr ? *q.enabled : Bitset(m.num_choices(), /*value=*/true);
   std::vector<StateIndex> dying;  // dead states whose entering choices are not yet killed
   auto kill_state = [&](StateIndex s) {
     alive_state.Reset(s);
     dying.push_back(s);
   };
-  for (StateIndex s = 0; s < n; ++s) {
-    if (Avoided(q, s) || (!target.Test(s) && live_choices[s] == 0)) kill_state(s);
+  // A state's choices are consecutive, so "has it a choice left?" is a word-wise test
+  // on the bits next to the one just cleared: no per-state counters to keep.
+  auto has_live_choice = [&](StateIndex s) {
+    return alive_choice.AnyInRange(m.choice_begin(s), m.choice_end(s));
+  };
+  bool all_choices_alive = q.enabled == nullptr;
+  // Choices of dead states are never looked at again, so only live states' choices
+  // are cleared.
+  auto kill_choice = [&](ChoiceIndex c, StateIndex s) {
+    all_choices_alive = false;
+    alive_choice.Reset(c);
+    if (!target.Test(s) && !has_live_choice(s)) kill_state(s);
+  };
+  // Without avoid set or enabled mask no state is dead from the start (every state
+  // of a valid model has a choice).
+  if (q.avoid != nullptr || q.enabled != nullptr) {
+    for (StateIndex s = 0; s < n; ++s) {
+      if (Avoided(q, s) || (!target.Test(s) && !has_live_choice(s))) kill_state(s);
+    }
   }
   ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
                        Bitset(m.num_choices()), 0};
   std::vector<StateIndex> queue;
+  Bitset first_reached;  // states that may have a stale strategy entry
   while (true) {
     ++r.rounds;
     // (a) A choice that can enter a dead state is lost; a non-target state that loses
@@ -105,35 +134,75 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
       const StateIndex d = dying.back();
       dying.pop_back();
       for (const ChoiceIndex* c = pred.begin(d); c != pred.end(d); ++c) {
-        if (!alive_choice.Test(*c)) continue;
-        alive_choice.Reset(*c);
         const StateIndex s = m.state_of_choice(*c);
-        if (--live_choices[s] == 0 && alive_state.Test(s) && !target.Test(s))
-          kill_state(s);
+        if (alive_state.Test(s) && alive_choice.Test(*c)) kill_choice(*c, s);
       }
     }
     // (b) Keep the states that can still reach the target with the remaining choices.
-    Bitset reached(n);
-    std::fill(r.strategy.begin(), r.strategy.end(), kNoChoice);
-    BackwardSearch(
-        m, pred, target, [&](ChoiceIndex c) { return alive_choice.Test(c); },
-        [&](StateIndex s) { return alive_state.Test(s); }, reached, r.strategy, queue);
-    bool removed = false;
-    for (StateIndex s = 0; s < n; ++s) {
-      if (alive_state.Test(s) && !reached.Test(s)) {
-        kill_state(s);
-        removed = true;
-      }
+    Bitset reached = alive_state.Complement();
+    if (all_choices_alive) {  // the first round of an unrestricted query
+      BackwardSearch(
+          m, pred, target, [](ChoiceIndex) { return true; }, reached, r.strategy, queue);
+    } else {
+      BackwardSearch(
+          m, pred, target, [&](ChoiceIndex c) { return alive_choice.Test(c); }, reached,
+          r.strategy, queue);
     }
-    if (!removed) {
+    reached &= alive_state;
+    // The unreached states die. Their entering choices are found from whichever side
+    // is cheaper: backward over the dead states' predecessor lists, or forward over
+    // the choices of the surviving states (when few survive, as on models where the
+    // target is reachable from a small part only).
+    size_t backward_cost = 0;
+    size_t dead = 0;
+    alive_state.ForEachNotIn(reached, [&](size_t d) {
+      backward_cost +=
+          static_cast<size_t>(pred.end(StateIndex(d)) - pred.begin(StateIndex(d)));
+      ++dead;
+    });
+    if (dead == 0) {
       r.region = std::move(reached);
       break;
     }
+    if (r.rounds == 1) first_reached = reached;
+    size_t forward_cost = 0;
+    reached.ForEach([&](size_t s) {
+      forward_cost += m.transition_begin(m.choice_end(StateIndex(s))) -
+                      m.transition_begin(m.choice_begin(StateIndex(s)));
+    });
+    const bool backward = backward_cost <= forward_cost;
+    alive_state.ForEachNotIn(reached, [&](size_t d) {
+      if (backward) {
+        kill_state(StateIndex(d));
+      } else {
+        alive_state.Reset(d);
+      }
+    });
+    if (!backward) {
+      reached.ForEach([&](size_t i) {
+        const StateIndex s = StateIndex(i);
+        if (target.Test(s) || !alive_state.Test(s)) return;
+        for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
+          if (!alive_choice.Test(c)) continue;
+          for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+            if (!alive_state.Test(m.successor(t))) {
+              kill_choice(c, s);
+              break;
+            }
+          }
+        }
+      });
+    }
   }
-  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
-    const StateIndex s = m.state_of_choice(c);
-    if (r.region.Test(s) && !target.Test(s) && alive_choice.Test(c)) r.permissive.Set(c);
-  }
+  // Region states keep the last round's progressing choice; all others have none.
+  Bitset(n, true).ForEachNotIn(r.region, [&](size_t s) { r.strategy[s] = kNoChoice; });
+  r.region.ForEach([&](size_t i) {
+    const StateIndex s = StateIndex(i);
+    if (target.Test(s)) return;
+    for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
+      if (alive_choice.Test(c)) r.permissive.Set(c);
+    }
+  });
   return r;
 }
 

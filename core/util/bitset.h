@@ -28,7 +28,54 @@ class Bitset {
   }
   bool operator==(const Bitset&) const = default;
 
+  // Set operations with a bit set of the same size; word-wise.
+  Bitset& operator&=(const Bitset& other) {
+    for (size_t k = 0; k < words_.size(); ++k) words_[k] &= other.words_[k];
+    return *this;
+  }
+  // This set's complement (within its size).
+  Bitset Complement() const {
+    Bitset c(size_, true);
+    for (size_t k = 0; k < words_.size(); ++k) c.words_[k] &= ~words_[k];
+    return c;
+  }
+
+  // Whether any bit in [begin, end) is set; word-wise.
+  bool AnyInRange(size_t begin, size_t end) const {
+    if (begin >= end) return false;
+    const size_t first = begin / 64;
+    const size_t last = (end - 1) / 64;
+    const uint64_t head = ~uint64_t{0} << (begin % 64);
+    const uint64_t tail = ~uint64_t{0} >> (63 - (end - 1) % 64);
+    if (first == last) return (words_[first] & head & tail) != 0;
+    if ((words_[first] & head) != 0 || (words_[last] & tail) != 0) return true;
+    for (size_t k = first + 1; k < last; ++k) {
+      if (words_[k] != 0) return true;
+    }
+    return false;
+  }
+
+  // Calls f(i) for every set bit, in increasing order.
+  template <typename F>
+  void ForEach(F f) const {
+    ForEachWord([](uint64_t w, size_t) { return w; }, f);
+  }
+  // Calls f(i) for every bit set here and not in `other` (of the same size).
+  template <typename F>
+  void ForEachNotIn(const Bitset& other, F f) const {
+    ForEachWord([&other](uint64_t w, size_t k) { return w & ~other.words_[k]; }, f);
+  }
+
  private:
+  template <typename Word, typename F>
+  void ForEachWord(Word word, F f) const {
+    for (size_t k = 0; k < words_.size(); ++k) {
+      for (uint64_t bits = word(words_[k], k); bits != 0; bits &= bits - 1) {
+        f(k * 64 + static_cast<size_t>(std::countr_zero(bits)));
+      }
+    }
+  }
+
   size_t size_ = 0;
   std::vector<uint64_t> words_;
 };

@@ -1,0 +1,213 @@
+// Gridworld families (issue 4): slippery N x N worlds (every cell pushes along one
+// arrow, about 8 transitions per state) and worlds with a battery. Per model: size,
+// load time (parsing the .grid text and building the MDP), one backward BFS pass (the
+// yardstick), the almost-sure region of a region label as a ratio to that pass, the
+// product with a 3-outcome preference automaton and its almost-sure region, and
+// memory per transition measured from the process's resident size.
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <memory>
+#include <random>
+#include <string>
+
+#include "absl/strings/str_cat.h"
+#include "bench/bench_util.h"
+#include "core/mdp/gridworld.h"
+#include "core/planning/product.h"
+#include "core/planning/qualitative.h"
+#include "core/preferences/preference_automaton.h"
+#include "core/preferences/specification.h"
+
+namespace opportune::bench {
+namespace {
+
+using mdp::Cell;
+using mdp::GridworldSpec;
+
+// Regions a, b, c: square blocks at seeded positions, away from the start.
+void AddRegions(GridworldSpec& spec, int32_t block, std::mt19937& rng) {
+  std::uniform_int_distribution<int32_t> pos(0, spec.width - block);
+  for (const char* name : {"a", "b", "c"}) {
+    mdp::Region r{name, {}};
+    const int32_t x0 = pos(rng);
+    const int32_t y0 = pos(rng);
+    for (int32_t y = y0; y < y0 + block; ++y) {
+      for (int32_t x = x0; x < x0 + block; ++x) r.cells.push_back(Cell{x, y});
+    }
+    spec.regions.push_back(std::move(r));
+  }
+}
+
+// Obstacles on a seeded fraction of the cells outside every region and the start.
+void AddObstacles(GridworldSpec& spec, double fraction, std::mt19937& rng) {
+  std::vector<bool> keep(size_t(spec.width) * spec.height);
+  for (const mdp::Region& r : spec.regions) {
+    for (Cell c : r.cells) keep[size_t(c.y) * spec.width + c.x] = true;
+  }
+  for (const mdp::GridStart& s : spec.starts) {
+    keep[size_t(s.cell.y) * spec.width + s.cell.x] = true;
+  }
+  std::bernoulli_distribution obstacle(fraction);
+  for (int32_t y = 0; y < spec.height; ++y) {
+    for (int32_t x = 0; x < spec.width; ++x) {
+      if (!keep[size_t(y) * spec.width + x] && obstacle(rng)) {
+        spec.obstacles.push_back(Cell{x, y});
+      }
+    }
+  }
+}
+
+bool IsObstacle(const std::vector<bool>& blocked, const GridworldSpec& spec, Cell c) {
+  return blocked[size_t(c.y) * spec.width + c.x];
+}
+
+// Stochastic cells on a fraction of the free cells, pushing along `arrows` random
+// directions with probability `push` each.
+void AddStochastic(GridworldSpec& spec, double fraction, int arrows, double push,
+                   std::mt19937& rng) {
+  std::vector<bool> blocked(size_t(spec.width) * spec.height);
+  for (Cell c : spec.obstacles) blocked[size_t(c.y) * spec.width + c.x] = true;
+  std::bernoulli_distribution stochastic(fraction);
+  for (int32_t y = 0; y < spec.height; ++y) {
+    for (int32_t x = 0; x < spec.width; ++x) {
+      if (IsObstacle(blocked, spec, Cell{x, y}) || !stochastic(rng)) continue;
+      std::array<mdp::Direction, 4> dirs = mdp::kDirections;
+      std::shuffle(dirs.begin(), dirs.end(), rng);
+      mdp::StochasticCell sc{Cell{x, y}, {}};
+      for (int k = 0; k < arrows; ++k) sc.pushes.push_back(mdp::Push{dirs[k], push});
+      spec.stochastic.push_back(std::move(sc));
+    }
+  }
+}
+
+GridworldSpec Slippery(int32_t n) {
+  std::mt19937 rng(1000 + n);
+  GridworldSpec spec;
+  spec.width = spec.height = n;
+  spec.starts.push_back({Cell{n / 2, n / 2}, -1});
+  AddRegions(spec, 8, rng);
+  AddObstacles(spec, 0.02, rng);
+  AddStochastic(spec, 1.0, 1, 0.2, rng);
+  return spec;
+}
+
+GridworldSpec WithBattery(int32_t n, int32_t capacity) {
+  std::mt19937 rng(2000 + n);
+  GridworldSpec spec;
+  spec.width = spec.height = n;
+  spec.battery_capacity = capacity;
+  spec.starts.push_back({Cell{n / 2, n / 2}, -1});
+  AddRegions(spec, 4, rng);
+  AddObstacles(spec, 0.05, rng);
+  AddStochastic(spec, 0.3, 2, 0.25, rng);
+  return spec;
+}
+
+Bitset LabelSet(const mdp::Mdp& m, const std::string& name) {
+  const int p = m.proposition_index(name);
+  Bitset set(m.num_states());
+  for (mdp::StateIndex s = 0; s < m.num_states(); ++s) {
+    if (((m.label(s) >> p) & 1) != 0) set.Set(s);
+  }
+  return set;
+}
+
+constexpr char kSpec[] =
+    "outcome A = F a\noutcome B = F b\noutcome C = F c\nB > A\nC > A\n";
+
+int Run(const std::string& name, const GridworldSpec& generated,
+        const preferences::PreferenceAutomaton& automaton) {
+  const size_t rss0 = CurrentRss();
+  if (const char* only = std::getenv("OPPORTUNE_BENCH_ONLY");
+      only != nullptr && name != only) {
+    return 0;
+  }
+  std::string text = mdp::GridworldToText(generated);
+  const size_t text_bytes = text.size();
+  absl::StatusOr<mdp::Mdp> m = absl::UnknownError("");
+  const double load = Seconds([&] {
+    absl::StatusOr<GridworldSpec> spec = mdp::ParseGridworld(text, name);
+    m = spec.ok() ? mdp::BuildGridworld(*spec) : spec.status();
+  });
+  if (!m.ok()) {
+    std::printf("%s: %s\n", name.c_str(), std::string(m.status().message()).c_str());
+    return 1;
+  }
+  std::string().swap(text);
+  malloc_trim(0);  // hand the parser's freed small blocks back before measuring
+  // What the model keeps, then the peak of the analysis on top of the model.
+  const size_t model_bytes = CurrentRss() - rss0;
+  ResetPeakRss();
+  const Bitset target = LabelSet(*m, "a");
+  planning::Predecessors pred(*m);
+  const planning::ReachabilityQuery q{&target, nullptr, nullptr};
+  size_t rounds = 0;
+  const double pass = Best([&] { BackwardPass(*m, pred, target); });
+  size_t region = 0;
+  const double as = Best([&] {
+    const planning::ReachabilityResult r = planning::AlmostSureRegion(*m, pred, q);
+    rounds = r.rounds;
+    region = r.region.Count();
+  });
+  if (std::getenv("OPPORTUNE_BENCH_VERBOSE") != nullptr) {
+    std::printf("  %s: pass reaches %zu states, almost-sure region %zu\n", name.c_str(),
+                BackwardPass(*m, pred, target), region);
+  }
+  const size_t peak_bytes = PeakRss() - rss0;  // model + predecessors + analysis
+  const double tr = double(m->num_transitions());
+
+  absl::StatusOr<planning::Product> p = absl::UnknownError("");
+  const double product_time = Seconds([&] { p = planning::BuildProduct(*m, automaton); });
+  if (!p.ok()) {
+    std::printf("%s: %s\n", name.c_str(), std::string(p.status().message()).c_str());
+    return 1;
+  }
+  // Target on the product: outcome B satisfied (the automaton tracks it).
+  const Bitset p_target = planning::ProductStatesWhere(
+      *p, [&](uint32_t q) { return (automaton.Satisfied(q) & 0b10) != 0; });
+  const planning::Predecessors p_pred(p->mdp);
+  const planning::ReachabilityQuery pq{&p_target, nullptr, nullptr};
+  const double p_pass = Best([&] { BackwardPass(p->mdp, p_pred, p_target); });
+  const double p_as = Best([&] { planning::AlmostSureRegion(p->mdp, p_pred, pq); });
+
+  std::printf(
+      "%-14s %9zu %10zu %5.2f %6.1fM %7.3f %7.4f %7.4f %6.2f %3zu %6.1f %6.1f | %9zu "
+      "%10zu %7.3f %7.4f %6.2f\n",
+      name.c_str(), m->num_states(), m->num_transitions(), tr / m->num_states(),
+      text_bytes / 1e6, load, pass, as, as / pass, rounds, model_bytes / tr,
+      peak_bytes / tr, p->mdp.num_states(), p->mdp.num_transitions(), product_time, p_as,
+      p_as / p_pass);
+  return 0;
+}
+
+}  // namespace
+}  // namespace opportune::bench
+
+int main() {
+  using namespace opportune;
+  auto order =
+      preferences::BuildPreferenceOrder(*preferences::ParseSpecification(bench::kSpec));
+  auto automaton = preferences::PreferenceAutomaton::Build(
+      std::make_shared<const preferences::PreferenceOrder>(*order));
+  if (!automaton.ok()) return 1;
+  std::printf(
+      "%-14s %9s %10s %5s %7s %7s %7s %7s %6s %3s %6s %6s | %9s %10s %7s %7s %6s\n",
+      "model", "states", "trans", "tr/s", "text", "load_s", "pass_s", "as_s", "as/pa",
+      "rnd", "mB/tr", "pkB/tr", "prod_st", "prod_tr", "prod_s", "p_as_s", "as/pa");
+  for (int32_t n : {250, 500, 1000}) {
+    if (bench::InChild([&] {
+          return bench::Run(absl::StrCat("slippery-", n), bench::Slippery(n),
+                            **automaton);
+        }) != 0)
+      return 1;
+  }
+  for (int32_t n : {32, 64, 100}) {
+    if (bench::InChild([&] {
+          return bench::Run(absl::StrCat("battery-", n, "x", n), bench::WithBattery(n, n),
+                            **automaton);
+        }) != 0)
+      return 1;
+  }
+  return 0;
+}
