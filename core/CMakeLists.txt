@@ -26,6 +26,10 @@ add_library(opportune_core
   mdp/model_files.cc
   planning/qualitative.cc
   planning/product.cc
+  planning/node_regions.cc
+  planning/improvement.cc
+  planning/plan.cc
+  planning/executor.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core

@@ -28,5 +28,5 @@ target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJ
 opportune_test(mdp_test mdp/prism_explicit_test.cc mdp/json_format_test.cc
   mdp/gridworld_test.cc)
 opportune_test(planning_test planning/qualitative_oracle_test.cc planning/qvbs_test.cc
-  planning/product_test.cc)
+  planning/product_test.cc planning/improvement_oracle_test.cc)
 target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 
 namespace opportune::planning {
@@ -121,13 +122,24 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   p.model_state.reserve(std::min(cap, model.num_states() * copies));
   p.automaton_state.reserve(std::min(cap, model.num_states() * copies));
   std::vector<mdp::StateIndex> initial_states;
-  for (mdp::StateIndex s0 : model.initial_states()) {
-    initial_states.push_back(intern(s0, next(initial, s0)));
+  absl::flat_hash_set<mdp::StateIndex> seen_initial;
+  for (mdp::StateIndex s0 :
+       options.starts.empty() ? model.initial_states() : options.starts) {
+    if (s0 >= model.num_states()) {
+      return absl::InvalidArgumentError(absl::StrCat("start state ", s0,
+                                                     " is out of range (the model has ",
+                                                     model.num_states(), " states)"));
+    }
+    const mdp::StateIndex v = intern(s0, next(initial, s0));
+    if (seen_initial.insert(v).second) initial_states.push_back(v);
   }
   for (size_t i = 0; i < p.model_state.size(); ++i) {
     if (p.model_state.size() > options.max_states) {
       return absl::ResourceExhaustedError(
           absl::StrCat("the product has more than ", options.max_states, " states"));
+    }
+    if ((i & 0xFFFF) == 0 && options.should_stop && options.should_stop()) {
+      return absl::CancelledError("cancelled while building the product");
     }
     const mdp::StateIndex s = p.model_state[i];
     const uint32_t q = p.automaton_state[i];

@@ -10,6 +10,7 @@
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -28,6 +29,10 @@ struct Product {
 
 struct ProductOptions {
   size_t max_states = size_t{1} << 28;
+  // Model states to start from (each with a fresh automaton); empty: the model's
+  // initial states.
+  std::vector<mdp::StateIndex> starts;
+  std::function<bool()> should_stop;  // polled every 2^16 product states
 };
 
 // Automaton propositions must be declared by the model (a proposition the model does

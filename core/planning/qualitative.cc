@@ -32,7 +32,8 @@ bool Avoided(const ReachabilityQuery& q, StateIndex s) {
 // closer to the target).
 template <typename Usable>
 void BackwardSearch(const mdp::Mdp& m, const Predecessors& pred, const Bitset& target,
-                    Usable usable, Bitset& visited, std::vector<ChoiceIndex>& strategy,
+                    const std::vector<ChoiceIndex>& exit_choices, Usable usable,
+                    Bitset& visited, std::vector<ChoiceIndex>& strategy,
                     std::vector<StateIndex>& queue) {
   queue.clear();
   target.ForEach([&](size_t s) {
@@ -40,6 +41,14 @@ void BackwardSearch(const mdp::Mdp& m, const Predecessors& pred, const Bitset& t
     visited.Set(s);
     queue.push_back(StateIndex(s));
   });
+  // Choices that can jump to the target by an exit transition win at once.
+  for (ChoiceIndex c : exit_choices) {
+    const StateIndex s = m.state_of_choice(c);
+    if (visited.Test(s) || !usable(c)) continue;
+    visited.Set(s);
+    strategy[s] = c;
+    queue.push_back(s);
+  }
   for (size_t head = 0; head < queue.size(); ++head) {
     const StateIndex t = queue[head];
     for (const ChoiceIndex* c = pred.begin(t); c != pred.end(t); ++c) {
@@ -50,6 +59,28 @@ void BackwardSearch(const mdp::Mdp& m, const Predecessors& pred, const Bitset& t
       queue.push_back(s);
     }
   }
+}
+
+bool Exits(const ReachabilityQuery& q, StateIndex from, StateIndex to) {
+  return q.exits != nullptr && q.exits->Exits(from, to);
+}
+
+// The enabled choices with an exit transition, in order.
+std::vector<ChoiceIndex> ExitChoices(const mdp::Mdp& m, const ReachabilityQuery& q) {
+  std::vector<ChoiceIndex> out;
+  if (q.exits == nullptr) return out;
+  for (StateIndex s = 0; s < m.num_states(); ++s) {
+    for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
+      if (!Enabled(q, c)) continue;
+      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+        if (q.exits->Exits(s, m.successor(t))) {
+          out.push_back(c);
+          break;
+        }
+      }
+    }
+  }
+  return out;
 }
 
 // The states the search may enter: all but the avoided ones.
@@ -74,19 +105,22 @@ ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
   const Bitset blocked = Blocked(q, n);
   r.region = blocked;
   BackwardSearch(
-      m, pred, *q.target, [&](ChoiceIndex c) { return Enabled(q, c); }, r.region,
-      r.strategy, queue);
+      m, pred, *q.target, ExitChoices(m, q), [&](ChoiceIndex c) { return Enabled(q, c); },
+      r.region, r.strategy, queue);
   r.region &= blocked.Complement();
-  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
-    const StateIndex s = m.state_of_choice(c);
-    if (!r.region.Test(s) || q.target->Test(s) || !Enabled(q, c)) continue;
-    for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-      if (r.region.Test(m.successor(t))) {
-        r.permissive.Set(c);
-        break;
+  r.region.ForEach([&](size_t i) {
+    const StateIndex s = StateIndex(i);
+    if (q.target->Test(s)) return;
+    for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
+      if (!Enabled(q, c)) continue;
+      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+        if (r.region.Test(m.successor(t)) || Exits(q, s, m.successor(t))) {
+          r.permissive.Set(c);
+          break;
+        }
       }
     }
-  }
+  });
   return r;
 }
 
@@ -125,6 +159,7 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
   ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
                        Bitset(m.num_choices()), 0};
   std::vector<StateIndex> queue;
+  const std::vector<ChoiceIndex> exit_choices = ExitChoices(m, q);
   Bitset first_reached;  // states that may have a stale strategy entry
   while (true) {
     ++r.rounds;
@@ -135,18 +170,22 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
       dying.pop_back();
       for (const ChoiceIndex* c = pred.begin(d); c != pred.end(d); ++c) {
         const StateIndex s = m.state_of_choice(*c);
-        if (alive_state.Test(s) && alive_choice.Test(*c)) kill_choice(*c, s);
+        if (alive_state.Test(s) && alive_choice.Test(*c) && !Exits(q, s, d)) {
+          kill_choice(*c, s);
+        }
       }
     }
     // (b) Keep the states that can still reach the target with the remaining choices.
     Bitset reached = alive_state.Complement();
     if (all_choices_alive) {  // the first round of an unrestricted query
       BackwardSearch(
-          m, pred, target, [](ChoiceIndex) { return true; }, reached, r.strategy, queue);
+          m, pred, target, exit_choices, [](ChoiceIndex) { return true; }, reached,
+          r.strategy, queue);
     } else {
       BackwardSearch(
-          m, pred, target, [&](ChoiceIndex c) { return alive_choice.Test(c); }, reached,
-          r.strategy, queue);
+          m, pred, target, exit_choices,
+          [&](ChoiceIndex c) { return alive_choice.Test(c); }, reached, r.strategy,
+          queue);
     }
     reached &= alive_state;
     // The unreached states die. Their entering choices are found from whichever side
@@ -185,7 +224,7 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
         for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
           if (!alive_choice.Test(c)) continue;
           for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-            if (!alive_state.Test(m.successor(t))) {
+            if (!alive_state.Test(m.successor(t)) && !Exits(q, s, m.successor(t))) {
               kill_choice(c, s);
               break;
             }
@@ -195,7 +234,9 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
     }
   }
   // Region states keep the last round's progressing choice; all others have none.
-  Bitset(n, true).ForEachNotIn(r.region, [&](size_t s) { r.strategy[s] = kNoChoice; });
+  if (first_reached.size() == n) {
+    first_reached.ForEachNotIn(r.region, [&](size_t s) { r.strategy[s] = kNoChoice; });
+  }
   r.region.ForEach([&](size_t i) {
     const StateIndex s = StateIndex(i);
     if (target.Test(s)) return;

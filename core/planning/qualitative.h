@@ -2,7 +2,8 @@
 // the states from which some strategy reaches `target` while avoiding `avoid`
 // (!avoid U target) with positive probability (Pmax > 0) or with probability 1
 // (Pmax = 1), each with a memoryless strategy that achieves it, and the permissive set
-// of choices. Optionally only `enabled` choices may be used (the improvement MDP).
+// of choices. Optionally only `enabled` choices may be used, and some transitions may
+// count as reaching the target (`exits`): together they are the improvement MDP.
 //
 // Time: the positive region is one backward breadth-first pass over predecessor
 // lists, O(states + transitions). The almost-sure region alternates (a) removing
@@ -40,10 +41,27 @@ class Predecessors {
   std::vector<ChoiceIndex> choices_;
 };
 
+// Transitions that reach the target by themselves, whatever their successor: the
+// improvement MDP's jumps into its top copy (paper, Def. "Improvement MDP"), so that
+// the bottom copy is the model itself and no second copy is built. A transition
+// u -> v exits iff table[class_of[u] * num_classes + class_of[v]] and, when `into` is
+// given, v is in `into`.
+struct ExitRelation {
+  const std::vector<uint32_t>* class_of = nullptr;  // per state
+  const std::vector<uint8_t>* table = nullptr;      // num_classes x num_classes
+  uint32_t num_classes = 0;
+  const Bitset* into = nullptr;  // optional, one bit per state
+  bool Exits(StateIndex u, StateIndex v) const {
+    return (*table)[size_t{(*class_of)[u]} * num_classes + (*class_of)[v]] != 0 &&
+           (into == nullptr || into->Test(v));
+  }
+};
+
 struct ReachabilityQuery {
-  const Bitset* target = nullptr;   // required, one bit per state
-  const Bitset* avoid = nullptr;    // optional, one bit per state
-  const Bitset* enabled = nullptr;  // optional, one bit per choice
+  const Bitset* target = nullptr;       // required, one bit per state
+  const Bitset* avoid = nullptr;        // optional, one bit per state
+  const Bitset* enabled = nullptr;      // optional, one bit per choice
+  const ExitRelation* exits = nullptr;  // optional
 };
 
 struct ReachabilityResult {

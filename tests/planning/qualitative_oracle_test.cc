@@ -1,7 +1,9 @@
 // Qualitative reachability against an independent numeric oracle: thousands of random
 // small MDPs where the positive and almost-sure regions equal Pmax > 0 and Pmax = 1 as
 // computed by value iteration to convergence, and the returned strategies are checked
-// on the Markov chain they induce by graph analysis alone.
+// on the Markov chain they induce by graph analysis alone. Half the instances have exit
+// transitions (the improvement MDP's jumps to its top copy), which the oracle models
+// as transitions to a virtual target state.
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -21,6 +23,13 @@ struct Instance {
   Mdp m;
   Bitset target, avoid, enabled;
   bool use_avoid, use_enabled;
+  // Exit transitions (the improvement MDP's jumps to its top copy).
+  std::vector<uint32_t> class_of;
+  std::vector<uint8_t> table;
+  Bitset into;
+  ExitRelation exits;
+  bool use_exits = false;
+  bool Exit(StateIndex u, StateIndex v) const { return use_exits && exits.Exits(u, v); }
 };
 
 Instance RandomInstance(std::mt19937_64& rng) {
@@ -52,13 +61,31 @@ Instance RandomInstance(std::mt19937_64& rng) {
     }
   }
   b.AddInitialState(0);
-  Instance inst{*std::move(b).Build(), Bitset(n), Bitset(n), Bitset(0), false, false};
+  Instance inst{*std::move(b).Build(),
+                Bitset(n),
+                Bitset(n),
+                Bitset(0),
+                false,
+                false,
+                {},
+                {},
+                Bitset(n),
+                {},
+                false};
+  inst.use_exits = pick(0, 1) == 0;
+  for (int s = 0; s < n; ++s) inst.class_of.push_back(pick(0, 2));
+  for (int k = 0; k < 9; ++k) inst.table.push_back(pick(0, 5) == 0 ? 1 : 0);
+  for (int s = 0; s < n; ++s) {
+    if (pick(0, 3) != 0) inst.into.Set(s);
+  }
   for (int s = 0; s < n; ++s) {
     if (pick(0, 9) == 0) inst.target.Set(s);
     if (pick(0, 9) == 0) inst.avoid.Set(s);
   }
   inst.use_avoid = pick(0, 1) == 0;
   inst.use_enabled = pick(0, 2) == 0;
+  inst.exits = ExitRelation{&inst.class_of, &inst.table, 3,
+                            pick(0, 1) == 0 ? &inst.into : nullptr};
   inst.enabled = Bitset(inst.m.num_choices(), true);
   if (inst.use_enabled) {
     for (ChoiceIndex c = 0; c < inst.m.num_choices(); ++c) {
@@ -82,7 +109,7 @@ std::vector<double> ValueIteration(const Instance& in) {
         if (in.use_enabled && !in.enabled.Test(c)) continue;
         double v = 0;
         for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-          v += m.probability(t) * x[m.successor(t)];
+          v += m.probability(t) * (in.Exit(s, m.successor(t)) ? 1.0 : x[m.successor(t)]);
         }
         best = std::max(best, v);
       }
@@ -96,7 +123,7 @@ std::vector<double> ValueIteration(const Instance& in) {
 
 ReachabilityQuery Query(const Instance& in) {
   return {&in.target, in.use_avoid ? &in.avoid : nullptr,
-          in.use_enabled ? &in.enabled : nullptr};
+          in.use_enabled ? &in.enabled : nullptr, in.use_exits ? &in.exits : nullptr};
 }
 
 // In the chain induced by `strategy` on the region (targets absorbing): every region
@@ -104,8 +131,8 @@ ReachabilityQuery Query(const Instance& in) {
 void CheckStrategy(const Instance& in, const ReachabilityResult& r, bool almost_sure) {
   const Mdp& m = in.m;
   const size_t n = m.num_states();
-  // Edges of the induced chain.
-  std::vector<std::vector<StateIndex>> succ(n);
+  // Edges of the induced chain; exit transitions lead to a virtual target state n.
+  std::vector<std::vector<StateIndex>> succ(n + 1);
   for (StateIndex s = 0; s < n; ++s) {
     if (!r.region.Test(s) || in.target.Test(s)) continue;
     const ChoiceIndex c = r.strategy[s];
@@ -114,6 +141,10 @@ void CheckStrategy(const Instance& in, const ReachabilityResult& r, bool almost_
     ASSERT_TRUE(!in.use_enabled || in.enabled.Test(c)) << "disabled choice played";
     ASSERT_TRUE(r.permissive.Test(c)) << "strategy choice not in the permissive set";
     for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+      if (in.Exit(s, m.successor(t))) {
+        succ[s].push_back(StateIndex(n));
+        continue;
+      }
       succ[s].push_back(m.successor(t));
       if (almost_sure) {
         ASSERT_TRUE(r.region.Test(m.successor(t)))
@@ -121,8 +152,25 @@ void CheckStrategy(const Instance& in, const ReachabilityResult& r, bool almost_
       }
     }
   }
+  // Permissive sets: region choices only; almost-sure ones never leave the region.
+  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
+    if (!r.permissive.Test(c)) continue;
+    const StateIndex s = m.state_of_choice(c);
+    ASSERT_TRUE(r.region.Test(s) && !in.target.Test(s));
+    ASSERT_TRUE(!in.use_enabled || in.enabled.Test(c));
+    bool progress = false;
+    for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+      const bool exit = in.Exit(s, m.successor(t));
+      progress = progress || exit || r.region.Test(m.successor(t));
+      if (almost_sure && !exit) {
+        ASSERT_TRUE(r.region.Test(m.successor(t)));
+      }
+    }
+    ASSERT_TRUE(progress);
+  }
   // Backward reachability of the target in the chain, through non-avoided states.
-  std::vector<bool> reaches(n, false);
+  std::vector<bool> reaches(n + 1, false);
+  reaches[n] = true;
   for (bool changed = true; changed;) {
     changed = false;
     for (StateIndex s = 0; s < n; ++s) {
@@ -146,12 +194,13 @@ void CheckStrategy(const Instance& in, const ReachabilityResult& r, bool almost_
     for (StateIndex s = 0; s < n; ++s) {
       if (!r.region.Test(s)) continue;
       std::vector<StateIndex> stack{s};
-      std::vector<bool> seen(n, false);
+      std::vector<bool> seen(n + 1, false);
       while (!stack.empty()) {
         const StateIndex x = stack.back();
         stack.pop_back();
         if (seen[x]) continue;
         seen[x] = true;
+        if (x == n) continue;  // took an exit
         ASSERT_TRUE(r.region.Test(x) && reaches[x]);
         for (StateIndex t : succ[x]) stack.push_back(t);
       }

@@ -1,0 +1,215 @@
+#include "core/planning/executor.h"
+
+#include <algorithm>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+
+namespace opportune::planning {
+
+const char* RuleName(Rule rule) {
+  switch (rule) {
+    case Rule::kSasi:
+      return "SASI";
+    case Rule::kSpi:
+      return "SPI";
+    case Rule::kAlmostSure:
+      return "almost-sure";
+    case Rule::kNoWinningAction:
+      return "no winning action";
+  }
+  return "?";
+}
+
+Executor::Executor(std::shared_ptr<const Plan> plan, Mode mode)
+    : plan_(std::move(plan)), mode_(mode) {}
+
+absl::StatusOr<Decision> Executor::Start(mdp::StateIndex model_state) {
+  absl::StatusOr<StateIndex> v = plan_->StartState(model_state);
+  if (!v.ok()) return v.status();
+  last_ = Decide(*v, /*improved=*/false, /*force_replan=*/true);
+  return *last_;
+}
+
+absl::StatusOr<Decision> Executor::Resync(mdp::StateIndex model_state,
+                                          uint32_t automaton_state) {
+  if (model_state >= plan_->model().num_states()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("state ", model_state, " is out of range (the model has ",
+                     plan_->model().num_states(), " states)"));
+  }
+  absl::StatusOr<StateIndex> v = plan_->ProductState(model_state, automaton_state);
+  if (!v.ok()) return v.status();
+  last_ = Decide(*v, /*improved=*/false, /*force_replan=*/true);
+  return *last_;
+}
+
+absl::StatusOr<Decision> Executor::Observe(mdp::StateIndex next,
+                                           const std::string& action) {
+  if (!last_.has_value()) {
+    return absl::FailedPreconditionError(
+        "the executor has not started: call Start first");
+  }
+  const mdp::Mdp& m = plan_->model();
+  if (next >= m.num_states()) {
+    return absl::InvalidArgumentError(absl::StrCat("observed state ", next,
+                                                   " is out of range (the model has ",
+                                                   m.num_states(), " states)"));
+  }
+  const mdp::StateIndex s = last_->model_state;
+  bool known = action.empty();
+  bool possible = false;
+  for (mdp::ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
+    if (!action.empty() && m.action(c) != action) continue;
+    known = true;
+    for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+      possible = possible || m.successor(t) == next;
+    }
+  }
+  if (!known) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("state ", m.StateName(s), " has no action `", action, "`"));
+  }
+  if (!possible) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "impossible observation: the model gives ", m.StateName(next),
+        " probability 0 after ", action.empty() ? "any action" : "`" + action + "`",
+        " from ", m.StateName(s), " (re-synchronise the robot if it was moved)"));
+  }
+  const uint32_t q = plan_->Step(last_->automaton_state, next);
+  absl::StatusOr<StateIndex> v = plan_->ProductState(next, q);
+  if (!v.ok()) return v.status();  // not reachable: impossible for a possible step
+  const bool improved = plan_->regions().Improves(last_->product_state, *v);
+  last_ = Decide(*v, improved, /*force_replan=*/false);
+  return *last_;
+}
+
+Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
+  const Plan& plan = *plan_;
+  const NodeRegions& regions = plan.regions();
+  const ImprovementSolution& imp = plan.improvement();
+  const mdp::Mdp& pm = plan.product().mdp;
+  Decision d;
+  d.product_state = v;
+  d.model_state = plan.product().model_state[v];
+  d.automaton_state = plan.product().automaton_state[v];
+  d.node = regions.node_of_state[v];
+  d.mp = regions.Members(regions.class_mp[regions.class_of_state[v]]);
+  d.improved = improved;
+  d.guaranteed = imp.guaranteed[v];
+  d.possible = imp.possible[v];
+  for (int w2 = 0; w2 < regions.num_nodes(); ++w2) {
+    for (int w1 : d.mp) {
+      if (regions.Better(w2, w1)) {
+        d.improvement_targets.push_back(w2);
+        break;
+      }
+    }
+  }
+  const bool allow_positive = mode_ == Mode::kAllowPositive;
+  // Does the committed rule still apply?
+  bool keep = !force_replan && !improved && last_.has_value();
+  if (keep) {
+    switch (last_->rule) {
+      case Rule::kSasi:
+        keep = imp.sasi.region.Test(v);
+        break;
+      case Rule::kSpi:
+        keep = allow_positive && imp.spi.region.Test(v);
+        break;
+      case Rule::kAlmostSure:
+        keep = regions.almost_sure[last_->aim].region.Test(v);
+        break;
+      case Rule::kNoWinningAction:
+        keep = false;
+        break;
+    }
+  }
+  d.replanned = !keep;
+  if (keep) {
+    d.rule = last_->rule;
+    d.aim = last_->aim;
+  } else if (imp.sasi.region.Test(v)) {
+    d.rule = Rule::kSasi;
+  } else if (allow_positive && imp.spi.region.Test(v)) {
+    d.rule = Rule::kSpi;
+  } else if (!d.mp.empty()) {
+    d.rule = Rule::kAlmostSure;
+    // Keep aiming at the same node while it stays most preferred.
+    const bool same = last_.has_value() && last_->aim != kNoLocalNode &&
+                      std::find(d.mp.begin(), d.mp.end(), last_->aim) != d.mp.end();
+    d.aim = same ? last_->aim : d.mp.front();
+  } else {
+    d.rule = Rule::kNoWinningAction;
+  }
+
+  std::vector<ChoiceIndex> product_choices;
+  ChoiceIndex canonical = kNoChoice;
+  auto collect = [&](const Bitset& allowed) {
+    for (ChoiceIndex c = pm.choice_begin(v); c < pm.choice_end(v); ++c) {
+      if (allowed.Test(c)) product_choices.push_back(c);
+    }
+  };
+  const std::string mp_name =
+      plan.NodeSetName(regions.class_mp[regions.class_of_state[v]]);
+  std::vector<std::string> targets;
+  for (int w : d.improvement_targets) targets.push_back(plan.NodeName(w));
+  const std::string target_names = absl::StrCat("[", absl::StrJoin(targets, ", "), "]");
+  switch (d.rule) {
+    case Rule::kSasi:
+      collect(imp.sasi.permissive);
+      canonical = imp.sasi.strategy[v];
+      d.explanation = absl::StrCat("SASI: these actions make an improvement over ",
+                                   mp_name, " (towards one of ", target_names,
+                                   ") with probability 1 and never a worsening");
+      break;
+    case Rule::kSpi:
+      collect(imp.spi.permissive);
+      canonical = imp.spi.strategy[v];
+      d.explanation =
+          absl::StrCat("SPI: no improvement is sure, but these actions make one over ",
+                       mp_name, " (towards one of ", target_names,
+                       ") with positive probability and never a worsening");
+      break;
+    case Rule::kAlmostSure: {
+      const ReachabilityResult& as = regions.almost_sure[d.aim];
+      if (regions.node_of_state[v] == d.aim) {
+        collect(imp.enabled);  // reached: keep it, avoid worsening
+        d.explanation = absl::StrCat("almost-sure: ", plan.NodeName(d.aim),
+                                     " is reached and no improvement can be made; any "
+                                     "action that is not a worsening keeps it");
+      } else {
+        collect(as.permissive);
+        canonical = as.strategy[v];
+        d.explanation = absl::StrCat(
+            "almost-sure: no improvement is ", allow_positive ? "possible" : "sure",
+            "; these actions reach ", plan.NodeName(d.aim),
+            " (most preferred of what can be secured: ", mp_name, ") with probability 1");
+      }
+      break;
+    }
+    case Rule::kNoWinningAction:
+      for (ChoiceIndex c = pm.choice_begin(v); c < pm.choice_end(v); ++c) {
+        product_choices.push_back(c);
+      }
+      d.explanation = "no winning action: no node can be secured from here";
+      break;
+  }
+  if (product_choices.empty()) {  // cannot happen for the rules above; stay total
+    for (ChoiceIndex c = pm.choice_begin(v); c < pm.choice_end(v); ++c) {
+      product_choices.push_back(c);
+    }
+  }
+  if (canonical == kNoChoice) canonical = product_choices.front();
+  const mdp::Mdp& m = plan.model();
+  for (ChoiceIndex c : product_choices) {
+    d.choices.push_back(plan.ModelChoice(c));
+    d.actions.push_back(m.action(d.choices.back()));
+  }
+  d.action = m.action(plan.ModelChoice(canonical));
+  if (improved) d.explanation = "improvement! " + d.explanation;
+  return d;
+}
+
+}  // namespace opportune::planning

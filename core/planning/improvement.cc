@@ -1,0 +1,61 @@
+#include "core/planning/improvement.h"
+
+#include <algorithm>
+
+namespace opportune::planning {
+
+bool NonWorsening(const mdp::Mdp& product, const NodeRegions& regions, ChoiceIndex c) {
+  const StateIndex v = product.state_of_choice(c);
+  for (size_t t = product.transition_begin(c); t < product.transition_end(c); ++t) {
+    if (regions.Improves(product.successor(t), v)) return false;
+  }
+  return true;
+}
+
+absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
+                                                     const NodeRegions& regions,
+                                                     const Predecessors& pred,
+                                                     const ImprovementOptions& options) {
+  const mdp::Mdp& m = product.mdp;
+  const size_t n = m.num_states();
+  ImprovementSolution s;
+  s.enabled = Bitset(m.num_choices());
+  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
+    if (NonWorsening(m, regions, c)) s.enabled.Set(c);
+  }
+  const Bitset none(n);  // no state of the bottom copy is a target by itself
+  const ExitRelation exits = regions.Exits();
+  const ReachabilityQuery q{&none, nullptr, &s.enabled, &exits};
+  auto stopped = [&] { return options.should_stop && options.should_stop(); };
+  if (stopped()) return absl::CancelledError("cancelled before the improvement MDP");
+  s.spi = PositiveRegion(m, pred, q);
+  s.sasi = AlmostSureRegion(m, pred, q);
+
+  s.max_rank = options.max_rank;
+  s.guaranteed.assign(n, 0);
+  s.possible.assign(n, 0);
+  for (const bool almost_sure : {true, false}) {
+    std::vector<uint8_t>& rank = almost_sure ? s.guaranteed : s.possible;
+    Bitset level = (almost_sure ? s.sasi : s.spi).region;  // level 1
+    for (int k = 1; k <= options.max_rank; ++k) {
+      if (level.Count() == 0) break;
+      level.ForEach([&](size_t v) { rank[v] = static_cast<uint8_t>(k); });
+      if (k == options.max_rank) break;
+      if (stopped()) return absl::CancelledError("cancelled while ranking improvements");
+      ExitRelation into = exits;
+      into.into = &level;
+      const ReachabilityQuery next{&none, nullptr, &s.enabled, &into};
+      Bitset deeper = almost_sure ? AlmostSureRegion(m, pred, next).region
+                                  : PositiveRegion(m, pred, next).region;
+      if (deeper == level) {  // a fixpoint: as many improvements as one likes
+        level.ForEach(
+            [&](size_t v) { rank[v] = static_cast<uint8_t>(options.max_rank); });
+        break;
+      }
+      level = std::move(deeper);
+    }
+  }
+  return s;
+}
+
+}  // namespace opportune::planning

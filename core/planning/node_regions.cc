@@ -1,0 +1,114 @@
+#include "core/planning/node_regions.h"
+
+#include <algorithm>
+#include <bit>
+#include <utility>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/hash/hash.h"
+#include "absl/types/span.h"
+
+namespace opportune::planning {
+
+std::vector<int> NodeRegions::Members(const NodeSet& set) const {
+  std::vector<int> out;
+  for (int n = 0; n < num_nodes(); ++n) {
+    if (Contains(set, n)) out.push_back(n);
+  }
+  return out;
+}
+
+absl::StatusOr<NodeRegions> ComputeNodeRegions(
+    const Product& product, const preferences::PreferenceAutomaton& automaton,
+    const Predecessors& pred, const std::function<bool()>& should_stop) {
+  const mdp::Mdp& m = product.mdp;
+  const size_t n = m.num_states();
+  NodeRegions r;
+  // Local nodes, read off the explored product.
+  std::vector<int> global_of_state(n);
+  std::vector<int> globals;
+  {
+    absl::flat_hash_map<uint32_t, int> node_of_automaton_state;
+    for (StateIndex v = 0; v < n; ++v) {
+      const uint32_t q = product.automaton_state[v];
+      auto [it, inserted] = node_of_automaton_state.try_emplace(q, 0);
+      if (inserted) it->second = automaton.NodeOf(q);
+      global_of_state[v] = it->second;
+      if (inserted && it->second != preferences::kNoNode) globals.push_back(it->second);
+    }
+  }
+  std::sort(globals.begin(), globals.end());
+  globals.erase(std::unique(globals.begin(), globals.end()), globals.end());
+  r.nodes = globals;
+  const int k = r.num_nodes();
+  std::vector<int> local_of_global(globals.empty() ? 0 : globals.back() + 1,
+                                   kNoLocalNode);
+  for (int i = 0; i < k; ++i) local_of_global[globals[i]] = i;
+  r.node_of_state.resize(n);
+  for (StateIndex v = 0; v < n; ++v) {
+    r.node_of_state[v] = global_of_state[v] == preferences::kNoNode
+                             ? kNoLocalNode
+                             : local_of_global[global_of_state[v]];
+  }
+  r.better.assign(size_t(k) * k, 0);
+  for (int i = 0; i < k; ++i) {
+    for (int j = 0; j < k; ++j) {
+      r.better[size_t(i) * k + j] = automaton.Better(r.nodes[i], r.nodes[j]) ? 1 : 0;
+    }
+  }
+
+  // ASWin and the positive region of every node; Z_v as bits per state.
+  const size_t words = std::max<size_t>(1, (size_t(k) + 63) / 64);
+  std::vector<uint64_t> z(n * words, 0);
+  for (int w = 0; w < k; ++w) {
+    if (should_stop && should_stop()) {
+      return absl::CancelledError("cancelled while computing the winning regions");
+    }
+    Bitset target(n);
+    for (StateIndex v = 0; v < n; ++v) {
+      if (r.node_of_state[v] == w) target.Set(v);
+    }
+    const ReachabilityQuery q{&target, nullptr, nullptr, nullptr};
+    r.almost_sure.push_back(AlmostSureRegion(m, pred, q));
+    r.positive.push_back(PositiveRegion(m, pred, q).region);
+    r.almost_sure.back().region.ForEach(
+        [&](size_t v) { z[v * words + size_t(w) / 64] |= uint64_t{1} << (w % 64); });
+  }
+
+  // Classes of equal Z_v, their MP sets and the improvement table.
+  absl::flat_hash_map<absl::Span<const uint64_t>, uint32_t> class_index;
+  r.class_of_state.resize(n);
+  for (StateIndex v = 0; v < n; ++v) {
+    const absl::Span<const uint64_t> key(&z[v * words], words);
+    auto [it, inserted] = class_index.try_emplace(key, r.num_classes());
+    if (inserted) r.class_z.emplace_back(key.begin(), key.end());
+    r.class_of_state[v] = it->second;
+  }
+  for (const NodeSet& zs : r.class_z) {
+    NodeSet mp(words, 0);
+    for (int w = 0; w < k; ++w) {
+      if (!NodeRegions::Contains(zs, w)) continue;
+      bool beaten = false;
+      for (int other = 0; other < k && !beaten; ++other) {
+        beaten = NodeRegions::Contains(zs, other) && r.Better(other, w);
+      }
+      if (!beaten) mp[size_t(w) / 64] |= uint64_t{1} << (w % 64);
+    }
+    r.class_mp.push_back(std::move(mp));
+  }
+  const uint32_t c = r.num_classes();
+  r.improves.assign(size_t(c) * c, 0);
+  for (uint32_t c1 = 0; c1 < c; ++c1) {
+    const std::vector<int> mp1 = r.Members(r.class_mp[c1]);
+    for (uint32_t c2 = 0; c2 < c; ++c2) {
+      bool improves = false;
+      for (int w2 : r.Members(r.class_mp[c2])) {
+        for (int w1 : mp1) improves = improves || r.Better(w2, w1);
+      }
+      r.improves[size_t(c1) * c + c2] = improves ? 1 : 0;
+    }
+  }
+  return r;
+}
+
+}  // namespace opportune::planning

@@ -1,0 +1,140 @@
+#include "core/planning/plan.h"
+
+#include <algorithm>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "core/preferences/preference_export.h"
+
+namespace opportune::planning {
+
+absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
+    std::shared_ptr<const mdp::Mdp> model,
+    std::shared_ptr<const preferences::PreferenceAutomaton> automaton,
+    const SolveOptions& options) {
+  std::shared_ptr<Plan> plan(new Plan());
+  plan->model_ = std::move(model);
+  plan->automaton_ = std::move(automaton);
+  const mdp::Mdp& m = *plan->model_;
+  absl::Time start = absl::Now();
+  auto phase = [&](const char* name, double fraction) {
+    const absl::Time now = absl::Now();
+    if (!plan->phases_.empty()) {
+      plan->phases_.back().seconds = absl::ToDoubleSeconds(now - start);
+    }
+    start = now;
+    if (name != nullptr) {
+      plan->phases_.push_back(PhaseTime{name, 0});
+      if (options.progress) options.progress(name, fraction);
+    }
+  };
+
+  phase("product", 0.0);
+  ProductOptions product_options;
+  product_options.max_states = options.max_product_states;
+  product_options.starts = options.starts;
+  product_options.should_stop = options.should_stop;
+  absl::StatusOr<Product> product = BuildProduct(m, *plan->automaton_, product_options);
+  if (!product.ok()) return product.status();
+  plan->product_ = *std::move(product);
+  const mdp::Mdp& pm = plan->product_.mdp;
+
+  // Automaton labels of the model states, for stepping the executor.
+  std::vector<int> model_bit;
+  for (const std::string& p : plan->automaton_->propositions()) {
+    model_bit.push_back(m.proposition_index(p));  // declared: BuildProduct checked
+  }
+  plan->automaton_label_.resize(m.num_states());
+  for (mdp::StateIndex s = 0; s < m.num_states(); ++s) {
+    uint64_t l = 0;
+    for (size_t i = 0; i < model_bit.size(); ++i) {
+      if (((m.label(s) >> model_bit[i]) & 1) != 0) l |= uint64_t{1} << i;
+    }
+    plan->automaton_label_[s] = l;
+  }
+  plan->by_pair_.resize(pm.num_states());
+  for (StateIndex v = 0; v < pm.num_states(); ++v) plan->by_pair_[v] = v;
+  const Product& p = plan->product_;
+  std::sort(plan->by_pair_.begin(), plan->by_pair_.end(),
+            [&p](StateIndex a, StateIndex b) {
+              return std::pair(p.model_state[a], p.automaton_state[a]) <
+                     std::pair(p.model_state[b], p.automaton_state[b]);
+            });
+
+  phase("predecessors", 0.2);
+  const Predecessors pred(pm);
+  phase("node regions", 0.3);
+  absl::StatusOr<NodeRegions> regions =
+      ComputeNodeRegions(p, *plan->automaton_, pred, options.should_stop);
+  if (!regions.ok()) return regions.status();
+  plan->regions_ = *std::move(regions);
+  phase("improvement", 0.8);
+  ImprovementOptions improvement_options;
+  improvement_options.max_rank = options.max_rank;
+  improvement_options.should_stop = options.should_stop;
+  absl::StatusOr<ImprovementSolution> improvement =
+      SolveImprovement(p, plan->regions_, pred, improvement_options);
+  if (!improvement.ok()) return improvement.status();
+  plan->improvement_ = *std::move(improvement);
+  phase(nullptr, 1.0);
+  if (options.progress) options.progress("done", 1.0);
+  return std::shared_ptr<const Plan>(std::move(plan));
+}
+
+absl::StatusOr<StateIndex> Plan::ProductState(mdp::StateIndex s, uint32_t q) const {
+  const Product& p = product_;
+  auto it = std::lower_bound(
+      by_pair_.begin(), by_pair_.end(), std::pair(s, q),
+      [&p](StateIndex v, const std::pair<mdp::StateIndex, uint32_t>& key) {
+        return std::pair(p.model_state[v], p.automaton_state[v]) < key;
+      });
+  if (it == by_pair_.end() || p.model_state[*it] != s || p.automaton_state[*it] != q) {
+    return absl::NotFoundError(
+        absl::StrCat("state ", model_->StateName(s), " with automaton state ", q,
+                     " is not reachable from the plan's start states"));
+  }
+  return *it;
+}
+
+uint32_t Plan::Step(uint32_t q, mdp::StateIndex s) const {
+  return automaton_->Step(q, automaton_label_[s]);
+}
+
+absl::StatusOr<StateIndex> Plan::StartState(mdp::StateIndex s) const {
+  if (s >= model_->num_states()) {
+    return absl::InvalidArgumentError(absl::StrCat("state ", s,
+                                                   " is out of range (the model has ",
+                                                   model_->num_states(), " states)"));
+  }
+  absl::StatusOr<StateIndex> v =
+      ProductState(s, Step(preferences::PreferenceAutomaton::initial(), s));
+  if (!v.ok()) {
+    return absl::NotFoundError(absl::StrCat("the plan was not solved from ",
+                                            model_->StateName(s),
+                                            " (solve with it as a start state)"));
+  }
+  return v;
+}
+
+std::string Plan::NodeName(int local_node) const {
+  if (local_node == kNoLocalNode) return "no node";
+  return preferences::NodeLabel(automaton_->order(),
+                                automaton_->node(regions_.nodes[local_node]));
+}
+
+std::string Plan::NodeSetName(const NodeSet& set) const {
+  std::vector<std::string> names;
+  for (int n : regions_.Members(set)) names.push_back(NodeName(n));
+  return absl::StrCat("[", absl::StrJoin(names, ", "), "]");
+}
+
+mdp::ChoiceIndex Plan::ModelChoice(ChoiceIndex product_choice) const {
+  const StateIndex v = product_.mdp.state_of_choice(product_choice);
+  const mdp::StateIndex s = product_.model_state[v];
+  return model_->choice_begin(s) + (product_choice - product_.mdp.choice_begin(v));
+}
+
+}  // namespace opportune::planning

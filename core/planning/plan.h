@@ -1,0 +1,81 @@
+// A solved planning problem: the product of a model with a preference automaton, the
+// winning regions of every preference node, the improvement MDP's SPI and SASI
+// strategies and the improvement ranks. Built once by Solve, then immutable and
+// shared by every executor (and every robot) that plans on it.
+#ifndef OPPORTUNE_CORE_PLANNING_PLAN_H_
+#define OPPORTUNE_CORE_PLANNING_PLAN_H_
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "core/mdp/mdp.h"
+#include "core/planning/improvement.h"
+#include "core/planning/node_regions.h"
+#include "core/planning/product.h"
+#include "core/preferences/preference_automaton.h"
+
+namespace opportune::planning {
+
+struct SolveOptions {
+  // Model states to plan from (fresh automaton); empty: the model's initial states.
+  std::vector<mdp::StateIndex> starts;
+  size_t max_product_states = size_t{1} << 28;
+  int max_rank = 8;
+  std::function<bool()> should_stop;  // polled inside every phase
+  // Called when a phase starts, with the phase's name and the fraction done overall.
+  std::function<void(absl::string_view phase, double fraction)> progress;
+};
+
+struct PhaseTime {
+  std::string phase;
+  double seconds = 0;
+};
+
+class Plan {
+ public:
+  static absl::StatusOr<std::shared_ptr<const Plan>> Solve(
+      std::shared_ptr<const mdp::Mdp> model,
+      std::shared_ptr<const preferences::PreferenceAutomaton> automaton,
+      const SolveOptions& options = {});
+
+  const mdp::Mdp& model() const { return *model_; }
+  const preferences::PreferenceAutomaton& automaton() const { return *automaton_; }
+  const Product& product() const { return product_; }
+  const NodeRegions& regions() const { return regions_; }
+  const ImprovementSolution& improvement() const { return improvement_; }
+  const std::vector<PhaseTime>& phases() const { return phases_; }
+
+  // The product state of (model state, automaton state), or NOT_FOUND when the pair is
+  // not reachable from the plan's starts.
+  absl::StatusOr<StateIndex> ProductState(mdp::StateIndex s, uint32_t q) const;
+  // The product state of a fresh start at s: (s, delta(q0, L(s))).
+  absl::StatusOr<StateIndex> StartState(mdp::StateIndex s) const;
+  // The automaton state after reading the label of model state s from q.
+  uint32_t Step(uint32_t q, mdp::StateIndex s) const;
+
+  // "{B, E}" or "nothing satisfied" for a local node.
+  std::string NodeName(int local_node) const;
+  std::string NodeSetName(const NodeSet& set) const;
+  // The model choice a product choice stands for (same position at the state).
+  mdp::ChoiceIndex ModelChoice(ChoiceIndex product_choice) const;
+
+ private:
+  Plan() = default;
+
+  std::shared_ptr<const mdp::Mdp> model_;
+  std::shared_ptr<const preferences::PreferenceAutomaton> automaton_;
+  std::vector<uint64_t> automaton_label_;  // per model state, in automaton bits
+  Product product_;
+  NodeRegions regions_;
+  ImprovementSolution improvement_;
+  std::vector<StateIndex> by_pair_;  // product states sorted by (model, automaton)
+  std::vector<PhaseTime> phases_;
+};
+
+}  // namespace opportune::planning
+
+#endif  // OPPORTUNE_CORE_PLANNING_PLAN_H_
