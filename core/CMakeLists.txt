@@ -30,6 +30,7 @@ add_library(opportune_core
   planning/improvement.cc
   planning/plan.cc
   planning/executor.cc
+  planning/simulation.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core

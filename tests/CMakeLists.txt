@@ -7,7 +7,8 @@ function(opportune_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-add_library(opportune_test_support support/lasso.cc support/random_formula.cc)
+add_library(opportune_test_support support/lasso.cc support/random_formula.cc
+  support/running_example.cc)
 target_include_directories(opportune_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_test_support PUBLIC opportune_core)
 
@@ -28,5 +29,12 @@ target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJ
 opportune_test(mdp_test mdp/prism_explicit_test.cc mdp/json_format_test.cc
   mdp/gridworld_test.cc)
 opportune_test(planning_test planning/qualitative_oracle_test.cc planning/qvbs_test.cc
-  planning/product_test.cc planning/improvement_oracle_test.cc)
-target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  planning/product_test.cc planning/improvement_oracle_test.cc
+  planning/running_example_test.cc)
+target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Not a test: the search that found examples/cleaning-robot.grid.
+add_executable(layout_search support/layout_search.cc)
+target_link_libraries(layout_search PRIVATE opportune_test_support)
+target_compile_definitions(layout_search PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -4,8 +4,12 @@
 #include <cmath>
 #include <utility>
 
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
 
 namespace opportune::mdp {
 
@@ -43,6 +47,55 @@ std::string Mdp::StateName(StateIndex s) const {
     absl::StrAppend(&name, i == 0 ? "" : ",", variables_[i], "=", v[i]);
   }
   return name + ")";
+}
+
+absl::StatusOr<StateIndex> ParseState(const Mdp& m, absl::string_view text) {
+  text = absl::StripAsciiWhitespace(text);
+  if (absl::ConsumePrefix(&text, "(")) absl::ConsumeSuffix(&text, ")");
+  const std::vector<absl::string_view> items = absl::StrSplit(text, ',');
+  if (items.size() == 1 && text.find('=') == absl::string_view::npos) {
+    uint64_t index = 0;
+    if (!absl::SimpleAtoi(text, &index) || index >= m.num_states()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "`", text, "` is not a state index below ", m.num_states(),
+          m.variables().empty() ? "" : " (or give the state's variables: x=..,y=..)"));
+    }
+    return static_cast<StateIndex>(index);
+  }
+  if (m.variables().empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "`", text, "`: this model has no state variables; give a state index"));
+  }
+  std::vector<int32_t> values(m.variables().size());
+  std::vector<bool> given(values.size(), false);
+  for (size_t i = 0; i < items.size(); ++i) {
+    absl::string_view item = absl::StripAsciiWhitespace(items[i]);
+    size_t var = i;
+    const size_t eq = item.find('=');
+    if (eq != absl::string_view::npos) {
+      const absl::string_view name = absl::StripAsciiWhitespace(item.substr(0, eq));
+      auto it = std::find(m.variables().begin(), m.variables().end(), name);
+      if (it == m.variables().end()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("`", name, "` is not a state variable (the model has ",
+                         absl::StrJoin(m.variables(), ", "), ")"));
+      }
+      var = static_cast<size_t>(it - m.variables().begin());
+      item = absl::StripAsciiWhitespace(item.substr(eq + 1));
+    }
+    if (var >= values.size() || given[var] || !absl::SimpleAtoi(item, &values[var])) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("`", text, "`: expected one integer per state variable (",
+                       absl::StrJoin(m.variables(), ", "), ")"));
+    }
+    given[var] = true;
+  }
+  if (std::find(given.begin(), given.end(), false) != given.end()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("`", text, "`: give every state variable (",
+                     absl::StrJoin(m.variables(), ", "), ")"));
+  }
+  return m.FindState(values);
 }
 
 MdpBuilder::MdpBuilder(std::vector<std::string> propositions, Options options)

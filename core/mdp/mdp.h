@@ -13,6 +13,7 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "absl/types/span.h"
 
 namespace opportune::mdp {
@@ -77,6 +78,10 @@ class Mdp {
   std::vector<std::string> variables_;
   std::vector<int32_t> values_;  // num_states x variables, row-major
 };
+
+// A state written by people: "x=2,y=1,battery=4" (every variable, any order), "2,1,4"
+// (values in variable order) or "17" (an index). Errors say which form was expected.
+absl::StatusOr<StateIndex> ParseState(const Mdp& m, absl::string_view text);
 
 // Builds an Mdp state by state: for each state in order, its choices, each with its
 // transitions. Errors name the state, the choice and what is wrong.

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "core/preferences/specification.h"
 
 namespace opportune::preferences {
 namespace {
@@ -273,6 +274,21 @@ ExplicitPreferenceDfa MinimizeMoore(const ExplicitPreferenceDfa& dfa) {
   }
   out.num_states = static_cast<int>(order.size());
   return out;
+}
+
+}  // namespace opportune::preferences
+
+namespace opportune::preferences {
+
+absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> CompileSpecification(
+    absl::string_view text, absl::string_view name,
+    const automata::TranslateOptions& options) {
+  absl::StatusOr<Specification> spec = ParseSpecification(text, name);
+  if (!spec.ok()) return spec.status();
+  absl::StatusOr<PreferenceOrder> order = BuildPreferenceOrder(*spec);
+  if (!order.ok()) return order.status();
+  return PreferenceAutomaton::Build(
+      std::make_shared<const PreferenceOrder>(*std::move(order)), options);
 }
 
 }  // namespace opportune::preferences

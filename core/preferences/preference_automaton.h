@@ -109,6 +109,12 @@ class PreferenceAutomaton {
   mutable absl::flat_hash_map<TransitionKey, StateId> transitions_ ABSL_GUARDED_BY(mu_);
 };
 
+// Parses a specification (either format), builds its order and its automaton: errors
+// are the parser's and the order's, with `name` for positions.
+absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> CompileSpecification(
+    absl::string_view text, absl::string_view name = "specification",
+    const automata::TranslateOptions& options = {});
+
 // The preference automaton expanded over a fixed set of letters: every state reachable
 // from the initial tuple with them, and a complete transition table.
 struct ExplicitPreferenceDfa {

@@ -88,3 +88,11 @@ expect_run(mdp_prism_needs_output 2 "give -o BASE" ${OPPORTUNE} mdp "${dir}/g.gr
 file(WRITE "${dir}/bad.grid" "size 3 2\nstochastic 1,0 up\n")
 expect_run(mdp_bad_grid 2 "bad.grid:2: expected a direction (N, E, S, W) but found `up`" ${OPPORTUNE} mdp "${dir}/bad.grid")
 expect_run(mdp_grid_with_lab 2 "label and state files belong to PRISM models only" ${OPPORTUNE} mdp "${dir}/g.grid" --lab "${dir}/g.lab")
+
+# opportune plan / simulate on the running example
+set(grid "${CMAKE_CURRENT_LIST_DIR}/../../examples/cleaning-robot.grid")
+expect_run(plan_po1 0 "do:          west" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=2,y=1,battery=4)
+expect_run(plan_po1_spi 0 "rule:        SPI" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state 2,1,2 --positive)
+expect_run(plan_bad_state 2 "give every state variable" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=2)
+expect_run(plan_bad_spec 2 "cannot open" ${OPPORTUNE} plan "${grid}" --spec "${dir}/none.pref")
+expect_run(simulate_po2 0 "worsening transitions: 0" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state 2,1,4 --episodes 200)

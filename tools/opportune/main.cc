@@ -24,6 +24,7 @@
 #include "core/planning/qualitative.h"
 #include "core/preferences/preference_automaton.h"
 #include "core/preferences/preference_export.h"
+#include "tools/opportune/plan_commands.h"
 
 namespace {
 
@@ -395,6 +396,11 @@ int Main(int argc, char** argv) {
   reach->add_option("--states", reach_args.states_file,
                     "Write the region's states to FILE");
 
+  opportune::cli::PlanArgs plan_args;
+  CLI::App* plan_cmd = opportune::cli::AddPlanCommand(app, plan_args);
+  opportune::cli::PlanArgs simulate_args;
+  CLI::App* simulate_cmd = opportune::cli::AddSimulateCommand(app, simulate_args);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -404,6 +410,8 @@ int Main(int argc, char** argv) {
   if (pref->parsed()) return RunPref(pref_args);
   if (reach->parsed()) return RunReach(reach_args);
   if (mdp_cmd->parsed()) return RunMdp(mdp_args);
+  if (plan_cmd->parsed()) return opportune::cli::RunPlan(plan_args);
+  if (simulate_cmd->parsed()) return opportune::cli::RunSimulate(simulate_args);
   return 0;
 }
 

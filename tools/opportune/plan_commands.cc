@@ -1,0 +1,196 @@
+#include "tools/opportune/plan_commands.h"
+
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "core/planning/executor.h"
+#include "core/planning/plan.h"
+#include "core/planning/simulation.h"
+#include "core/preferences/preference_automaton.h"
+
+namespace opportune::cli {
+namespace {
+
+constexpr int kExitInputError = 2;
+
+int Fail(absl::string_view command, const absl::Status& s) {
+  std::cerr << "opportune " << command << ": " << s.message() << "\n";
+  return kExitInputError;
+}
+
+struct Problem {
+  std::shared_ptr<const planning::Plan> plan;
+  std::vector<mdp::StateIndex> starts;
+};
+
+absl::StatusOr<Problem> Load(const PlanArgs& args) {
+  absl::StatusOr<mdp::Mdp> m = mdp::LoadModelFiles(args.files);
+  if (!m.ok()) return m.status();
+  auto model = std::make_shared<const mdp::Mdp>(*std::move(m));
+  std::ifstream in(args.spec, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat("cannot open `", args.spec, "`"));
+  std::stringstream text;
+  text << in.rdbuf();
+  auto automaton = preferences::CompileSpecification(text.str(), args.spec);
+  if (!automaton.ok()) return automaton.status();
+  Problem p;
+  for (const std::string& s : args.states) {
+    absl::StatusOr<mdp::StateIndex> state = mdp::ParseState(*model, s);
+    if (!state.ok()) return state.status();
+    p.starts.push_back(*state);
+  }
+  if (p.starts.empty()) p.starts = model->initial_states();
+  planning::SolveOptions options;
+  options.starts = p.starts;
+  absl::StatusOr<std::shared_ptr<const planning::Plan>> plan =
+      planning::Plan::Solve(model, *automaton, options);
+  if (!plan.ok()) return plan.status();
+  p.plan = *plan;
+  return p;
+}
+
+void PrintSizes(const planning::Plan& plan) {
+  std::cout << "model: " << plan.model().num_states() << " states, "
+            << plan.model().num_transitions()
+            << " transitions; product: " << plan.product().mdp.num_states() << " states, "
+            << plan.product().mdp.num_transitions() << " transitions; "
+            << plan.regions().num_nodes() << " preference nodes\nphases:";
+  for (const planning::PhaseTime& p : plan.phases()) {
+    std::cout << absl::StrFormat(" %s %.1f ms;", p.phase, p.seconds * 1e3);
+  }
+  std::cout << "\n";
+}
+
+std::string Names(const planning::Plan& plan, const std::vector<int>& nodes) {
+  std::vector<std::string> names;
+  for (int n : nodes) names.push_back(plan.NodeName(n));
+  return absl::StrCat("[", absl::StrJoin(names, ", "), "]");
+}
+
+}  // namespace
+
+CLI::App* AddPlanCommand(CLI::App& app, PlanArgs& args) {
+  CLI::App* cmd = app.add_subcommand(
+      "plan",
+      "Plan opportunistically offline: build the product of a model with a preference\n"
+      "specification, solve every preference node, the improvement MDP (SPI, SASI) and\n"
+      "the improvement ranks, and answer for the given states.");
+  cmd->footer(
+      "Example:\n"
+      "  opportune plan examples/cleaning-robot.grid --spec examples/po1.pref \\\n"
+      "      --state x=2,y=1,battery=4 --state 2,1,2\n"
+      "Each answer gives the rule (SASI, SPI, almost-sure fallback, no winning action),\n"
+      "the actions that keep its guarantee, the canonical one, MP(Z_v), the nodes aimed\n"
+      "at and the improvements guaranteed / possible in sequence.");
+  cmd->add_option("model", args.files.model, "A .json, .grid or PRISM .tra model")
+      ->required();
+  cmd->add_option("--lab", args.files.lab, "PRISM label file");
+  cmd->add_option("--sta", args.files.sta, "PRISM state file");
+  cmd->add_option("--spec", args.spec, "Preference specification (docs/preferences.md)")
+      ->required();
+  cmd->add_option("--state", args.states,
+                  "A state to answer for: x=2,y=1,battery=4, 2,1,4 or an index "
+                  "(repeatable; default: the model's initial states)");
+  cmd->add_flag("--positive", args.positive,
+                "Allow positive-probability improvement (SPI) when SASI is undefined");
+  return cmd;
+}
+
+CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args) {
+  CLI::App* cmd = app.add_subcommand(
+      "simulate",
+      "Run seeded episodes of the opportunistic executor from a state and report the\n"
+      "distribution of final preference nodes next to a non-opportunistic baseline\n"
+      "(the almost-sure strategy of the best node securable at the start, never\n"
+      "re-planned).");
+  cmd->add_option("model", args.files.model, "A .json, .grid or PRISM .tra model")
+      ->required();
+  cmd->add_option("--lab", args.files.lab, "PRISM label file");
+  cmd->add_option("--sta", args.files.sta, "PRISM state file");
+  cmd->add_option("--spec", args.spec, "Preference specification")->required();
+  cmd->add_option("--state", args.states, "The start state (default: the first initial)");
+  cmd->add_flag("--positive", args.positive, "Allow SPI when SASI is undefined");
+  cmd->add_option("--episodes", args.episodes, "Episodes (default 1000)")
+      ->check(CLI::Range(1, 10000000));
+  cmd->add_option("--steps", args.steps, "Steps per episode at most (default 100)")
+      ->check(CLI::Range(1, 1000000));
+  cmd->add_option("--seed", args.seed, "Random seed (default 1)");
+  return cmd;
+}
+
+int RunPlan(const PlanArgs& args) {
+  absl::StatusOr<Problem> p = Load(args);
+  if (!p.ok()) return Fail("plan", p.status());
+  const planning::Plan& plan = *p->plan;
+  PrintSizes(plan);
+  for (mdp::StateIndex s : p->starts) {
+    planning::Executor executor(p->plan, args.positive ? planning::Mode::kAllowPositive
+                                                       : planning::Mode::kAlmostSureOnly);
+    absl::StatusOr<planning::Decision> d = executor.Start(s);
+    if (!d.ok()) return Fail("plan", d.status());
+    std::cout << "\nat " << plan.model().StateName(s) << " (nothing satisfied yet):\n"
+              << "  rule:        " << planning::RuleName(d->rule) << "\n"
+              << "  do:          " << d->action
+              << "   (allowed: " << absl::StrJoin(d->actions, ", ") << ")\n"
+              << "  secured now: " << Names(plan, d->mp) << "\n";
+    if (d->aim != planning::kNoLocalNode) {
+      std::cout << "  aims at:     " << plan.NodeName(d->aim) << "\n";
+    } else if (!d->improvement_targets.empty()) {
+      std::cout << "  improves to: one of " << Names(plan, d->improvement_targets)
+                << "\n";
+    }
+    std::cout << "  improvements in sequence: " << d->guaranteed << " guaranteed, "
+              << d->possible << " possible\n"
+              << "  why:         " << d->explanation << "\n";
+  }
+  return 0;
+}
+
+int RunSimulate(const PlanArgs& args) {
+  if (args.states.size() > 1) {
+    return Fail("simulate", absl::InvalidArgumentError("give one --state to start from"));
+  }
+  absl::StatusOr<Problem> p = Load(args);
+  if (!p.ok()) return Fail("simulate", p.status());
+  const planning::Plan& plan = *p->plan;
+  PrintSizes(plan);
+  planning::SimulationOptions options;
+  options.episodes = args.episodes;
+  options.max_steps = args.steps;
+  options.seed = args.seed;
+  options.mode =
+      args.positive ? planning::Mode::kAllowPositive : planning::Mode::kAlmostSureOnly;
+  absl::StatusOr<planning::SimulationResult> r =
+      planning::Simulate(p->plan, p->starts.front(), options);
+  if (!r.ok()) return Fail("simulate", r.status());
+  std::cout << "\n"
+            << args.episodes << " episodes from "
+            << plan.model().StateName(p->starts.front()) << " (seed " << args.seed
+            << "); the baseline secures "
+            << (r->baseline_node == planning::kNoLocalNode
+                    ? "nothing"
+                    : plan.NodeName(r->baseline_node))
+            << "\n";
+  std::cout << absl::StrFormat("  %-28s %14s %10s\n", "final node", "opportunistic",
+                               "baseline");
+  const int k = plan.regions().num_nodes();
+  for (int n = 0; n <= k; ++n) {
+    const size_t o = r->opportunistic[size_t(n)];
+    const size_t b = r->baseline[size_t(n)];
+    if (o == 0 && b == 0) continue;
+    std::cout << absl::StrFormat(
+        "  %-28s %13.1f%% %9.1f%%\n", n == k ? "no node" : plan.NodeName(n),
+        100.0 * double(o) / args.episodes, 100.0 * double(b) / args.episodes);
+  }
+  std::cout << "  improvements taken: " << r->opportunistic_improvements
+            << ", worsening transitions: " << r->opportunistic_worsening << "\n";
+  return 0;
+}
+
+}  // namespace opportune::cli

@@ -1,0 +1,32 @@
+// `opportune plan` and `opportune simulate`: the whole pipeline offline on files.
+#ifndef OPPORTUNE_TOOLS_OPPORTUNE_PLAN_COMMANDS_H_
+#define OPPORTUNE_TOOLS_OPPORTUNE_PLAN_COMMANDS_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "CLI/CLI.hpp"
+#include "core/mdp/model_files.h"
+
+namespace opportune::cli {
+
+struct PlanArgs {
+  mdp::ModelFiles files;
+  std::string spec;
+  std::vector<std::string> states;
+  bool positive = false;
+  // simulate only
+  int episodes = 1000;
+  int steps = 100;
+  uint64_t seed = 1;
+};
+
+CLI::App* AddPlanCommand(CLI::App& app, PlanArgs& args);
+CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args);
+int RunPlan(const PlanArgs& args);
+int RunSimulate(const PlanArgs& args);
+
+}  // namespace opportune::cli
+
+#endif  // OPPORTUNE_TOOLS_OPPORTUNE_PLAN_COMMANDS_H_
