@@ -53,3 +53,21 @@ done
 echo
 echo "The same PO1 in the authors' exchange format has the same hash:"
 "$opportune" pref examples/po1.prefscltl | grep hash
+
+echo
+echo "##### The running example, planned end to end (offline; the service comes next)"
+echo "=== The world: examples/cleaning-robot.grid"
+sed -n '/^#   y=4/,/^#       x=0/p' examples/cleaning-robot.grid
+"$opportune" mdp examples/cleaning-robot.grid
+echo
+echo "=== PO1 (B > A, E > A) from (2,1) with 4 and with 2 units of battery"
+"$opportune" plan examples/cleaning-robot.grid --spec examples/po1.pref \
+  --state x=2,y=1,battery=4 --state x=2,y=1,battery=2 --positive
+echo
+echo "=== PO2 (D > B~C > A, F > C) from (2,1) with 4 units, and from (2,3) with 3"
+"$opportune" plan examples/cleaning-robot.grid --spec examples/po2.pref \
+  --state x=2,y=1,battery=4 --state x=2,y=3,battery=3
+echo
+echo "=== What opportunism buys: PO2 from (2,1) with 4 units, 10,000 seeded episodes"
+"$opportune" simulate examples/cleaning-robot.grid --spec examples/po2.pref \
+  --state x=2,y=1,battery=4 --episodes 10000 --seed 1

@@ -3,6 +3,8 @@
 // the executor's rationale on the PO2 run; and seeded simulations: runs that follow
 // SASI never take a worsening transition, and the opportunistic executor does at least
 // as well as the non-opportunistic baseline (see AtLeastAsGoodAsTheBaseline).
+#include "tests/support/running_example.h"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -14,7 +16,6 @@
 #include "core/planning/executor.h"
 #include "core/planning/simulation.h"
 #include "gtest/gtest.h"
-#include "tests/support/running_example.h"
 
 namespace opportune::planning {
 namespace {

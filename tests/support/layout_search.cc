@@ -125,7 +125,8 @@ class Search {
       default: {  // change, add or remove a stochastic cell (not the two fixed ones)
         const Cell c = RandomCell();
         if ((c.x == 1 && c.y == 1) || (c.x == 2 && c.y == 2)) break;
-        if (std::find(l.obstacles.begin(), l.obstacles.end(), c) != l.obstacles.end()) break;
+        if (std::find(l.obstacles.begin(), l.obstacles.end(), c) != l.obstacles.end())
+          break;
         auto it = std::find_if(l.stochastic.begin(), l.stochastic.end(),
                                [&](const auto& s) { return s.cell == c; });
         if (it != l.stochastic.end() && Pick(0, 1) == 0) {
@@ -221,7 +222,8 @@ int main(int argc, char** argv) {
   }
   std::vector<Claim> claims;
   search.Score(best, po1, po2, &claims);
-  for (const Claim& c : claims) std::fprintf(stderr, "%s %s\n", c.holds ? "ok  " : "FAIL", c.what.c_str());
+  for (const Claim& c : claims)
+    std::fprintf(stderr, "%s %s\n", c.holds ? "ok  " : "FAIL", c.what.c_str());
   std::printf("%s", opportune::mdp::GridworldToText(ToSpec(best)).c_str());
   return 1;
 }

@@ -75,7 +75,7 @@ class Checker {
 
   // Successors of `action` at v: (x, y, battery) -> product state.
   std::vector<std::pair<Cell3, StateIndex>> Successors(int64_t v,
-                                                      const std::string& action) const {
+                                                       const std::string& action) const {
     std::vector<std::pair<Cell3, StateIndex>> out;
     const int64_t c = Choice(v, action);
     if (c < 0) return out;
@@ -148,9 +148,10 @@ std::vector<Claim> RunningExampleClaims(const planning::Plan& po1,
     claim("PO1, (2,1) with 2 units: West is SPI", c.InSpi(v2, "west"));
     const auto west = c.Successors(v2, "west");
     const std::set<Cell3> cells = Cells(west);
-    claim("PO1, (2,1) with 2 units: West leads to (1,2) and to (1,0) with 1 unit left, "
-          "each with positive probability",
-          cells.contains(Cell3{1, 2, 1}) && cells.contains(Cell3{1, 0, 1}));
+    claim(
+        "PO1, (2,1) with 2 units: West leads to (1,2) and to (1,0) with 1 unit left, "
+        "each with positive probability",
+        cells.contains(Cell3{1, 2, 1}) && cells.contains(Cell3{1, 0, 1}));
     bool from_both = !west.empty();
     int found = 0;
     for (const auto& [cell, w] : west) {
@@ -164,7 +165,8 @@ std::vector<Claim> RunningExampleClaims(const planning::Plan& po1,
   {
     const Checker c(po2);
     const int64_t v4 = c.Fresh(2, 1, 4);
-    claim("PO2, (2,1) with 4 units: A is almost-surely reachable", c.AlmostSure(v4, {"A"}));
+    claim("PO2, (2,1) with 4 units: A is almost-surely reachable",
+          c.AlmostSure(v4, {"A"}));
     claim("PO2, (2,1) with 4 units: none of B, C, D, F is almost-surely reachable",
           v4 >= 0 && !c.AlmostSure(v4, {"B~C"}) && !c.AlmostSure(v4, {"D"}) &&
               !c.AlmostSure(v4, {"F"}));
