@@ -1,5 +1,6 @@
 #include "core/mdp/gridworld.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <optional>
@@ -46,10 +47,9 @@ std::optional<Direction> ParseDirection(absl::string_view token) {
 
 bool IsIdentifier(absl::string_view s) {
   if (s.empty() || absl::ascii_isdigit(static_cast<unsigned char>(s[0]))) return false;
-  for (char c : s) {
-    if (!absl::ascii_isalnum(static_cast<unsigned char>(c)) && c != '_') return false;
-  }
-  return true;
+  return std::all_of(s.begin(), s.end(), [](char c) {
+    return absl::ascii_isalnum(static_cast<unsigned char>(c)) || c == '_';
+  });
 }
 
 class Parser {
@@ -123,7 +123,7 @@ class Parser {
     if (from >= to) return Error("expected at least one cell `x,y`");
     for (size_t i = from; i < to; ++i) {
       std::vector<absl::string_view> xy = absl::StrSplit(t[i], ',');
-      int32_t range[2][2] = {};
+      std::array<std::array<int32_t, 2>, 2> range{};
       bool ok = xy.size() == 2;
       for (size_t k = 0; ok && k < 2; ++k) {
         const size_t dots = xy[k].find("..");
@@ -430,8 +430,8 @@ absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec) {
     for (int32_t level = 0; level < levels; ++level) {
       const StateIndex self = state_of(c, level);
       builder.AddState(label);
-      const int32_t value[3] = {c.x, c.y, level};
-      builder.SetValuation(self, absl::MakeConstSpan(value, has_battery ? 3 : 2));
+      const std::array<int32_t, 3> value = {c.x, c.y, level};
+      builder.SetValuation(self, absl::MakeConstSpan(value.data(), has_battery ? 3 : 2));
       if (has_battery && level < spec.move_cost) {
         builder.AddChoice("idle");
         builder.AddTransition(self, 1);

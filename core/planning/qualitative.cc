@@ -109,7 +109,7 @@ ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
       r.region, r.strategy, queue);
   r.region &= blocked.Complement();
   r.region.ForEach([&](size_t i) {
-    const StateIndex s = StateIndex(i);
+    const auto s = StateIndex(i);
     if (q.target->Test(s)) return;
     for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
       if (!Enabled(q, c)) continue;
@@ -219,7 +219,7 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
     });
     if (!backward) {
       reached.ForEach([&](size_t i) {
-        const StateIndex s = StateIndex(i);
+        const auto s = StateIndex(i);
         if (target.Test(s) || !alive_state.Test(s)) return;
         for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
           if (!alive_choice.Test(c)) continue;
@@ -238,7 +238,7 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
     first_reached.ForEachNotIn(r.region, [&](size_t s) { r.strategy[s] = kNoChoice; });
   }
   r.region.ForEach([&](size_t i) {
-    const StateIndex s = StateIndex(i);
+    const auto s = StateIndex(i);
     if (target.Test(s)) return;
     for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
       if (alive_choice.Test(c)) r.permissive.Set(c);

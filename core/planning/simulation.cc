@@ -32,7 +32,7 @@ size_t Slot(const NodeRegions& r, StateIndex v) {
 
 }  // namespace
 
-absl::StatusOr<SimulationResult> Simulate(std::shared_ptr<const Plan> plan,
+absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& plan,
                                           mdp::StateIndex start,
                                           const SimulationOptions& options) {
   absl::StatusOr<StateIndex> v0 = plan->StartState(start);

@@ -32,7 +32,7 @@ struct SimulationResult {
   size_t steps = 0;
 };
 
-absl::StatusOr<SimulationResult> Simulate(std::shared_ptr<const Plan> plan,
+absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& plan,
                                           mdp::StateIndex start,
                                           const SimulationOptions& options);
 

@@ -69,6 +69,7 @@ void PrintSizes(const planning::Plan& plan) {
 
 std::string Names(const planning::Plan& plan, const std::vector<int>& nodes) {
   std::vector<std::string> names;
+  names.reserve(nodes.size());
   for (int n : nodes) names.push_back(plan.NodeName(n));
   return absl::StrCat("[", absl::StrJoin(names, ", "), "]");
 }
