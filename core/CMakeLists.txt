@@ -24,6 +24,7 @@ add_library(opportune_core
   mdp/json_format.cc
   mdp/gridworld.cc
   mdp/model_files.cc
+  util/text_file.cc
   planning/qualitative.cc
   planning/product.cc
   planning/node_regions.cc

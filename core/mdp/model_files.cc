@@ -1,32 +1,13 @@
 #include "core/mdp/model_files.h"
 
-#include <fstream>
-#include <iostream>
-#include <iterator>
-#include <sstream>
-
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "core/mdp/gridworld.h"
 #include "core/mdp/json_format.h"
 #include "core/mdp/prism_explicit.h"
+#include "core/util/text_file.h"
 
 namespace opportune::mdp {
-namespace {
-
-absl::StatusOr<std::string> ReadText(const std::string& path) {
-  if (path == "-") {
-    return std::string(std::istreambuf_iterator<char>(std::cin),
-                       std::istreambuf_iterator<char>());
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat("cannot open `", path, "`"));
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
-
-}  // namespace
 
 absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files) {
   const bool json = absl::EndsWith(files.model, ".json") || files.model == "-";
@@ -38,10 +19,10 @@ absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files) {
                      "belong to PRISM models only"));
   }
   if (json || grid) {
-    absl::StatusOr<std::string> text = ReadText(files.model);
-    if (!text.ok()) return text.status();
-    if (json) return ParseMdpJson(*text, files.model);
-    absl::StatusOr<GridworldSpec> spec = ParseGridworld(*text, files.model);
+    std::string text;
+    if (absl::Status s = ReadTextFile(files.model, text); !s.ok()) return s;
+    if (json) return ParseMdpJson(text, files.model);
+    absl::StatusOr<GridworldSpec> spec = ParseGridworld(text, files.model);
     if (!spec.ok()) return spec.status();
     absl::StatusOr<Mdp> m = BuildGridworld(*spec);
     if (!m.ok()) {

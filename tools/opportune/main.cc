@@ -3,11 +3,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
-#include <fstream>
 #include <iostream>
-#include <iterator>
 #include <memory>
-#include <sstream>
 #include <string>
 
 #include "CLI/CLI.hpp"
@@ -24,11 +21,11 @@
 #include "core/planning/qualitative.h"
 #include "core/preferences/preference_automaton.h"
 #include "core/preferences/preference_export.h"
+#include "core/util/text_file.h"
+#include "tools/opportune/cli_util.h"
 #include "tools/opportune/plan_commands.h"
 
 namespace {
-
-constexpr int kExitInputError = 2;
 
 struct DfaArgs {
   std::string formula;
@@ -37,41 +34,12 @@ struct DfaArgs {
   std::string output;
 };
 
-// Prints "opportune COMMAND: message" and returns the input-error exit status.
-int Fail(absl::string_view command, const absl::Status& s) {
-  std::cerr << "opportune " << command << ": " << s.message() << "\n";
-  return kExitInputError;
-}
-
-absl::Status ReadAll(const std::string& path, std::string& out) {
-  if (path == "-") {
-    out.assign(std::istreambuf_iterator<char>(std::cin),
-               std::istreambuf_iterator<char>());
-    return absl::OkStatus();
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError("cannot open `" + path + "` for reading");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  out = buffer.str();
-  return absl::OkStatus();
-}
-
-absl::Status WriteAll(const std::string& path, const std::string& text) {
-  if (path.empty() || path == "-") {
-    std::cout << text;
-    return std::cout ? absl::OkStatus() : absl::DataLossError("cannot write to stdout");
-  }
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-  if (!out) return absl::PermissionDeniedError("cannot write `" + path + "`");
-  return absl::OkStatus();
-}
+using opportune::cli::Fail;
 
 int RunDfa(const DfaArgs& args) {
   std::string text = args.formula;
   if (!args.file.empty()) {
-    if (absl::Status s = ReadAll(args.file, text); !s.ok()) {
+    if (absl::Status s = opportune::ReadTextFile(args.file, text); !s.ok()) {
       return Fail("dfa", s);
     }
   }
@@ -85,7 +53,7 @@ int RunDfa(const DfaArgs& args) {
   if (args.format == "dot") rendered = opportune::automata::ToDot(*dfa);
   if (args.format == "json") rendered = opportune::automata::ToJson(*dfa);
   if (args.format == "summary") rendered = opportune::automata::ToSummary(*dfa);
-  if (absl::Status s = WriteAll(args.output, rendered); !s.ok()) {
+  if (absl::Status s = opportune::WriteTextFile(args.output, rendered); !s.ok()) {
     return Fail("dfa", s);
   }
   return 0;
@@ -102,7 +70,7 @@ int RunPref(const PrefArgs& args) {
   namespace pref = opportune::preferences;
   auto fail = [](const absl::Status& s) { return Fail("pref", s); };
   std::string text;
-  if (absl::Status s = ReadAll(args.file, text); !s.ok()) return fail(s);
+  if (absl::Status s = opportune::ReadTextFile(args.file, text); !s.ok()) return fail(s);
   absl::StatusOr<pref::Specification> spec = pref::ParseSpecification(text, args.file);
   if (!spec.ok()) return fail(spec.status());
   absl::StatusOr<pref::PreferenceOrder> order = pref::BuildPreferenceOrder(*spec);
@@ -129,10 +97,12 @@ int RunPref(const PrefArgs& args) {
   if (args.format == "dot") rendered = pref::PreferenceDfaDot(a, minimized);
   if (args.format == "graph") rendered = pref::PreferenceGraphDot(a);
   if (args.format == "json") rendered = pref::PreferenceJson(a, *expanded, minimized);
-  if (absl::Status s = WriteAll(args.output, rendered); !s.ok()) return fail(s);
+  if (absl::Status s = opportune::WriteTextFile(args.output, rendered); !s.ok())
+    return fail(s);
   if (!args.svg.empty()) {
     const std::string dot_file = args.svg + ".dot";
-    if (absl::Status s = WriteAll(dot_file, pref::PreferenceGraphDot(a)); !s.ok())
+    if (absl::Status s = opportune::WriteTextFile(dot_file, pref::PreferenceGraphDot(a));
+        !s.ok())
       return fail(s);
     const std::string command = "dot -Tsvg '" + dot_file + "' -o '" + args.svg + "'";
     if (std::system("command -v dot >/dev/null 2>&1") != 0) {
@@ -181,7 +151,7 @@ int RunMdp(const MdpArgs& args) {
          {std::pair{".tra", &files.tra}, std::pair{".lab", &files.lab},
           std::pair{".sta", &files.sta}}) {
       if (text->empty()) continue;
-      if (absl::Status s = WriteAll(args.output + ext, *text); !s.ok()) {
+      if (absl::Status s = opportune::WriteTextFile(args.output + ext, *text); !s.ok()) {
         return Fail("mdp", s);
       }
     }
@@ -202,7 +172,7 @@ int RunMdp(const MdpArgs& args) {
       out += "  " + m->propositions()[p] + ": " + std::to_string(count) + " states\n";
     }
   }
-  if (absl::Status s = WriteAll(args.output, out); !s.ok()) {
+  if (absl::Status s = opportune::WriteTextFile(args.output, out); !s.ok()) {
     return Fail("mdp", s);
   }
   return 0;
@@ -269,7 +239,8 @@ int RunReach(const ReachArgs& args) {
     for (opportune::mdp::StateIndex s = 0; s < m->num_states(); ++s) {
       if (r.region.Test(s)) out += std::to_string(s) + "\n";
     }
-    if (absl::Status s = WriteAll(args.states_file, out); !s.ok()) return fail(s);
+    if (absl::Status s = opportune::WriteTextFile(args.states_file, out); !s.ok())
+      return fail(s);
   }
   return 0;
 }

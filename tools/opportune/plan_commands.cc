@@ -1,9 +1,7 @@
 #include "tools/opportune/plan_commands.h"
 
-#include <fstream>
 #include <iostream>
 #include <memory>
-#include <sstream>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
@@ -13,16 +11,11 @@
 #include "core/planning/plan.h"
 #include "core/planning/simulation.h"
 #include "core/preferences/preference_automaton.h"
+#include "core/util/text_file.h"
+#include "tools/opportune/cli_util.h"
 
 namespace opportune::cli {
 namespace {
-
-constexpr int kExitInputError = 2;
-
-int Fail(absl::string_view command, const absl::Status& s) {
-  std::cerr << "opportune " << command << ": " << s.message() << "\n";
-  return kExitInputError;
-}
 
 struct Problem {
   std::shared_ptr<const planning::Plan> plan;
@@ -33,11 +26,9 @@ absl::StatusOr<Problem> Load(const PlanArgs& args) {
   absl::StatusOr<mdp::Mdp> m = mdp::LoadModelFiles(args.files);
   if (!m.ok()) return m.status();
   auto model = std::make_shared<const mdp::Mdp>(*std::move(m));
-  std::ifstream in(args.spec, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat("cannot open `", args.spec, "`"));
-  std::stringstream text;
-  text << in.rdbuf();
-  auto automaton = preferences::CompileSpecification(text.str(), args.spec);
+  std::string text;
+  if (absl::Status s = ReadTextFile(args.spec, text); !s.ok()) return s;
+  auto automaton = preferences::CompileSpecification(text, args.spec);
   if (!automaton.ok()) return automaton.status();
   Problem p;
   for (const std::string& s : args.states) {
