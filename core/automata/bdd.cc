@@ -9,7 +9,7 @@ BddManager::BddManager(int num_vars, size_t max_nodes)
   nodes_.push_back({num_vars, kFalse, kFalse});
   nodes_.push_back({num_vars, kTrue, kTrue});
   unique_.assign(1 << 12, 0);
-  cache_.resize(1 << 14);
+  cache_.resize(1 << 12);  // grows with the unique table; small translations stay small
 }
 
 size_t BddManager::Hash(uint64_t a, uint64_t b, uint64_t c) {

@@ -60,11 +60,9 @@ absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& pla
       const StateIndex before = d->product_state;
       d = executor.Observe(next, m.action(c));
       if (!d.ok()) return d.status();
+      // A worsening: the state left is an improvement over the state entered.
       result.opportunistic_worsening +=
-          regions.Improves(d->product_state, before) &&
-                  !regions.Improves(before, d->product_state)
-              ? 1
-              : 0;
+          regions.Improves(d->product_state, before) ? 1 : 0;
       result.opportunistic_improvements += d->improved ? 1 : 0;
       ++result.steps;
     }

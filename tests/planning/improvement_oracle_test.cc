@@ -264,7 +264,9 @@ BruteForce Solve(const Plan& plan) {
       for (StateIndex u = 0; u < n; ++u) {
         if (!seen[u]) continue;
         chain.Successors(u, [&](StateIndex w) {
-          if (!improvement(u, w) && improvement(w, u)) worsening = true;
+          // Def. (b): u is an improvement over w. A transition can be improving and
+          // worsening at once (MP sets with incomparable nodes); it is a worsening.
+          if (improvement(w, u)) worsening = true;
         });
       }
       if (worsening) continue;  // (b) fails
