@@ -35,6 +35,23 @@ absl::StatusOr<bool> NextContent(LineReader& r, absl::string_view& line) {
   }
 }
 
+// A "state: rest" line of a label or state file: the state (checked against the
+// model's size) and what follows the colon. `form` is the expected form, for errors.
+absl::Status SplitStateLine(const LineReader& r, absl::string_view line,
+                            size_t num_states, absl::string_view form, StateIndex& s,
+                            absl::string_view& rest) {
+  const size_t colon = line.find(':');
+  if (colon == absl::string_view::npos || !ParseNumber(line.substr(0, colon), s)) {
+    return At(r, absl::StrCat("expected `", form, "` but found `", line, "`"));
+  }
+  if (s >= num_states) {
+    return At(r, absl::StrCat("state ", s, " is out of range (the model has ", num_states,
+                              " states)"));
+  }
+  rest = line.substr(colon + 1);
+  return absl::OkStatus();
+}
+
 struct Labels {
   std::vector<std::string> names;
   std::vector<std::vector<int>> of_state;  // label indices per state (sparse)
@@ -66,17 +83,14 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
     more = NextContent(r, line);
     if (!more.ok()) return more.status();
     if (!*more) break;
-    const size_t colon = line.find(':');
     StateIndex s = 0;
-    if (colon == absl::string_view::npos || !ParseNumber(line.substr(0, colon), s)) {
-      return At(r, absl::StrCat("expected `state: label ...` but found `", line, "`"));
+    absl::string_view rest;
+    if (absl::Status st =
+            SplitStateLine(r, line, num_states, "state: label ...", s, rest);
+        !st.ok()) {
+      return st;
     }
-    if (s >= num_states) {
-      return At(r, absl::StrCat("state ", s, " is out of range (the model has ",
-                                num_states, " states)"));
-    }
-    for (absl::string_view item :
-         absl::StrSplit(line.substr(colon + 1), ' ', absl::SkipEmpty())) {
+    for (absl::string_view item : absl::StrSplit(rest, ' ', absl::SkipEmpty())) {
       int index = -1;
       if (!ParseNumber(item, index) || index < 0 ||
           index >= static_cast<int>(labels.names.size())) {
@@ -112,15 +126,15 @@ absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
     more = NextContent(r, line);
     if (!more.ok()) return more.status();
     if (!*more) break;
-    const size_t colon = line.find(':');
     StateIndex s = 0;
-    if (colon == absl::string_view::npos || !ParseNumber(line.substr(0, colon), s) ||
-        !tuple(line.substr(colon + 1), items)) {
-      return At(r, absl::StrCat("expected `state:(value,...)` but found `", line, "`"));
+    absl::string_view rest;
+    if (absl::Status st =
+            SplitStateLine(r, line, num_states, "state:(value,...)", s, rest);
+        !st.ok()) {
+      return st;
     }
-    if (s >= num_states) {
-      return At(r, absl::StrCat("state ", s, " is out of range (the model has ",
-                                num_states, " states)"));
+    if (!tuple(rest, items)) {
+      return At(r, absl::StrCat("expected `state:(value,...)` but found `", line, "`"));
     }
     if (seen[s]) return At(r, absl::StrCat("state ", s, " is listed twice"));
     seen[s] = true;

@@ -42,19 +42,6 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   plan->product_ = *std::move(product);
   const mdp::Mdp& pm = plan->product_.mdp;
 
-  // Automaton labels of the model states, for stepping the executor.
-  std::vector<int> model_bit;
-  for (const std::string& p : plan->automaton_->propositions()) {
-    model_bit.push_back(m.proposition_index(p));  // declared: BuildProduct checked
-  }
-  plan->automaton_label_.resize(m.num_states());
-  for (mdp::StateIndex s = 0; s < m.num_states(); ++s) {
-    uint64_t l = 0;
-    for (size_t i = 0; i < model_bit.size(); ++i) {
-      if (((m.label(s) >> model_bit[i]) & 1) != 0) l |= uint64_t{1} << i;
-    }
-    plan->automaton_label_[s] = l;
-  }
   plan->by_pair_.resize(pm.num_states());
   for (StateIndex v = 0; v < pm.num_states(); ++v) plan->by_pair_[v] = v;
   const Product& p = plan->product_;
@@ -100,7 +87,7 @@ absl::StatusOr<StateIndex> Plan::ProductState(mdp::StateIndex s, uint32_t q) con
 }
 
 uint32_t Plan::Step(uint32_t q, mdp::StateIndex s) const {
-  return automaton_->Step(q, automaton_label_[s]);
+  return automaton_->Step(q, product_.automaton_label[s]);
 }
 
 absl::StatusOr<StateIndex> Plan::StartState(mdp::StateIndex s) const {

@@ -68,7 +68,6 @@ class Plan {
 
   std::shared_ptr<const mdp::Mdp> model_;
   std::shared_ptr<const preferences::PreferenceAutomaton> automaton_;
-  std::vector<uint64_t> automaton_label_;  // per model state, in automaton bits
   Product product_;
   NodeRegions regions_;
   ImprovementSolution improvement_;

@@ -71,6 +71,8 @@ template <typename Step>
 absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& model_bit,
                               uint32_t initial, size_t max_automaton_states, Step step,
                               const ProductOptions& options) {
+  Product p;
+  p.automaton_label.resize(model.num_states());
   // Distinct model labels get dense ids; table[label_id][q] caches the automaton step.
   absl::flat_hash_map<mdp::Label, uint32_t> label_ids;
   std::vector<uint64_t> automaton_label;  // per label id
@@ -86,6 +88,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       automaton_label.push_back(l);
     }
     label_of_state[s] = it->second;
+    p.automaton_label[s] = automaton_label[it->second];
   }
   std::vector<std::vector<uint32_t>> table(label_ids.size());
   auto next = [&](uint32_t q, mdp::StateIndex s) {
@@ -96,7 +99,6 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     return slot;
   };
 
-  Product p;
   PairIndex index(model.num_states(), model.num_transitions());
   auto intern = [&](mdp::StateIndex s, uint32_t q) {
     const auto [id, inserted] =

@@ -25,6 +25,9 @@ struct Product {
   mdp::Mdp mdp;
   std::vector<mdp::StateIndex> model_state;  // per product state
   std::vector<uint32_t> automaton_state;     // per product state
+  // Per model state: its label over the automaton's propositions (what the automaton
+  // reads on entering it; executors step with it).
+  std::vector<uint64_t> automaton_label;
 };
 
 struct ProductOptions {
