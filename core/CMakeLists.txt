@@ -32,6 +32,7 @@ add_library(opportune_core
   planning/plan.cc
   planning/executor.cc
   planning/simulation.cc
+  planning/gridworld_picture.cc
 )
 target_include_directories(opportune_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_core

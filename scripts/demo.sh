@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job, at this stage of the pipeline: the paper's two preference objectives
-# (PO1, PO2): their outcome formulas as minimal good-prefix DFAs, then the
-# specifications as preference automata and preference graphs (rendered to SVG in
-# build/demo/ when Graphviz is installed). Regions A-F are the propositions a-f (F is the eventually operator, so a
+# (PO1, PO2): their outcome formulas as minimal good-prefix DFAs, the specifications as
+# preference automata and preference graphs (rendered to SVG in build/demo/ when
+# Graphviz is installed), then the cleaning robot planned offline: pictures of the
+# executor's actions, answers with their rationale, and a simulation. Regions A-F are the propositions a-f (F is the eventually operator, so a
 # region literally named F would be written "F" in quotes).
 set -euo pipefail
 build=${1:-build}
@@ -59,6 +60,14 @@ echo "##### The running example, planned end to end (offline; the service comes 
 echo "=== The world: examples/cleaning-robot.grid"
 sed -n '/^#   y=4/,/^#       x=0/p' examples/cleaning-robot.grid
 "$opportune" mdp examples/cleaning-robot.grid
+for b in 4 2; do
+  "$opportune" draw examples/cleaning-robot.grid --spec examples/po1.pref --battery $b \
+    --positive -o "$build/demo/robot-po1-$b.svg"
+done
+"$opportune" draw examples/cleaning-robot.grid --spec examples/po2.pref --battery 4 \
+  -o "$build/demo/robot-po2-4.svg"
+echo "(drawn with the executor's actions: $build/demo/robot-po1-4.svg, robot-po1-2.svg,"
+echo " robot-po2-4.svg)"
 echo
 echo "=== PO1 (B > A, E > A) from (2,1) with 4 and with 2 units of battery"
 "$opportune" plan examples/cleaning-robot.grid --spec examples/po1.pref \

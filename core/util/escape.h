@@ -1,4 +1,4 @@
-// Backslash-escaping of `"` and `\` for the quoted strings of DOT and HOA.
+// Escaping: backslashes for the quoted strings of DOT and HOA; entities for XML/SVG.
 #ifndef OPPORTUNE_CORE_UTIL_ESCAPE_H_
 #define OPPORTUNE_CORE_UTIL_ESCAPE_H_
 
@@ -14,6 +14,34 @@ inline std::string EscapeQuotes(absl::string_view s) {
   for (char c : s) {
     if (c == '"' || c == '\\') out += '\\';
     out += c;
+  }
+  return out;
+}
+
+// &, <, >, " and ' as XML entities.
+inline std::string EscapeXml(absl::string_view s) {
+  std::string out;
+  out.reserve(s.size());
+  for (char c : s) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
+      default:
+        out += c;
+    }
   }
   return out;
 }

@@ -9,11 +9,13 @@
 #include <cmath>
 #include <fstream>
 #include <memory>
+#include <regex>
 #include <sstream>
 #include <string>
 
 #include "core/mdp/gridworld.h"
 #include "core/planning/executor.h"
+#include "core/planning/gridworld_picture.h"
 #include "core/planning/simulation.h"
 #include "gtest/gtest.h"
 
@@ -123,6 +125,66 @@ void AtLeastAsGoodAsTheBaseline(const std::string& spec, int x, int y, int batte
 TEST(RunningExample, OpportunismIsAtLeastAsGoodAsTheBaseline) {
   AtLeastAsGoodAsTheBaseline("po1.pref", 2, 1, 4);
   AtLeastAsGoodAsTheBaseline("po2.pref", 2, 1, 4);
+}
+
+}  // namespace
+}  // namespace opportune::planning
+
+namespace opportune::planning {
+namespace {
+
+// The picture shows what the executor does: every drawn decision is read back from the
+// SVG and compared with a fresh executor's answer; arrows, obstacles and regions are
+// all there.
+TEST(RunningExample, ThePictureShowsTheExecutorsDecisions) {
+  auto grid = mdp::ParseGridworld(Read("cleaning-robot.grid"));
+  ASSERT_TRUE(grid.ok()) << grid.status();
+  grid->obstacles.push_back(mdp::Cell{4, 4});  // one obstacle, to see it drawn
+  auto model = std::make_shared<const mdp::Mdp>(*mdp::BuildGridworld(*grid));
+  auto plan =
+      testing::SolveFromEverywhere(model, *testing::AutomatonOf(Read("po1.pref")));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  for (const Mode mode : {Mode::kAlmostSureOnly, Mode::kAllowPositive}) {
+    PictureOptions options;
+    options.plan = *plan;
+    options.battery = 2;
+    options.mode = mode;
+    absl::StatusOr<std::string> svg = GridworldSvg(*grid, options);
+    ASSERT_TRUE(svg.ok()) << svg.status();
+    size_t pushes = 0;
+    for (const auto& sc : grid->stochastic) pushes += sc.pushes.size();
+    auto count = [&](const std::string& what) {
+      size_t n = 0;
+      for (size_t at = svg->find(what); at != std::string::npos;
+           at = svg->find(what, at + 1))
+        ++n;
+      return n;
+    };
+    EXPECT_EQ(count("class=\"push\""), pushes);
+    EXPECT_EQ(count("class=\"obstacle\""), 1u);
+    EXPECT_EQ(count("class=\"region\""), 6u);
+    EXPECT_EQ(count("class=\"start\""), 1u);
+    const std::regex decision(
+        "data-cell=\"(\\d+),(\\d+)\" data-action=\"([a-z]+)\" data-rule=\"([^\"]+)\"");
+    size_t decisions = 0;
+    for (std::sregex_iterator it(svg->begin(), svg->end(), decision), end; it != end;
+         ++it) {
+      const int x = std::stoi((*it)[1]);
+      const int y = std::stoi((*it)[2]);
+      Executor executor(*plan, mode);
+      absl::StatusOr<Decision> d = executor.Start(At(**plan, x, y, 2));
+      ASSERT_TRUE(d.ok()) << d.status();
+      EXPECT_EQ((*it)[3], d->action) << x << "," << y;
+      EXPECT_EQ((*it)[4], RuleName(d->rule)) << x << "," << y;
+      ++decisions;
+    }
+    EXPECT_EQ(decisions, 24u);  // every free cell
+    // At (2,1) with 2 units SASI is undefined: SPI when allowed, the fallback if not.
+    const bool spi =
+        svg->find("data-cell=\"2,1\" data-action=\"north\" data-rule=\"SPI\"") !=
+        std::string::npos;
+    EXPECT_EQ(spi, mode == Mode::kAllowPositive);
+  }
 }
 
 }  // namespace

@@ -371,6 +371,8 @@ int Main(int argc, char** argv) {
   CLI::App* plan_cmd = opportune::cli::AddPlanCommand(app, plan_args);
   opportune::cli::PlanArgs simulate_args;
   CLI::App* simulate_cmd = opportune::cli::AddSimulateCommand(app, simulate_args);
+  opportune::cli::PlanArgs draw_args;
+  CLI::App* draw_cmd = opportune::cli::AddDrawCommand(app, draw_args);
 
   try {
     app.parse(argc, argv);
@@ -383,6 +385,7 @@ int Main(int argc, char** argv) {
   if (mdp_cmd->parsed()) return RunMdp(mdp_args);
   if (plan_cmd->parsed()) return opportune::cli::RunPlan(plan_args);
   if (simulate_cmd->parsed()) return opportune::cli::RunSimulate(simulate_args);
+  if (draw_cmd->parsed()) return opportune::cli::RunDraw(draw_args);
   return 0;
 }
 

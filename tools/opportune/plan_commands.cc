@@ -7,7 +7,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "core/mdp/gridworld.h"
 #include "core/planning/executor.h"
+#include "core/planning/gridworld_picture.h"
 #include "core/planning/plan.h"
 #include "core/planning/simulation.h"
 #include "core/preferences/preference_automaton.h"
@@ -114,6 +116,60 @@ CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args) {
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--seed", args.seed, "Random seed (default 1)");
   return cmd;
+}
+
+CLI::App* AddDrawCommand(CLI::App& app, PlanArgs& args) {
+  CLI::App* cmd = app.add_subcommand(
+      "draw",
+      "Draw a gridworld as SVG: obstacles, stochastic cells' arrows, regions, starts;\n"
+      "with --spec, also the executor's action from every cell for a battery level.");
+  cmd->footer(
+      "Example:\n"
+      "  opportune draw examples/cleaning-robot.grid --spec examples/po1.pref --battery "
+      "4 "
+      "\\\n      -o po1-4.svg");
+  cmd->add_option("grid", args.files.model, "A .grid gridworld config")->required();
+  cmd->add_option("--spec", args.spec, "Preference specification: draw the decisions");
+  cmd->add_option("--battery", args.battery,
+                  "Battery level for the decisions (default: full)");
+  cmd->add_flag("--positive", args.positive, "Allow SPI when SASI is undefined");
+  cmd->add_option("-o,--output", args.output, "Write to FILE instead of stdout");
+  return cmd;
+}
+
+int RunDraw(const PlanArgs& args) {
+  auto fail = [](const absl::Status& s) { return Fail("draw", s); };
+  std::string text;
+  if (absl::Status s = ReadTextFile(args.files.model, text); !s.ok()) return fail(s);
+  absl::StatusOr<mdp::GridworldSpec> grid = mdp::ParseGridworld(text, args.files.model);
+  if (!grid.ok()) return fail(grid.status());
+  planning::PictureOptions options;
+  options.title = args.files.model.substr(args.files.model.rfind('/') + 1);
+  options.battery = args.battery < 0 ? grid->battery_capacity : args.battery;
+  options.mode =
+      args.positive ? planning::Mode::kAllowPositive : planning::Mode::kAlmostSureOnly;
+  if (!args.spec.empty()) {
+    absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(*grid);
+    if (!m.ok()) return fail(m.status());
+    auto model = std::make_shared<const mdp::Mdp>(*std::move(m));
+    std::string spec_text;
+    if (absl::Status s = ReadTextFile(args.spec, spec_text); !s.ok()) return fail(s);
+    auto automaton = preferences::CompileSpecification(spec_text, args.spec);
+    if (!automaton.ok()) return fail(automaton.status());
+    planning::SolveOptions solve;
+    for (mdp::StateIndex s = 0; s < model->num_states(); ++s) solve.starts.push_back(s);
+    absl::StatusOr<std::shared_ptr<const planning::Plan>> plan =
+        planning::Plan::Solve(model, *automaton, solve);
+    if (!plan.ok()) return fail(plan.status());
+    options.plan = *plan;
+    auto base = [](const std::string& path) { return path.substr(path.rfind('/') + 1); };
+    options.title = absl::StrCat(base(args.files.model), " with ", base(args.spec), ", ",
+                                 options.battery, " units");
+  }
+  absl::StatusOr<std::string> svg = planning::GridworldSvg(*grid, options);
+  if (!svg.ok()) return fail(svg.status());
+  if (absl::Status s = WriteTextFile(args.output, *svg); !s.ok()) return fail(s);
+  return 0;
 }
 
 int RunPlan(const PlanArgs& args) {

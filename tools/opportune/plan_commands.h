@@ -1,4 +1,4 @@
-// `opportune plan` and `opportune simulate`: the whole pipeline offline on files.
+// `opportune plan`, `simulate` and `draw`: the whole pipeline offline on files.
 #ifndef OPPORTUNE_TOOLS_OPPORTUNE_PLAN_COMMANDS_H_
 #define OPPORTUNE_TOOLS_OPPORTUNE_PLAN_COMMANDS_H_
 
@@ -20,11 +20,16 @@ struct PlanArgs {
   int episodes = 1000;
   int steps = 100;
   uint64_t seed = 1;
+  // draw only
+  int battery = -1;  // -1: full
+  std::string output;
 };
 
 CLI::App* AddPlanCommand(CLI::App& app, PlanArgs& args);
 CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args);
+CLI::App* AddDrawCommand(CLI::App& app, PlanArgs& args);
 int RunPlan(const PlanArgs& args);
+int RunDraw(const PlanArgs& args);
 int RunSimulate(const PlanArgs& args);
 
 }  // namespace opportune::cli
