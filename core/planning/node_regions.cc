@@ -70,7 +70,9 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
     }
     const ReachabilityQuery q{&target, nullptr, nullptr, nullptr};
     r.almost_sure.push_back(AlmostSureRegion(m, pred, q));
-    r.positive.push_back(PositiveRegion(m, pred, q).region);
+    Bitset& positive = r.almost_sure.back().positive;  // usually computed on the way
+    r.positive.push_back(positive.size() == n ? std::move(positive)
+                                              : PositiveRegion(m, pred, q).region);
     r.almost_sure.back().region.ForEach(
         [&](size_t v) { z[v * words + size_t(w) / 64] |= uint64_t{1} << (w % 64); });
   }

@@ -42,14 +42,18 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   plan->product_ = *std::move(product);
   const mdp::Mdp& pm = plan->product_.mdp;
 
-  plan->by_pair_.resize(pm.num_states());
-  for (StateIndex v = 0; v < pm.num_states(); ++v) plan->by_pair_[v] = v;
+  // Product states grouped by model state (a counting sort: two sequential passes).
   const Product& p = plan->product_;
-  std::sort(plan->by_pair_.begin(), plan->by_pair_.end(),
-            [&p](StateIndex a, StateIndex b) {
-              return std::pair(p.model_state[a], p.automaton_state[a]) <
-                     std::pair(p.model_state[b], p.automaton_state[b]);
-            });
+  plan->pair_begin_.assign(m.num_states() + 1, 0);
+  for (mdp::StateIndex s : p.model_state) ++plan->pair_begin_[s + 1];
+  for (size_t s = 0; s < m.num_states(); ++s) {
+    plan->pair_begin_[s + 1] += plan->pair_begin_[s];
+  }
+  plan->pair_states_.resize(pm.num_states());
+  std::vector<uint32_t> fill(plan->pair_begin_.begin(), plan->pair_begin_.end() - 1);
+  for (StateIndex v = 0; v < pm.num_states(); ++v) {
+    plan->pair_states_[fill[p.model_state[v]]++] = v;
+  }
 
   phase("predecessors", 0.2);
   const Predecessors pred(pm);
@@ -72,18 +76,19 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
 }
 
 absl::StatusOr<StateIndex> Plan::ProductState(mdp::StateIndex s, uint32_t q) const {
-  const Product& p = product_;
-  auto it = std::lower_bound(
-      by_pair_.begin(), by_pair_.end(), std::pair(s, q),
-      [&p](StateIndex v, const std::pair<mdp::StateIndex, uint32_t>& key) {
-        return std::pair(p.model_state[v], p.automaton_state[v]) < key;
-      });
-  if (it == by_pair_.end() || p.model_state[*it] != s || p.automaton_state[*it] != q) {
-    return absl::NotFoundError(
-        absl::StrCat("state ", model_->StateName(s), " with automaton state ", q,
-                     " is not reachable from the plan's start states"));
+  if (s >= model_->num_states()) {
+    return absl::InvalidArgumentError(absl::StrCat("state ", s,
+                                                   " is out of range (the model has ",
+                                                   model_->num_states(), " states)"));
   }
-  return *it;
+  {
+    for (uint32_t i = pair_begin_[s]; i < pair_begin_[s + 1]; ++i) {
+      if (product_.automaton_state[pair_states_[i]] == q) return pair_states_[i];
+    }
+  }
+  return absl::NotFoundError(
+      absl::StrCat("state ", model_->StateName(s), " with automaton state ", q,
+                   " is not reachable from the plan's start states"));
 }
 
 uint32_t Plan::Step(uint32_t q, mdp::StateIndex s) const {

@@ -71,7 +71,9 @@ class Plan {
   Product product_;
   NodeRegions regions_;
   ImprovementSolution improvement_;
-  std::vector<StateIndex> by_pair_;  // product states sorted by (model, automaton)
+  // The product states of model state s: pair_states_[pair_begin_[s] .. [s + 1]).
+  std::vector<uint32_t> pair_begin_;
+  std::vector<StateIndex> pair_states_;
   std::vector<PhaseTime> phases_;
 };
 

@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <limits>
+#include <memory>
 #include <string>
 #include <utility>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "core/planning/pair_index.h"
 
 namespace opportune::planning {
 namespace {
@@ -29,43 +31,6 @@ absl::StatusOr<std::vector<int>> PropositionMap(const mdp::Mdp& model,
   }
   return model_bit;
 }
-
-// Product state ids of (model state, automaton state) pairs. Automaton states get a
-// dense slab of one id per model state, in order of discovery, while the slabs'
-// memory stays within about that of the product itself; later ones share a hash map.
-// Dense slabs turn the hot lookup into one array access.
-class PairIndex {
- public:
-  PairIndex(size_t model_states, size_t model_transitions)
-      : model_states_(model_states),
-        max_slabs_(std::max<size_t>(1, std::max(model_transitions, size_t{1} << 22) /
-                                           std::max<size_t>(1, model_states))) {}
-
-  // The id of (s, q), or `fresh` (returned with true) when the pair is new.
-  std::pair<mdp::StateIndex, bool> Intern(mdp::StateIndex s, uint32_t q,
-                                          mdp::StateIndex fresh) {
-    if (q >= slab_of_.size()) slab_of_.resize(q + 1, kUnknown);
-    if (slab_of_[q] == kUnknown && slabs_.size() < max_slabs_) {
-      slab_of_[q] = static_cast<uint32_t>(slabs_.size());
-      slabs_.emplace_back(model_states_, kUnknown);
-    }
-    if (slab_of_[q] != kUnknown) {
-      mdp::StateIndex& slot = slabs_[slab_of_[q]][s];
-      if (slot != kUnknown) return {slot, false};
-      slot = fresh;
-      return {fresh, true};
-    }
-    auto [it, inserted] = overflow_.try_emplace((uint64_t{s} << 32) | q, fresh);
-    return {it->second, inserted};
-  }
-
- private:
-  size_t model_states_;
-  size_t max_slabs_;
-  std::vector<uint32_t> slab_of_;  // per automaton state
-  std::vector<std::vector<mdp::StateIndex>> slabs_;
-  absl::flat_hash_map<uint64_t, mdp::StateIndex> overflow_;
-};
 
 template <typename Step>
 absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& model_bit,
@@ -99,7 +64,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     return slot;
   };
 
-  PairIndex index(model.num_states(), model.num_transitions());
+  PairIndex index(model.num_states());
   auto intern = [&](mdp::StateIndex s, uint32_t q) {
     const auto [id, inserted] =
         index.Intern(s, q, static_cast<mdp::StateIndex>(p.model_state.size()));

@@ -100,7 +100,7 @@ ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
                                   const ReachabilityQuery& q) {
   const size_t n = m.num_states();
   ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
-                       Bitset(m.num_choices()), 1};
+                       Bitset(m.num_choices()), 1, Bitset()};
   std::vector<StateIndex> queue;
   const Bitset blocked = Blocked(q, n);
   r.region = blocked;
@@ -157,7 +157,9 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
     }
   }
   ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
-                       Bitset(m.num_choices()), 0};
+                       Bitset(m.num_choices()), 0, Bitset()};
+  // With no state dead before the first search, that search is the positive region.
+  const bool nothing_dead_at_start = dying.empty();
   std::vector<StateIndex> queue;
   const std::vector<ChoiceIndex> exit_choices = ExitChoices(m, q);
   Bitset first_reached;  // states that may have a stale strategy entry
@@ -188,6 +190,7 @@ ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
           queue);
     }
     reached &= alive_state;
+    if (r.rounds == 1 && nothing_dead_at_start) r.positive = reached;
     // The unreached states die. Their entering choices are found from whichever side
     // is cheaper: backward over the dead states' predecessor lists, or forward over
     // the choices of the surviving states (when few survive, as on models where the

@@ -77,6 +77,10 @@ struct ReachabilityResult {
   // with positive probability wins almost surely).
   Bitset permissive;
   size_t rounds = 0;  // almost-sure: outer rounds
+  // Almost-sure only: the positive region of the same query, a by-product of the first
+  // round when no state is losing from the start (no avoided state, every state with
+  // an enabled choice); empty (size 0) otherwise.
+  Bitset positive;
 };
 
 ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,

@@ -6,11 +6,13 @@
 #include <algorithm>
 #include <bit>
 #include <deque>
+#include <map>
 #include <random>
 #include <set>
 
 #include "absl/strings/str_cat.h"
 #include "core/automata/translate.h"
+#include "core/planning/pair_index.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/support/lasso.h"
@@ -170,6 +172,35 @@ TEST(Product, WithAPreferenceAutomatonTracksNodes) {
                      : (*automaton)->order().outcome(std::countr_zero(node.mp)).Label());
   }
   EXPECT_EQ(nodes, (std::set<std::string>{"bottom", "A", "B"}));
+}
+
+}  // namespace
+}  // namespace opportune::planning
+
+namespace opportune::planning {
+namespace {
+
+// The pair index against a map, with budgets from "everything hashed" to "everything
+// in blocks", on scattered and on clustered pairs (so blocks and hashing mix).
+TEST(PairIndex, IdsAreStableAndDistinctWhateverTheBudget) {
+  std::mt19937 rng(11);
+  for (size_t budget : {size_t{0}, size_t{1}, size_t{2}, size_t{8}, size_t{1000}}) {
+    for (bool clustered : {false, true}) {
+      PairIndex index(100000, budget);
+      std::map<std::pair<uint32_t, uint32_t>, PairIndex::Id> oracle;
+      for (int i = 0; i < 50000; ++i) {
+        const uint32_t q = std::uniform_int_distribution<uint32_t>(0, 30)(rng);
+        const uint32_t s =
+            clustered ? q * 3000 + std::uniform_int_distribution<uint32_t>(0, 2999)(rng)
+                      : std::uniform_int_distribution<uint32_t>(0, 99999)(rng);
+        const auto fresh = static_cast<PairIndex::Id>(oracle.size());
+        const auto [id, inserted] = index.Intern(s, q, fresh);
+        auto [it, new_pair] = oracle.try_emplace({s, q}, fresh);
+        ASSERT_EQ(inserted, new_pair) << budget;
+        ASSERT_EQ(id, it->second) << budget;
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -211,7 +211,7 @@ void CheckStrategy(const Instance& in, const ReachabilityResult& r, bool almost_
 TEST(QualitativeOracle, RegionsMatchValueIterationAndStrategiesWin) {
   std::mt19937_64 rng(404);
   constexpr int kInstances = 4000;
-  size_t positive_states = 0, sure_states = 0, all_states = 0;
+  size_t positive_states = 0, sure_states = 0, all_states = 0, by_product = 0;
   for (int i = 0; i < kInstances; ++i) {
     const Instance in = RandomInstance(rng);
     const Predecessors pred(in.m);
@@ -224,6 +224,10 @@ TEST(QualitativeOracle, RegionsMatchValueIterationAndStrategiesWin) {
       ASSERT_EQ(as.region.Test(s), x[s] > 1 - 1e-9)
           << "instance " << i << " state " << s << " Pmax " << x[s];
     }
+    if (as.positive.size() != 0) {
+      ASSERT_EQ(as.positive, pos.region) << "instance " << i;
+      ++by_product;
+    }
     CheckStrategy(in, pos, false);
     CheckStrategy(in, as, true);
     if (HasFatalFailure()) return;
@@ -235,6 +239,7 @@ TEST(QualitativeOracle, RegionsMatchValueIterationAndStrategiesWin) {
   EXPECT_GT(sure_states, all_states / 10);
   EXPECT_GT(positive_states - sure_states, all_states / 10);
   EXPECT_GT(all_states - positive_states, all_states / 10);
+  EXPECT_GT(by_product, size_t{kInstances} / 4);
 }
 
 }  // namespace

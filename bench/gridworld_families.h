@@ -1,0 +1,102 @@
+// The generated gridworld families of the benchmarks (seeded): slippery N x N worlds
+// (every free cell pushes along one arrow) and worlds with a battery.
+#ifndef OPPORTUNE_BENCH_GRIDWORLD_FAMILIES_H_
+#define OPPORTUNE_BENCH_GRIDWORLD_FAMILIES_H_
+
+#include <algorithm>
+#include <array>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "core/mdp/gridworld.h"
+
+namespace opportune::bench {
+
+using mdp::Cell;
+using mdp::GridworldSpec;
+
+// Regions a, b, c, ... (`count` of them): square blocks at seeded positions.
+inline void AddRegions(GridworldSpec& spec, int32_t block, int count, std::mt19937& rng) {
+  std::uniform_int_distribution<int32_t> pos(0, spec.width - block);
+  for (int i = 0; i < count; ++i) {
+    mdp::Region r{std::string(1, char('a' + i)), {}};
+    const int32_t x0 = pos(rng);
+    const int32_t y0 = pos(rng);
+    for (int32_t y = y0; y < y0 + block; ++y) {
+      for (int32_t x = x0; x < x0 + block; ++x) r.cells.push_back(Cell{x, y});
+    }
+    spec.regions.push_back(std::move(r));
+  }
+}
+
+// Obstacles on a seeded fraction of the cells outside every region and the start.
+inline void AddObstacles(GridworldSpec& spec, double fraction, std::mt19937& rng) {
+  std::vector<bool> keep(size_t(spec.width) * spec.height);
+  for (const mdp::Region& r : spec.regions) {
+    for (Cell c : r.cells) keep[size_t(c.y) * spec.width + c.x] = true;
+  }
+  for (const mdp::GridStart& s : spec.starts) {
+    keep[size_t(s.cell.y) * spec.width + s.cell.x] = true;
+  }
+  std::bernoulli_distribution obstacle(fraction);
+  for (int32_t y = 0; y < spec.height; ++y) {
+    for (int32_t x = 0; x < spec.width; ++x) {
+      if (!keep[size_t(y) * spec.width + x] && obstacle(rng)) {
+        spec.obstacles.push_back(Cell{x, y});
+      }
+    }
+  }
+}
+
+inline bool IsObstacle(const std::vector<bool>& blocked, const GridworldSpec& spec,
+                       Cell c) {
+  return blocked[size_t(c.y) * spec.width + c.x];
+}
+
+// Stochastic cells on a fraction of the free cells, pushing along `arrows` random
+// directions with probability `push` each.
+inline void AddStochastic(GridworldSpec& spec, double fraction, int arrows, double push,
+                          std::mt19937& rng) {
+  std::vector<bool> blocked(size_t(spec.width) * spec.height);
+  for (Cell c : spec.obstacles) blocked[size_t(c.y) * spec.width + c.x] = true;
+  std::bernoulli_distribution stochastic(fraction);
+  for (int32_t y = 0; y < spec.height; ++y) {
+    for (int32_t x = 0; x < spec.width; ++x) {
+      if (IsObstacle(blocked, spec, Cell{x, y}) || !stochastic(rng)) continue;
+      std::array<mdp::Direction, 4> dirs = mdp::kDirections;
+      std::shuffle(dirs.begin(), dirs.end(), rng);
+      mdp::StochasticCell sc{Cell{x, y}, {}};
+      for (int k = 0; k < arrows; ++k) sc.pushes.push_back(mdp::Push{dirs[k], push});
+      spec.stochastic.push_back(std::move(sc));
+    }
+  }
+}
+
+inline GridworldSpec Slippery(int32_t n) {
+  std::mt19937 rng(1000 + n);
+  GridworldSpec spec;
+  spec.width = spec.height = n;
+  spec.starts.push_back({Cell{n / 2, n / 2}, -1});
+  AddRegions(spec, 8, 3, rng);
+  AddObstacles(spec, 0.02, rng);
+  AddStochastic(spec, 1.0, 1, 0.2, rng);
+  return spec;
+}
+
+// `regions` regions a, b, ...
+inline GridworldSpec WithBattery(int32_t n, int32_t capacity, int regions = 3) {
+  std::mt19937 rng(2000 + n);
+  GridworldSpec spec;
+  spec.width = spec.height = n;
+  spec.battery_capacity = capacity;
+  spec.starts.push_back({Cell{n / 2, n / 2}, -1});
+  AddRegions(spec, 4, regions, rng);
+  AddObstacles(spec, 0.05, rng);
+  AddStochastic(spec, 0.3, 2, 0.25, rng);
+  return spec;
+}
+
+}  // namespace opportune::bench
+
+#endif  // OPPORTUNE_BENCH_GRIDWORLD_FAMILIES_H_

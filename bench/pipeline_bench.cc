@@ -1,0 +1,63 @@
+// The whole planning pipeline (issue 5) on the battery gridworld family with a
+// 5-outcome specification: product, predecessors, the regions of every preference
+// node, the improvement MDP (SPI, SASI, improvement ranks). Per model: sizes, time per
+// phase and in total, and the total as a ratio to one backward breadth-first pass over
+// the product measured in the same run (the goal: about k + 4 passes for k nodes).
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "absl/strings/str_cat.h"
+#include "bench/bench_util.h"
+#include "bench/gridworld_families.h"
+#include "core/planning/plan.h"
+#include "core/preferences/preference_automaton.h"
+
+namespace opportune::bench {
+namespace {
+
+constexpr char kSpec[] =
+    "outcome A = F a\noutcome B = F b\noutcome C = F c\noutcome D = F d\n"
+    "outcome E = F e\nB > A\nC > A\nD > B\nE > C\n";
+
+int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>& a) {
+  absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(WithBattery(n, n, 5));
+  if (!m.ok()) return 1;
+  auto model = std::make_shared<const mdp::Mdp>(*std::move(m));
+  absl::StatusOr<std::shared_ptr<const planning::Plan>> plan = absl::UnknownError("");
+  const double total = Seconds([&] { plan = planning::Plan::Solve(model, a); });
+  if (!plan.ok()) {
+    std::printf("%s\n", std::string(plan.status().message()).c_str());
+    return 1;
+  }
+  const planning::Plan& p = **plan;
+  const mdp::Mdp& pm = p.product().mdp;
+  const planning::Predecessors pred(pm);
+  Bitset final_states(pm.num_states());
+  for (planning::StateIndex v = 0; v < pm.num_states(); ++v) {
+    if (a->IsFinal(p.product().automaton_state[v])) final_states.Set(v);
+  }
+  const double pass = Best([&] { BackwardPass(pm, pred, final_states); });
+  const int k = p.regions().num_nodes();
+  std::printf("%-12s %9zu %10zu %3d", absl::StrCat("battery-", n).c_str(),
+              pm.num_states(), pm.num_transitions(), k);
+  for (const planning::PhaseTime& t : p.phases()) std::printf(" %9.3f", t.seconds);
+  std::printf(" %8.3f %8.4f %7.1f %5d\n", total, pass, total / pass, k + 4);
+  return 0;
+}
+
+}  // namespace
+}  // namespace opportune::bench
+
+int main() {
+  using namespace opportune;
+  auto automaton = preferences::CompileSpecification(bench::kSpec);
+  if (!automaton.ok()) return 1;
+  std::printf("%-12s %9s %10s %3s %9s %9s %9s %9s %8s %8s %7s %5s\n", "model", "prod_st",
+              "prod_tr", "k", "product", "preds", "nodes", "improve", "total_s", "pass_s",
+              "tot/pa", "k+4");
+  for (int32_t n : {32, 64, 100}) {
+    if (bench::InChild([&] { return bench::Run(n, *automaton); }) != 0) return 1;
+  }
+  return 0;
+}
