@@ -4,6 +4,7 @@
 // phase and in total, and the total as a ratio to one backward breadth-first pass over
 // the product measured in the same run (the goal: about k + 4 passes for k nodes).
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <string>
 
@@ -25,7 +26,9 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
   if (!m.ok()) return 1;
   auto model = std::make_shared<const mdp::Mdp>(*std::move(m));
   absl::StatusOr<std::shared_ptr<const planning::Plan>> plan = absl::UnknownError("");
-  const double total = Seconds([&] { plan = planning::Plan::Solve(model, a); });
+  planning::SolveOptions options;
+  if (const char* r = std::getenv("OPPORTUNE_MAX_RANK")) options.max_rank = std::atoi(r);
+  const double total = Seconds([&] { plan = planning::Plan::Solve(model, a, options); });
   if (!plan.ok()) {
     std::printf("%s\n", std::string(plan.status().message()).c_str());
     return 1;

@@ -56,13 +56,23 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     p.automaton_label[s] = automaton_label[it->second];
   }
   std::vector<std::vector<uint32_t>> table(label_ids.size());
-  auto next = [&](uint32_t q, mdp::StateIndex s) {
-    std::vector<uint32_t>& column = table[label_of_state[s]];
+  auto next_by_label = [&](uint32_t q, uint32_t label_id) {
+    std::vector<uint32_t>& column = table[label_id];
     if (column.size() <= q) column.resize(q + 1, kUnknown);
     uint32_t& slot = column[q];
-    if (slot == kUnknown) slot = step(q, automaton_label[label_of_state[s]]);
+    if (slot == kUnknown) slot = step(q, automaton_label[label_id]);
     return slot;
   };
+  auto next = [&](uint32_t q, mdp::StateIndex s) {
+    return next_by_label(q, label_of_state[s]);
+  };
+  // The label id of every model transition's successor, read in order with the
+  // transitions: a product visits each model state many times, and this saves a
+  // random read per product transition.
+  std::vector<uint32_t> successor_label(model.num_transitions());
+  for (size_t t = 0; t < model.num_transitions(); ++t) {
+    successor_label[t] = label_of_state[model.successor(t)];
+  }
 
   PairIndex index(model.num_states());
   auto intern = [&](mdp::StateIndex s, uint32_t q) {
@@ -115,7 +125,8 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       builder.AddChoiceById(model.action_id(c));
       for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
         const mdp::StateIndex target = model.successor(t);
-        builder.AddTransition(intern(target, next(q, target)), model.probability(t));
+        builder.AddTransition(intern(target, next_by_label(q, successor_label[t])),
+                              model.probability(t));
       }
     }
   }
