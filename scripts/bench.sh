@@ -16,3 +16,6 @@ echo "== Qualitative reachability on the QVBS models (bench/reach_bench)"
 echo
 echo "== Gridworld families: load, almost-sure region, product (bench/gridworld_bench)"
 "$build/bench/gridworld_bench"
+echo
+echo "== The whole planning pipeline on the battery family, 5 outcomes (bench/pipeline_bench)"
+"$build/bench/pipeline_bench"
