@@ -148,6 +148,10 @@ void MdpBuilder::AddTransition(StateIndex successor, double probability) {
 
 void MdpBuilder::AddInitialState(StateIndex s) { m_.initial_.push_back(s); }
 
+void MdpBuilder::RenumberSuccessors(absl::Span<const StateIndex> new_id) {
+  for (StateIndex& t : m_.successor_) t = new_id[t];
+}
+
 void MdpBuilder::SetLabel(StateIndex s, Label label) { m_.label_[s] = label; }
 
 void MdpBuilder::SetVariables(std::vector<std::string> names) {

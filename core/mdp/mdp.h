@@ -107,6 +107,9 @@ class MdpBuilder {
   void AddChoiceById(uint32_t action_id);
   void AddTransition(StateIndex successor, double probability);
   void AddInitialState(StateIndex s);
+  // Replaces every successor t written so far by new_id[t] (states built in another
+  // order than they were named in; new_id must cover every successor).
+  void RenumberSuccessors(absl::Span<const StateIndex> new_id);
   // Sets the label of an already added state.
   void SetLabel(StateIndex s, Label label);
   // Declares the state variables; then every state needs SetValuation before Build.

@@ -110,25 +110,57 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     const mdp::StateIndex v = intern(s0, next(initial, s0));
     if (seen_initial.insert(v).second) initial_states.push_back(v);
   }
-  for (size_t i = 0; i < p.model_state.size(); ++i) {
-    if (p.model_state.size() > options.max_states) {
-      return absl::ResourceExhaustedError(
-          absl::StrCat("the product has more than ", options.max_states, " states"));
+  // Breadth-first, one level at a time, each level processed in model-state order:
+  // consecutive product states then read nearby model states (a gridworld's battery
+  // levels and neighbouring cells), instead of jumping through the model. States are
+  // numbered in processing order; transitions are written with discovery ids and
+  // renumbered once at the end.
+  std::vector<mdp::StateIndex> final_of;  // discovery id -> product state
+  std::vector<uint64_t> level;
+  size_t processed = 0;
+  for (size_t begin = 0; begin < p.model_state.size();) {
+    const size_t end = p.model_state.size();
+    level.clear();
+    for (size_t i = begin; i < end; ++i) {
+      level.push_back((uint64_t{p.model_state[i]} << 32) | i);
     }
-    if ((i & 0xFFFF) == 0 && options.should_stop && options.should_stop()) {
-      return absl::CancelledError("cancelled while building the product");
-    }
-    const mdp::StateIndex s = p.model_state[i];
-    const uint32_t q = p.automaton_state[i];
-    builder.AddState(model.label(s));
-    for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
-      builder.AddChoiceById(model.action_id(c));
-      for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
-        const mdp::StateIndex target = model.successor(t);
-        builder.AddTransition(intern(target, next_by_label(q, successor_label[t])),
-                              model.probability(t));
+    std::sort(level.begin(), level.end());
+    final_of.resize(end);
+    for (const uint64_t key : level) {
+      const auto i = static_cast<mdp::StateIndex>(key & 0xFFFFFFFFu);
+      if (p.model_state.size() > options.max_states) {
+        return absl::ResourceExhaustedError(
+            absl::StrCat("the product has more than ", options.max_states, " states"));
+      }
+      if ((processed & 0xFFFF) == 0 && options.should_stop && options.should_stop()) {
+        return absl::CancelledError("cancelled while building the product");
+      }
+      final_of[i] = static_cast<mdp::StateIndex>(processed++);
+      const mdp::StateIndex s = p.model_state[i];
+      const uint32_t q = p.automaton_state[i];
+      builder.AddState(model.label(s));
+      for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
+        builder.AddChoiceById(model.action_id(c));
+        for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
+          const mdp::StateIndex target = model.successor(t);
+          builder.AddTransition(intern(target, next_by_label(q, successor_label[t])),
+                                model.probability(t));
+        }
       }
     }
+    begin = end;
+  }
+  builder.RenumberSuccessors(final_of);
+  for (mdp::StateIndex& v : initial_states) v = final_of[v];
+  {
+    std::vector<mdp::StateIndex> model_state(p.model_state.size());
+    std::vector<uint32_t> automaton_state(p.model_state.size());
+    for (size_t i = 0; i < p.model_state.size(); ++i) {
+      model_state[final_of[i]] = p.model_state[i];
+      automaton_state[final_of[i]] = p.automaton_state[i];
+    }
+    p.model_state = std::move(model_state);
+    p.automaton_state = std::move(automaton_state);
   }
   for (mdp::StateIndex s : initial_states) builder.AddInitialState(s);
   absl::StatusOr<mdp::Mdp> m = std::move(builder).Build();
