@@ -15,6 +15,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "absl/types/span.h"
+#include "core/util/huge_page_allocator.h"
 
 namespace opportune::mdp {
 
@@ -65,14 +66,15 @@ class Mdp {
 
  private:
   friend class MdpBuilder;
-  std::vector<ChoiceIndex> choice_begin_{0};
-  std::vector<uint32_t> transition_begin_{0};  // < 2^32 transitions
-  std::vector<StateIndex> successor_;
-  std::vector<double> probability_;
-  std::vector<StateIndex> state_of_choice_;
-  std::vector<uint32_t> action_;
+  // The large arrays ask for huge pages (core/util/huge_page_allocator.h).
+  HugeVector<ChoiceIndex> choice_begin_{0};
+  HugeVector<uint32_t> transition_begin_{0};  // < 2^32 transitions
+  HugeVector<StateIndex> successor_;
+  HugeVector<double> probability_;
+  HugeVector<StateIndex> state_of_choice_;
+  HugeVector<uint32_t> action_;
   std::vector<std::string> action_names_{""};
-  std::vector<Label> label_;
+  HugeVector<Label> label_;
   std::vector<std::string> propositions_;
   std::vector<StateIndex> initial_;
   std::vector<std::string> variables_;

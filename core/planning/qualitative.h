@@ -20,6 +20,7 @@
 
 #include "core/mdp/mdp.h"
 #include "core/util/bitset.h"
+#include "core/util/huge_page_allocator.h"
 
 namespace opportune::planning {
 
@@ -37,8 +38,8 @@ class Predecessors {
   const ChoiceIndex* end(StateIndex s) const { return choices_.data() + begin_[s + 1]; }
 
  private:
-  std::vector<uint32_t> begin_;
-  std::vector<ChoiceIndex> choices_;
+  HugeVector<uint32_t> begin_;
+  HugeVector<ChoiceIndex> choices_;
 };
 
 // Transitions that reach the target by themselves, whatever their successor: the
