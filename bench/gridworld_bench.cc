@@ -4,6 +4,7 @@
 // yardstick), the almost-sure region of a region label as a ratio to that pass, the
 // product with a 3-outcome preference automaton and its almost-sure region, and
 // memory per transition measured from the process's resident size.
+// OPPORTUNE_BENCH_ONLY=NAME runs one model (e.g. slippery-1000).
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -65,16 +66,8 @@ int Run(const std::string& name, const GridworldSpec& generated,
   const planning::ReachabilityQuery q{&target, nullptr, nullptr};
   size_t rounds = 0;
   const double pass = Best([&] { BackwardPass(*m, pred, target); });
-  size_t region = 0;
-  const double as = Best([&] {
-    const planning::ReachabilityResult r = planning::AlmostSureRegion(*m, pred, q);
-    rounds = r.rounds;
-    region = r.region.Count();
-  });
-  if (std::getenv("OPPORTUNE_BENCH_VERBOSE") != nullptr) {
-    std::printf("  %s: pass reaches %zu states, almost-sure region %zu\n", name.c_str(),
-                BackwardPass(*m, pred, target), region);
-  }
+  const double as =
+      Best([&] { rounds = planning::AlmostSureRegion(*m, pred, q).rounds; });
   const size_t peak_bytes = PeakRss() - rss0;  // model + predecessors + analysis
   const double tr = double(m->num_transitions());
 

@@ -3,6 +3,7 @@
 // node, the improvement MDP (SPI, SASI, improvement ranks). Per model: sizes, time per
 // phase and in total, and the total as a ratio to one backward breadth-first pass over
 // the product measured in the same run (the goal: about k + 4 passes for k nodes).
+// OPPORTUNE_MAX_RANK=N limits the improvement ranks (0: none; default 8).
 #include <cstdio>
 #include <cstdlib>
 #include <memory>

@@ -19,7 +19,8 @@ template <typename T>
 struct HugePageAllocator {
   using value_type = T;
   static constexpr size_t kHugePage = size_t{2} << 20;
-  static constexpr size_t kThreshold = size_t{8} << 20;  // below: ordinary pages
+  // Below this, ordinary pages: rounding up to 2 MiB would cost more than 6%.
+  static constexpr size_t kThreshold = size_t{32} << 20;
 
   HugePageAllocator() = default;
   template <typename U>
