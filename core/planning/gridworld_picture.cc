@@ -22,22 +22,23 @@ constexpr std::array<const char*, 6> kRegionColours = {"#c0392b", "#8e44ad", "#d
 constexpr std::array<std::pair<int, int>, 4> kPageOffsets = {
     {{0, -1}, {1, 0}, {0, 1}, {-1, 0}}};
 
+int PageX(int x) { return kMargin + x * kCell; }
+
 struct Page {
   int height;
-  int X(int x) const { return kMargin + x * kCell; }
   int Y(int y) const { return kMargin + (height - 1 - y) * kCell; }
 };
 
 std::string Arrow(const Page& page, mdp::Cell c, size_t direction, double from, double to,
                   const char* colour, double width, const char* marker) {
   const auto [dx, dy] = kPageOffsets[direction];
-  const double cx = page.X(c.x) + kCell / 2.0;
+  const double cx = PageX(c.x) + kCell / 2.0;
   const double cy = page.Y(c.y) + kCell / 2.0;
-  return absl::StrFormat(
-      "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\" "
-      "stroke-width=\"%.1f\" marker-end=\"url(#%s)\"/>\n",
-      cx + dx * from * kCell, cy + dy * from * kCell, cx + dx * to * kCell,
-      cy + dy * to * kCell, colour, width, marker);
+  return absl::StrFormat(R"(<line x1="%.1f" y1="%.1f" x2="%.1f" y2="%.1f" stroke="%s" )"
+                         "stroke-width=\"%.1f\" marker-end=\"url(#%s)\"/>\n",
+                         cx + dx * from * kCell, cy + dy * from * kCell,
+                         cx + dx * to * kCell, cy + dy * to * kCell, colour, width,
+                         marker);
 }
 
 }  // namespace
@@ -50,17 +51,17 @@ absl::StatusOr<std::string> GridworldSvg(const mdp::GridworldSpec& spec,
   const int width = std::max(2 * kMargin + spec.width * kCell, 560);
   const int height = 2 * kMargin + spec.height * kCell + (options.plan ? 44 : 0);
   std::string svg = absl::StrFormat(
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%d\" height=\"%d\" "
+      R"(<svg xmlns="http://www.w3.org/2000/svg" width="%d" height="%d" )"
       "viewBox=\"0 0 %d %d\" font-family=\"sans-serif\">\n"
       "<defs>\n"
-      "<marker id=\"push\" markerWidth=\"6\" markerHeight=\"6\" refX=\"5\" refY=\"3\" "
+      R"(<marker id="push" markerWidth="6" markerHeight="6" refX="5" refY="3" )"
       "orient=\"auto\"><path d=\"M0,0 L6,3 L0,6 z\" fill=\"#27ae60\"/></marker>\n"
-      "<marker id=\"act\" markerWidth=\"5\" markerHeight=\"5\" refX=\"4\" refY=\"2.5\" "
+      R"(<marker id="act" markerWidth="5" markerHeight="5" refX="4" refY="2.5" )"
       "orient=\"auto\"><path d=\"M0,0 L5,2.5 L0,5 z\" fill=\"#2471a3\"/></marker>\n"
       "</defs>\n<rect width=\"100%%\" height=\"100%%\" fill=\"white\"/>\n",
       width, height, width, height);
   if (!options.title.empty()) {
-    absl::StrAppend(&svg, "<text x=\"", kMargin, "\" y=\"24\" font-size=\"16\">",
+    absl::StrAppend(&svg, R"(<text x=")", kMargin, R"(" y="24" font-size="16">)",
                     EscapeXml(options.title), "</text>\n");
   }
   // Cells, obstacles, coordinates.
@@ -69,24 +70,24 @@ absl::StatusOr<std::string> GridworldSvg(const mdp::GridworldSpec& spec,
   for (int y = 0; y < spec.height; ++y) {
     for (int x = 0; x < spec.width; ++x) {
       const bool obstacle = blocked[size_t(y) * spec.width + x];
-      absl::StrAppend(&svg, "<rect class=\"", obstacle ? "obstacle" : "cell", "\" x=\"",
-                      page.X(x), "\" y=\"", page.Y(y), "\" width=\"", kCell,
-                      "\" height=\"", kCell, "\" fill=\"", obstacle ? "black" : "#fdfefe",
-                      "\" stroke=\"#95a5a6\"/>\n");
+      absl::StrAppend(&svg, R"(<rect class=")", obstacle ? "obstacle" : "cell",
+                      R"(" x=")", PageX(x), "\" y=\"", page.Y(y), "\" width=\"", kCell,
+                      R"(" height=")", kCell, R"(" fill=")",
+                      obstacle ? "black" : "#fdfefe", "\" stroke=\"#95a5a6\"/>\n");
     }
-    absl::StrAppend(&svg, "<text x=\"", kMargin - 22, "\" y=\"",
-                    page.Y(y) + kCell / 2 + 5,
-                    "\" font-size=\"12\" fill=\"#7f8c8d\">y=", y, "</text>\n");
+    absl::StrAppend(&svg, R"(<text x=")", kMargin - 22, R"(" y=")",
+                    page.Y(y) + kCell / 2 + 5, R"(" font-size="12" fill="#7f8c8d">y=)", y,
+                    "</text>\n");
   }
   for (int x = 0; x < spec.width; ++x) {
-    absl::StrAppend(&svg, "<text x=\"", page.X(x) + kCell / 2 - 10, "\" y=\"",
+    absl::StrAppend(&svg, R"(<text x=")", PageX(x) + kCell / 2 - 10, R"(" y=")",
                     kMargin + spec.height * kCell + 16,
-                    "\" font-size=\"12\" fill=\"#7f8c8d\">x=", x, "</text>\n");
+                    R"(" font-size="12" fill="#7f8c8d">x=)", x, "</text>\n");
   }
   // Stochastic cells: green arrows along their pushes.
   for (const mdp::StochasticCell& sc : spec.stochastic) {
     for (const mdp::Push& p : sc.pushes) {
-      absl::StrAppend(&svg, "<g class=\"push\">",
+      absl::StrAppend(&svg, R"(<g class="push">)",
                       Arrow(page, sc.cell, static_cast<size_t>(p.direction), 0.3, 0.47,
                             "#27ae60", 2.5, "push"),
                       "</g>\n");
@@ -97,10 +98,10 @@ absl::StatusOr<std::string> GridworldSvg(const mdp::GridworldSpec& spec,
   for (size_t r = 0; r < spec.regions.size(); ++r) {
     for (mdp::Cell c : spec.regions[r].cells) {
       int& k = letters_in_cell[size_t(c.y) * spec.width + c.x];
-      absl::StrAppend(&svg, "<text class=\"region\" x=\"", page.X(c.x) + 6 + 16 * k,
-                      "\" y=\"", page.Y(c.y) + 20,
-                      "\" font-size=\"18\" font-weight=\"bold\" "
-                      "fill=\"",
+      absl::StrAppend(&svg, R"(<text class="region" x=")", PageX(c.x) + 6 + 16 * k,
+                      R"(" y=")", page.Y(c.y) + 20,
+                      R"(" font-size="18" font-weight="bold" )"
+                      R"(fill=")",
                       kRegionColours[r % kRegionColours.size()], "\">",
                       EscapeXml(absl::AsciiStrToUpper(spec.regions[r].name)),
                       "</text>\n");
@@ -108,8 +109,8 @@ absl::StatusOr<std::string> GridworldSvg(const mdp::GridworldSpec& spec,
     }
   }
   for (const mdp::GridStart& s : spec.starts) {
-    absl::StrAppend(&svg, "<circle class=\"start\" cx=\"", page.X(s.cell.x) + kCell / 2,
-                    "\" cy=\"", page.Y(s.cell.y) + kCell / 2, "\" r=\"", kCell / 2 - 6,
+    absl::StrAppend(&svg, R"(<circle class="start" cx=")", PageX(s.cell.x) + kCell / 2,
+                    R"(" cy=")", page.Y(s.cell.y) + kCell / 2, R"(" r=")", kCell / 2 - 6,
                     "\" fill=\"none\" stroke=\"#f1c40f\" stroke-width=\"3\"/>\n");
   }
   // Decisions of the executor for a fresh start in each cell.
@@ -134,8 +135,8 @@ absl::StatusOr<std::string> GridworldSvg(const mdp::GridworldSpec& spec,
                               : d->rule == Rule::kSpi        ? "P"
                               : d->rule == Rule::kAlmostSure ? "A"
                                                              : "-";
-        absl::StrAppend(&svg, "<g class=\"decision\" data-cell=\"", x, ",", y,
-                        "\" data-action=\"", EscapeXml(d->action), "\" data-rule=\"",
+        absl::StrAppend(&svg, R"(<g class="decision" data-cell=")", x, ",", y,
+                        R"(" data-action=")", EscapeXml(d->action), R"(" data-rule=")",
                         RuleName(d->rule), "\">");
         for (mdp::Direction dir : mdp::kDirections) {
           if (d->action == mdp::DirectionName(dir)) {
@@ -143,18 +144,18 @@ absl::StatusOr<std::string> GridworldSvg(const mdp::GridworldSpec& spec,
                                         -0.05, 0.22, "#2471a3", 4, "act"));
           }
         }
-        absl::StrAppend(&svg, "<text x=\"", page.X(x) + kCell - 16, "\" y=\"",
-                        page.Y(y) + kCell - 8, "\" font-size=\"13\" fill=\"#2471a3\">",
+        absl::StrAppend(&svg, R"(<text x=")", PageX(x) + kCell - 16, R"(" y=")",
+                        page.Y(y) + kCell - 8, R"(" font-size="13" fill="#2471a3">)",
                         initial, "</text></g>\n");
       }
     }
-    absl::StrAppend(&svg, "<text x=\"", kMargin, "\" y=\"", height - 24,
-                    "\" font-size=\"12\" fill=\"#2471a3\">blue: the executor's action "
+    absl::StrAppend(&svg, R"(<text x=")", kMargin, R"(" y=")", height - 24,
+                    R"(" font-size="12" fill="#2471a3">blue: the executor's action )"
                     "from each cell with ",
                     options.battery, " units, nothing visited yet</text>\n");
     absl::StrAppend(
         &svg, "<text x=\"", kMargin, "\" y=\"", height - 8,
-        "\" font-size=\"12\" fill=\"#2471a3\">S = SASI, P = SPI, A = "
+        R"(" font-size="12" fill="#2471a3">S = SASI, P = SPI, A = )"
         "almost-sure fallback, - = no winning action; green: pushes</text>\n");
   }
   svg += "</svg>\n";

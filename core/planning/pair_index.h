@@ -37,9 +37,8 @@ class PairIndex {
     Id*& block = blocks[s / kBlock];
     if (block == nullptr) {
       if (storage_.size() * kBlock <= slots_per_pair_ * (size_t{fresh} + kBlock)) {
-        storage_.push_back(std::make_unique<Id[]>(kBlock));
-        block = storage_.back().get();
-        std::fill_n(block, kBlock, kNone);
+        storage_.emplace_back(kBlock, kNone);
+        block = storage_.back().data();
       } else {
         block = &hashed_;  // this block's pairs live in the hash map from now on
       }
@@ -59,8 +58,8 @@ class PairIndex {
   size_t blocks_per_directory_;
   size_t slots_per_pair_;
   std::vector<std::vector<Id*>> directory_;  // per automaton state
-  std::vector<std::unique_ptr<Id[]>> storage_;
-  Id hashed_ = kNone;  // its address marks hashed blocks
+  std::vector<std::vector<Id>> storage_;     // the blocks (their data never moves)
+  Id hashed_ = kNone;                        // its address marks hashed blocks
   absl::flat_hash_map<uint64_t, Id> overflow_;
 };
 

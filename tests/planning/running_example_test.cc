@@ -9,7 +9,6 @@
 #include <cmath>
 #include <fstream>
 #include <memory>
-#include <regex>
 #include <sstream>
 #include <string>
 
@@ -164,18 +163,22 @@ TEST(RunningExample, ThePictureShowsTheExecutorsDecisions) {
     EXPECT_EQ(count("class=\"obstacle\""), 1u);
     EXPECT_EQ(count("class=\"region\""), 6u);
     EXPECT_EQ(count("class=\"start\""), 1u);
-    const std::regex decision(
-        "data-cell=\"(\\d+),(\\d+)\" data-action=\"([a-z]+)\" data-rule=\"([^\"]+)\"");
+    // <g class="decision" data-cell="x,y" data-action="..." data-rule="...">
+    auto attribute = [&](size_t from, const std::string& name) {
+      const size_t start = svg->find(name + "=\"", from) + name.size() + 2;
+      return svg->substr(start, svg->find('"', start) - start);
+    };
     size_t decisions = 0;
-    for (std::sregex_iterator it(svg->begin(), svg->end(), decision), end; it != end;
-         ++it) {
-      const int x = std::stoi((*it)[1]);
-      const int y = std::stoi((*it)[2]);
+    for (size_t at = svg->find("class=\"decision\""); at != std::string::npos;
+         at = svg->find("class=\"decision\"", at + 1)) {
+      const std::string cell = attribute(at, "data-cell");
+      const int x = std::stoi(cell.substr(0, cell.find(',')));
+      const int y = std::stoi(cell.substr(cell.find(',') + 1));
       Executor executor(*plan, mode);
       absl::StatusOr<Decision> d = executor.Start(At(**plan, x, y, 2));
       ASSERT_TRUE(d.ok()) << d.status();
-      EXPECT_EQ((*it)[3], d->action) << x << "," << y;
-      EXPECT_EQ((*it)[4], RuleName(d->rule)) << x << "," << y;
+      EXPECT_EQ(attribute(at, "data-action"), d->action) << cell;
+      EXPECT_EQ(attribute(at, "data-rule"), RuleName(d->rule)) << cell;
       ++decisions;
     }
     EXPECT_EQ(decisions, 24u);  // every free cell
