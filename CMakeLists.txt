@@ -23,8 +23,20 @@ find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(LibLZMA REQUIRED)
+# The service: gRPC and protobuf from Debian (protobuf has no CMake config; gRPC's
+# needs protobuf-compiler-grpc), spdlog for logs, SQLite for the session store,
+# OpenSSL's libcrypto for SHA-256 content hashes (gRPC links it already).
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED)
+find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
 add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(clients/cpp)
 add_subdirectory(tools/opportune)
 
 if(OPPORTUNE_BUILD_TESTS)

@@ -11,6 +11,11 @@ packages=(
   libcli11-dev         # the command-line parser of the `opportune` tool
   nlohmann-json3-dev   # JSON export (and later the JSON model format)
   liblzma-dev          # reads PRISM exports compressed with xz (the QVBS models)
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  libspdlog-dev        # the server's logs (text or JSON lines)
+  libsqlite3-dev       # the server's embedded session store
+  libssl-dev           # SHA-256 of uploads; TLS comes with gRPC
+  openssl              # the tests make their own TLS certificates
   clang-format clang-tidy
 )
 

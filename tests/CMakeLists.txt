@@ -38,3 +38,14 @@ target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT
 add_executable(layout_search support/layout_search.cc)
 target_link_libraries(layout_search PRIVATE opportune_test_support)
 target_compile_definitions(layout_search PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The service, through the real server binary on loopback ports.
+add_library(opportune_server_test_support server/server_process.cc)
+target_link_libraries(opportune_server_test_support PUBLIC opportune_client)
+target_compile_definitions(opportune_server_test_support PUBLIC
+  OPPORTUNE_SERVER_BINARY="$<TARGET_FILE:opportune-server>"
+  OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(opportune_server_test_support opportune-server)
+opportune_test(server_test server/service_test.cc)
+target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
+                      nlohmann_json::nlohmann_json)

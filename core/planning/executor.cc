@@ -45,6 +45,37 @@ absl::StatusOr<Decision> Executor::Resync(mdp::StateIndex model_state,
   return *last_;
 }
 
+absl::StatusOr<Decision> Executor::Restore(mdp::StateIndex model_state,
+                                           uint32_t automaton_state, Rule rule, int aim,
+                                           bool improved) {
+  if (model_state >= plan_->model().num_states()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("state ", model_state, " is out of range (the model has ",
+                     plan_->model().num_states(), " states)"));
+  }
+  if (aim != kNoLocalNode && (aim < 0 || aim >= plan_->regions().num_nodes())) {
+    return absl::InvalidArgumentError(absl::StrCat("aim ", aim, " is not a node"));
+  }
+  absl::StatusOr<StateIndex> v = plan_->ProductState(model_state, automaton_state);
+  if (!v.ok()) return v.status();
+  // Deciding again at the same state with the committed rule as the last decision keeps
+  // that rule (it applied here), so the answer is the one given before.
+  Decision committed;
+  committed.rule = rule;
+  committed.aim = aim;
+  last_ = committed;
+  Decision d = Decide(*v, /*improved=*/false, /*force_replan=*/false);
+  if (d.rule != rule || d.aim != aim) {
+    last_.reset();
+    return absl::FailedPreconditionError(absl::StrCat(
+        "the committed rule ", RuleName(rule), " does not apply at the restored state"));
+  }
+  d.improved = improved;
+  d.replanned = false;
+  last_ = d;
+  return *last_;
+}
+
 absl::StatusOr<Decision> Executor::Observe(mdp::StateIndex next,
                                            const std::string& action) {
   if (!last_.has_value()) {

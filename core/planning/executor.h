@@ -63,6 +63,11 @@ class Executor {
   absl::StatusOr<Decision> Start(mdp::StateIndex model_state);
   // Re-synchronises to a model state and an automaton state (e.g. restored robots).
   absl::StatusOr<Decision> Resync(mdp::StateIndex model_state, uint32_t automaton_state);
+  // Restores a robot exactly as it was after a decision (e.g. after a server restart):
+  // the same state, the committed rule and aim; the decision is the one given then.
+  // FAILED_PRECONDITION if that rule does not apply at the state (another plan).
+  absl::StatusOr<Decision> Restore(mdp::StateIndex model_state, uint32_t automaton_state,
+                                   Rule rule, int aim, bool improved);
   // The robot took `action` (by name; empty: any of the last decision's actions) and
   // is now observed at `next`. FAILED_PRECONDITION if the model gives that observation
   // probability 0 (the executor keeps its state); INVALID_ARGUMENT for an unknown action.

@@ -24,6 +24,7 @@
 #include "core/util/text_file.h"
 #include "tools/opportune/cli_util.h"
 #include "tools/opportune/plan_commands.h"
+#include "tools/opportune/remote_commands.h"
 
 namespace {
 
@@ -373,6 +374,7 @@ int Main(int argc, char** argv) {
   CLI::App* simulate_cmd = opportune::cli::AddSimulateCommand(app, simulate_args);
   opportune::cli::PlanArgs draw_args;
   CLI::App* draw_cmd = opportune::cli::AddDrawCommand(app, draw_args);
+  opportune::cli::RemoteCommands remote(app);
 
   try {
     app.parse(argc, argv);
@@ -386,6 +388,7 @@ int Main(int argc, char** argv) {
   if (plan_cmd->parsed()) return opportune::cli::RunPlan(plan_args);
   if (simulate_cmd->parsed()) return opportune::cli::RunSimulate(simulate_args);
   if (draw_cmd->parsed()) return opportune::cli::RunDraw(draw_args);
+  if (const int status = remote.Run(); status >= 0) return status;
   return 0;
 }
 

@@ -1,0 +1,26 @@
+# SHA-256 content hashes, shared with the clients (which hash their uploads).
+add_library(opportune_content_hash content_hash.cc)
+target_include_directories(opportune_content_hash PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(opportune_content_hash PUBLIC absl::strings PRIVATE OpenSSL::Crypto)
+
+# The service library (everything but main), shared by the server and its tests.
+add_library(opportune_server
+  session_store.cc
+  memory_session_store.cc
+  sqlite_session_store.cc
+  metrics.cc
+  metrics_http.cc
+  tenants.cc
+  model_source.cc
+  decision_proto.cc
+  session_manager.cc
+  planner_service.cc
+)
+target_link_libraries(opportune_server
+  PUBLIC opportune_core opportune_proto opportune_content_hash gRPC::grpc++ spdlog::spdlog
+  PRIVATE SQLite::SQLite3)
+target_compile_definitions(opportune_server PUBLIC OPPORTUNE_VERSION="${PROJECT_VERSION}")
+
+add_executable(opportune-server server_main.cc)
+target_link_libraries(opportune-server PRIVATE opportune_server CLI11::CLI11
+                      gRPC::grpc++_reflection)

@@ -1,0 +1,37 @@
+// Turns a request's ModelSource into an MDP: resolves every file (inline bytes or an
+// uploaded blob), enforces the size limit, hashes the model (format and the files'
+// SHA-256, so an inline model and the same model uploaded hash alike) and parses it
+// with the core readers. Errors carry the request field at fault.
+#ifndef OPPORTUNE_SERVER_MODEL_SOURCE_H_
+#define OPPORTUNE_SERVER_MODEL_SOURCE_H_
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "core/mdp/mdp.h"
+#include "opportune/v1/opportune.pb.h"
+#include "server/session_store.h"
+
+namespace opportune::server {
+
+struct ResolvedModel {
+  std::string format;  // "json", "gridworld", "prism"
+  std::string sha256;  // of the format and the files' hashes
+  uint64_t bytes = 0;
+  std::string tra_or_text;
+  std::string lab;
+  std::string sta;
+};
+
+// `field` is the request's path to the source ("model").
+absl::StatusOr<ResolvedModel> ResolveModel(const v1::ModelSource& source,
+                                           SessionStore& store, uint64_t max_bytes,
+                                           const std::string& field = "model");
+
+absl::StatusOr<mdp::Mdp> ParseModel(const ResolvedModel& model,
+                                    const std::string& field = "model");
+
+}  // namespace opportune::server
+
+#endif  // OPPORTUNE_SERVER_MODEL_SOURCE_H_

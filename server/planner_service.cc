@@ -1,0 +1,381 @@
+#include "server/planner_service.h"
+
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "proto/status_details.h"
+#include "server/content_hash.h"
+#include "spdlog/spdlog.h"
+
+namespace opportune::server {
+
+using rpc::ReasonOf;
+using rpc::ToGrpcStatus;
+using rpc::ToRpcStatus;
+using rpc::WithField;
+using rpc::WithReason;
+namespace {
+
+std::string CodeName(absl::StatusCode code) { return absl::StatusCodeToString(code); }
+
+}  // namespace
+
+PlannerService::PlannerService(SessionManager* manager, const Tenants* tenants,
+                               Metrics* metrics)
+    : manager_(manager), tenants_(tenants), metrics_(metrics) {}
+
+absl::StatusOr<std::string> PlannerService::Admit(grpc::ServerContext* context) const {
+  if (draining_) {
+    return WithReason(
+        absl::UnavailableError("the server is shutting down; retry elsewhere"),
+        "DRAINING");
+  }
+  const auto& metadata = context->client_metadata();
+  auto it = metadata.find("authorization");
+  const std::string authorization =
+      it == metadata.end() ? std::string()
+                           : std::string(it->second.data(), it->second.size());
+  absl::StatusOr<std::string> tenant = tenants_->Authenticate(authorization);
+  if (!tenant.ok()) return WithReason(tenant.status(), "UNAUTHENTICATED");
+  return tenant;
+}
+
+StopFn PlannerService::StopFor(grpc::ServerContext* context) const {
+  return [this, context]() -> absl::Status {
+    if (draining_) {
+      return WithReason(absl::UnavailableError("the server is shutting down"),
+                        "DRAINING");
+    }
+    if (context->deadline() <= std::chrono::system_clock::now()) {
+      return absl::DeadlineExceededError("the call's deadline passed while solving");
+    }
+    if (context->IsCancelled())
+      return absl::CancelledError("the client cancelled the call");
+    return absl::OkStatus();
+  };
+}
+
+grpc::Status PlannerService::Finish(const char* method, absl::Time start,
+                                    const absl::Status& status,
+                                    const std::string& session,
+                                    const std::string& robot) const {
+  const double seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  metrics_->CountRequest(method, CodeName(status.code()), seconds);
+  if (!status.ok()) {
+    const auto level = status.code() == absl::StatusCode::kInternal ||
+                               status.code() == absl::StatusCode::kDataLoss
+                           ? spdlog::level::err
+                           : spdlog::level::info;
+    spdlog::log(level, "{} session={} robot={} -> {} [{}] {}", method, session, robot,
+                CodeName(status.code()), ReasonOf(status), std::string(status.message()));
+  } else {
+    spdlog::debug("{} session={} robot={} -> OK in {:.3f} ms", method, session, robot,
+                  seconds * 1e3);
+  }
+  return ToGrpcStatus(status);
+}
+
+grpc::Status PlannerService::UploadBlob(grpc::ServerContext* context,
+                                        grpc::ServerReader<v1::UploadBlobRequest>* reader,
+                                        v1::Blob* response) {
+  const absl::Time start = absl::Now();
+  auto run = [&]() -> absl::Status {
+    absl::StatusOr<std::string> tenant = Admit(context);
+    if (!tenant.ok()) return tenant.status();
+    v1::UploadBlobRequest message;
+    if (!reader->Read(&message) || !message.has_header()) {
+      return WithReason(
+          WithField(absl::InvalidArgumentError("the first message must be the header"),
+                    "header"),
+          "BAD_UPLOAD");
+    }
+    const v1::UploadHeader header = message.header();
+    if (!IsSha256Hex(header.sha256())) {
+      return WithReason(WithField(absl::InvalidArgumentError(absl::StrCat(
+                                      "`", header.sha256(),
+                                      "` is not a SHA-256 (64 lowercase hex digits)")),
+                                  "header.sha256"),
+                        "BAD_UPLOAD");
+    }
+    const uint64_t limit = manager_->limits().max_model_bytes;
+    if (header.size() > limit) {
+      return WithReason(WithField(absl::ResourceExhaustedError(absl::StrCat(
+                                      "the upload announces ", header.size(),
+                                      " bytes; this server accepts at most ", limit)),
+                                  "header.size"),
+                        "MODEL_TOO_LARGE", {{"max_bytes", absl::StrCat(limit)}});
+    }
+    absl::StatusOr<bool> known = manager_->HasBlob(header.sha256());
+    if (!known.ok()) return known.status();
+    response->set_sha256(header.sha256());
+    response->set_size(header.size());
+    if (*known) {  // idempotent: nothing more to read
+      response->set_deduplicated(true);
+      return absl::OkStatus();
+    }
+    std::string data;
+    data.reserve(header.size());
+    Sha256 hash;
+    while (reader->Read(&message)) {
+      if (message.has_header()) {
+        return WithReason(
+            WithField(absl::InvalidArgumentError("a second header in one upload"),
+                      "header"),
+            "BAD_UPLOAD");
+      }
+      if (data.size() + message.chunk().size() > header.size()) {
+        return WithReason(absl::FailedPreconditionError(
+                              absl::StrCat("the upload sends more than the ",
+                                           header.size(), " bytes its header announces")),
+                          "SIZE_MISMATCH");
+      }
+      hash.Update(message.chunk());
+      data += message.chunk();
+      if (absl::Status s = StopFor(context)(); !s.ok()) return s;
+    }
+    if (context->IsCancelled()) return absl::CancelledError("the upload was cancelled");
+    if (data.size() != header.size()) {
+      return WithReason(absl::FailedPreconditionError(
+                            absl::StrCat("truncated upload: ", data.size(), " of ",
+                                         header.size(), " bytes arrived")),
+                        "SIZE_MISMATCH");
+    }
+    const std::string digest = hash.HexDigest();
+    if (digest != header.sha256()) {
+      return WithReason(
+          WithField(absl::FailedPreconditionError(absl::StrCat(
+                        "the bytes hash to ", digest, ", not ", header.sha256())),
+                    "header.sha256"),
+          "SHA_MISMATCH");
+    }
+    return manager_->PutBlob(digest, data);
+  };
+  return Finish("UploadBlob", start, run());
+}
+
+grpc::Status PlannerService::ValidateSpecification(
+    grpc::ServerContext* context, const v1::ValidateSpecificationRequest* request,
+    v1::ValidateSpecificationResponse* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  if (tenant.ok()) *response = manager_->ValidateSpecification(request->specification());
+  return Finish("ValidateSpecification", start, tenant.status());
+}
+
+grpc::Status PlannerService::CreateSession(
+    grpc::ServerContext* context, const v1::CreateSessionRequest* request,
+    grpc::ServerWriter<v1::CreateSessionResponse>* writer) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  if (!tenant.ok()) return Finish("CreateSession", start, tenant.status());
+  auto progress = [&](const v1::Progress& p) {
+    v1::CreateSessionResponse message;
+    *message.mutable_progress() = p;
+    writer->Write(message);  // a gone client shows up as cancellation
+  };
+  absl::StatusOr<v1::Session> session =
+      manager_->CreateSession(*tenant, *request, progress, StopFor(context));
+  if (session.ok()) {
+    v1::CreateSessionResponse message;
+    *message.mutable_session() = *session;
+    writer->Write(message);
+    spdlog::info("session={} tenant={} created: {} product states, {} nodes{}{}",
+                 session->id(), *tenant, session->sizes().product_states(),
+                 session->sizes().preference_nodes(),
+                 session->automaton_cache_hit() ? ", automaton from cache" : "",
+                 session->plan_cache_hit() ? ", plan from cache" : "");
+  }
+  return Finish("CreateSession", start, session.status(),
+                session.ok() ? session->id() : "");
+}
+
+grpc::Status PlannerService::GetSession(grpc::ServerContext* context,
+                                        const v1::GetSessionRequest* request,
+                                        v1::Session* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  absl::StatusOr<v1::Session> s =
+      tenant.ok() ? manager_->GetSession(*tenant, request->session_id())
+                  : absl::StatusOr<v1::Session>(tenant.status());
+  if (s.ok()) *response = *std::move(s);
+  return Finish("GetSession", start, s.status(), request->session_id());
+}
+
+grpc::Status PlannerService::ListSessions(grpc::ServerContext* context,
+                                          const v1::ListSessionsRequest* /*request*/,
+                                          v1::ListSessionsResponse* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  if (tenant.ok()) {
+    for (v1::Session& s : manager_->ListSessions(*tenant)) {
+      *response->add_sessions() = std::move(s);
+    }
+  }
+  return Finish("ListSessions", start, tenant.status());
+}
+
+grpc::Status PlannerService::DeleteSession(grpc::ServerContext* context,
+                                           const v1::DeleteSessionRequest* request,
+                                           v1::DeleteSessionResponse* /*response*/) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  const absl::Status s = tenant.ok()
+                             ? manager_->DeleteSession(*tenant, request->session_id())
+                             : tenant.status();
+  return Finish("DeleteSession", start, s, request->session_id());
+}
+
+grpc::Status PlannerService::CreateRobot(grpc::ServerContext* context,
+                                         const v1::CreateRobotRequest* request,
+                                         v1::Robot* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  absl::StatusOr<v1::Robot> r =
+      tenant.ok() ? manager_->CreateRobot(*tenant, *request, StopFor(context))
+                  : absl::StatusOr<v1::Robot>(tenant.status());
+  if (r.ok()) *response = *std::move(r);
+  return Finish("CreateRobot", start, r.status(), request->session_id(),
+                r.ok() ? response->robot_id() : request->robot_id());
+}
+
+grpc::Status PlannerService::GetRobot(grpc::ServerContext* context,
+                                      const v1::GetRobotRequest* request,
+                                      v1::Robot* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  absl::StatusOr<v1::Robot> r =
+      tenant.ok()
+          ? manager_->GetRobot(*tenant, request->session_id(), request->robot_id())
+          : absl::StatusOr<v1::Robot>(tenant.status());
+  if (r.ok()) *response = *std::move(r);
+  return Finish("GetRobot", start, r.status(), request->session_id(),
+                request->robot_id());
+}
+
+grpc::Status PlannerService::ListRobots(grpc::ServerContext* context,
+                                        const v1::ListRobotsRequest* request,
+                                        v1::ListRobotsResponse* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  absl::StatusOr<std::vector<v1::Robot>> r =
+      tenant.ok() ? manager_->ListRobots(*tenant, request->session_id())
+                  : absl::StatusOr<std::vector<v1::Robot>>(tenant.status());
+  if (r.ok()) {
+    for (v1::Robot& robot : *r) *response->add_robots() = std::move(robot);
+  }
+  return Finish("ListRobots", start, r.status(), request->session_id());
+}
+
+grpc::Status PlannerService::DeleteRobot(grpc::ServerContext* context,
+                                         const v1::DeleteRobotRequest* request,
+                                         v1::DeleteRobotResponse* /*response*/) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  const absl::Status s =
+      tenant.ok()
+          ? manager_->DeleteRobot(*tenant, request->session_id(), request->robot_id())
+          : tenant.status();
+  return Finish("DeleteRobot", start, s, request->session_id(), request->robot_id());
+}
+
+grpc::Status PlannerService::GetAction(grpc::ServerContext* context,
+                                       const v1::GetActionRequest* request,
+                                       v1::ActionResponse* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  absl::StatusOr<v1::ActionResponse> a =
+      tenant.ok() ? manager_->Act(*tenant, *request, StopFor(context))
+                  : absl::StatusOr<v1::ActionResponse>(tenant.status());
+  if (a.ok()) *response = *std::move(a);
+  return Finish("GetAction", start, a.status(), request->session_id(),
+                request->robot_id());
+}
+
+grpc::Status PlannerService::StreamActions(
+    grpc::ServerContext* context,
+    grpc::ServerReaderWriter<v1::StreamActionsResponse, v1::RobotUpdate>* stream) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  if (!tenant.ok()) return Finish("StreamActions", start, tenant.status());
+  const StopFn stop = StopFor(context);
+  v1::RobotUpdate update;
+  v1::GetActionRequest request;
+  v1::StreamActionsResponse response;
+  while (stream->Read(&update)) {
+    if (absl::Status s = stop(); !s.ok()) return Finish("StreamActions", start, s);
+    request.set_session_id(update.session_id());
+    request.set_robot_id(update.robot_id());
+    request.set_seq(update.seq());
+    request.set_state(update.state());
+    request.set_action(update.action());
+    request.set_resync(update.resync());
+    response.Clear();
+    response.set_robot_id(update.robot_id());
+    response.set_seq(update.seq());
+    absl::StatusOr<v1::ActionResponse> a =
+        update.robot_id().empty()
+            ? absl::StatusOr<v1::ActionResponse>(WithReason(
+                  WithField(
+                      absl::InvalidArgumentError("a stream update needs a robot_id"),
+                      "robot_id"),
+                  "ROBOT_NOT_FOUND"))
+            : manager_->Act(*tenant, request, stop);
+    metrics_->CountStreamUpdate(CodeName(a.status().code()));
+    if (a.ok()) {
+      *response.mutable_action() = *std::move(a);
+    } else {
+      *response.mutable_error() = ToRpcStatus(a.status());
+      spdlog::info("StreamActions session={} robot={} seq={} -> {} [{}] {}",
+                   update.session_id(), update.robot_id(), update.seq(),
+                   CodeName(a.status().code()), ReasonOf(a.status()),
+                   std::string(a.status().message()));
+    }
+    if (!stream->Write(response)) break;  // the client is gone
+  }
+  if (context->IsCancelled()) {
+    return Finish("StreamActions", start,
+                  absl::CancelledError("the stream was cancelled"));
+  }
+  return Finish("StreamActions", start, absl::OkStatus());
+}
+
+grpc::Status PlannerService::ExportAutomaton(grpc::ServerContext* context,
+                                             const v1::ExportAutomatonRequest* request,
+                                             v1::ExportAutomatonResponse* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  absl::StatusOr<v1::ExportAutomatonResponse> e =
+      tenant.ok() ? manager_->ExportAutomaton(*tenant, *request)
+                  : absl::StatusOr<v1::ExportAutomatonResponse>(tenant.status());
+  if (e.ok()) *response = *std::move(e);
+  return Finish("ExportAutomaton", start, e.status(), request->session_id());
+}
+
+grpc::Status PlannerService::CompareOutcomes(grpc::ServerContext* context,
+                                             const v1::CompareOutcomesRequest* request,
+                                             v1::CompareOutcomesResponse* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  absl::StatusOr<v1::CompareOutcomesResponse> c =
+      tenant.ok() ? manager_->CompareOutcomes(*tenant, *request)
+                  : absl::StatusOr<v1::CompareOutcomesResponse>(tenant.status());
+  if (c.ok()) *response = *std::move(c);
+  return Finish("CompareOutcomes", start, c.status(), request->session_id());
+}
+
+grpc::Status PlannerService::GetServerStatus(
+    grpc::ServerContext* context, const v1::GetServerStatusRequest* /*request*/,
+    v1::ServerStatus* response) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  if (tenant.ok()) {
+    *response = manager_->Status();
+    response->set_version(OPPORTUNE_VERSION);
+    response->set_serving(!draining_);
+  }
+  return Finish("GetServerStatus", start, tenant.status());
+}
+
+}  // namespace opportune::server

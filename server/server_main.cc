@@ -1,0 +1,337 @@
+// opportune-server: the planning service (proto/opportune/v1/opportune.proto).
+//
+// Every flag has an environment override (OPPORTUNE_<FLAG>, e.g. OPPORTUNE_LISTEN);
+// a flag given on the command line wins. SIGTERM and SIGINT drain: the health status
+// turns NOT_SERVING, new calls get UNAVAILABLE, running calls get --drain-seconds to
+// finish, then the server stops.
+#include <signal.h>
+
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "CLI/CLI.hpp"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "core/util/text_file.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/grpcpp.h"
+#include "grpcpp/health_check_service_interface.h"
+#include "server/metrics_http.h"
+#include "server/planner_service.h"
+#include "server/session_manager.h"
+#include "server/session_store.h"
+#include "server/tenants.h"
+#include "spdlog/pattern_formatter.h"
+#include "spdlog/sinks/stdout_sinks.h"
+#include "spdlog/spdlog.h"
+
+namespace {
+
+using opportune::server::Metrics;
+using opportune::server::MetricsHttpServer;
+using opportune::server::PlannerService;
+using opportune::server::ServerLimits;
+using opportune::server::SessionManager;
+using opportune::server::Tenants;
+
+struct Flags {
+  std::string listen = "127.0.0.1:50051";
+  std::string port_file;
+  std::string store = "sqlite:opportune-sessions.db";
+  std::string tokens;
+  std::string tls_cert;
+  std::string tls_key;
+  std::string tls_client_ca;
+  std::string metrics_listen = "127.0.0.1:9464";
+  uint64_t max_model_mb = 512;
+  uint64_t max_product_states = uint64_t{1} << 27;
+  uint64_t max_sessions = 1000;
+  uint64_t max_robots = 100000;
+  uint64_t automaton_cache_mb = 256;
+  uint64_t plan_cache_mb = 8192;
+  int max_message_mb = 64;
+  int keepalive_time_ms = 30000;
+  int keepalive_timeout_ms = 10000;
+  double drain_seconds = 10;
+  std::string log_level = "info";
+  bool log_json = false;
+};
+
+// The log message as a JSON string body (quotes, backslashes, control characters).
+class JsonMessageFlag : public spdlog::custom_flag_formatter {
+ public:
+  void format(const spdlog::details::log_msg& msg, const std::tm&,
+              spdlog::memory_buf_t& dest) override {
+    for (char c : std::string_view(msg.payload.data(), msg.payload.size())) {
+      switch (c) {
+        case '"':
+          dest.append(std::string_view("\\\""));
+          break;
+        case '\\':
+          dest.append(std::string_view("\\\\"));
+          break;
+        case '\n':
+          dest.append(std::string_view("\\n"));
+          break;
+        default:
+          if (static_cast<unsigned char>(c) < 0x20) {
+            char buf[8];
+            std::snprintf(buf, sizeof(buf), "\\u%04x", c);
+            dest.append(std::string_view(buf));
+          } else {
+            dest.push_back(c);
+          }
+      }
+    }
+  }
+  std::unique_ptr<custom_flag_formatter> clone() const override {
+    return std::make_unique<JsonMessageFlag>();
+  }
+};
+
+void SetUpLogging(const Flags& flags) {
+  auto logger = spdlog::stderr_logger_mt("opportune");
+  if (flags.log_json) {
+    auto formatter =
+        std::make_unique<spdlog::pattern_formatter>(spdlog::pattern_time_type::utc);
+    formatter->add_flag<JsonMessageFlag>('*').set_pattern(
+        R"({"time":"%Y-%m-%dT%H:%M:%S.%fZ","level":"%l","message":"%*"})");
+    logger->set_formatter(std::move(formatter));
+  } else {
+    logger->set_pattern("%Y-%m-%d %H:%M:%S.%e %^%l%$ %v");
+  }
+  logger->set_level(spdlog::level::from_str(flags.log_level));
+  logger->flush_on(spdlog::level::info);
+  spdlog::set_default_logger(logger);
+}
+
+int Fail(const std::string& message) {
+  spdlog::critical("{}", message);
+  return 2;
+}
+
+void AddFlags(CLI::App& app, Flags& f) {
+  auto env = [](CLI::Option* o, const char* name) { o->envname(name); };
+  env(app.add_option("--listen", f.listen,
+                     "gRPC address HOST:PORT (port 0: any free port)")
+          ->capture_default_str(),
+      "OPPORTUNE_LISTEN");
+  env(app.add_option("--port-file", f.port_file,
+                     "Write `grpc PORT` and `metrics PORT` lines here once listening"),
+      "OPPORTUNE_PORT_FILE");
+  env(app.add_option("--store", f.store, "Session store: sqlite:PATH or memory")
+          ->capture_default_str(),
+      "OPPORTUNE_STORE");
+  env(app.add_option(
+          "--tokens", f.tokens,
+          "Token file (`TOKEN TENANT` per line); without it, no authentication"),
+      "OPPORTUNE_TOKENS");
+  env(app.add_option("--tls-cert", f.tls_cert,
+                     "Server certificate chain (PEM): enables TLS"),
+      "OPPORTUNE_TLS_CERT");
+  env(app.add_option("--tls-key", f.tls_key, "Server private key (PEM)"),
+      "OPPORTUNE_TLS_KEY");
+  env(app.add_option("--tls-client-ca", f.tls_client_ca,
+                     "CA bundle (PEM) for client certificates: enables mutual TLS, "
+                     "clients without a certificate it signed are refused"),
+      "OPPORTUNE_TLS_CLIENT_CA");
+  env(app.add_option("--metrics-listen", f.metrics_listen,
+                     "Prometheus endpoint IPv4:PORT (GET /metrics); empty disables")
+          ->capture_default_str(),
+      "OPPORTUNE_METRICS_LISTEN");
+  env(app.add_option("--max-model-mb", f.max_model_mb,
+                     "Largest model accepted (all files)")
+          ->capture_default_str(),
+      "OPPORTUNE_MAX_MODEL_MB");
+  env(app.add_option("--max-product-states", f.max_product_states,
+                     "Largest product a session may build")
+          ->capture_default_str(),
+      "OPPORTUNE_MAX_PRODUCT_STATES");
+  env(app.add_option("--max-sessions", f.max_sessions, "Sessions held at most")
+          ->capture_default_str(),
+      "OPPORTUNE_MAX_SESSIONS");
+  env(app.add_option("--max-robots", f.max_robots, "Robots per session at most")
+          ->capture_default_str(),
+      "OPPORTUNE_MAX_ROBOTS");
+  env(app.add_option("--automaton-cache-mb", f.automaton_cache_mb,
+                     "Preference automata cache (shared by sessions)")
+          ->capture_default_str(),
+      "OPPORTUNE_AUTOMATON_CACHE_MB");
+  env(app.add_option("--plan-cache-mb", f.plan_cache_mb,
+                     "Solved products cache, by (model, specification, options)")
+          ->capture_default_str(),
+      "OPPORTUNE_PLAN_CACHE_MB");
+  env(app.add_option("--max-message-mb", f.max_message_mb,
+                     "Largest gRPC message (larger models: UploadBlob in chunks)")
+          ->capture_default_str()
+          ->check(CLI::Range(1, 1024)),
+      "OPPORTUNE_MAX_MESSAGE_MB");
+  env(app.add_option("--keepalive-time-ms", f.keepalive_time_ms,
+                     "Ping idle connections this often")
+          ->capture_default_str(),
+      "OPPORTUNE_KEEPALIVE_TIME_MS");
+  env(app.add_option("--keepalive-timeout-ms", f.keepalive_timeout_ms,
+                     "Drop a connection whose ping is not answered in time")
+          ->capture_default_str(),
+      "OPPORTUNE_KEEPALIVE_TIMEOUT_MS");
+  env(app.add_option("--drain-seconds", f.drain_seconds,
+                     "On SIGTERM, how long running calls may go on")
+          ->capture_default_str(),
+      "OPPORTUNE_DRAIN_SECONDS");
+  env(app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"})),
+      "OPPORTUNE_LOG_LEVEL");
+  env(app.add_flag("--log-json", f.log_json, "Logs as JSON lines"), "OPPORTUNE_LOG_JSON");
+}
+
+std::shared_ptr<grpc::ServerCredentials> Credentials(const Flags& f, std::string& error) {
+  if (f.tls_cert.empty() && f.tls_key.empty()) {
+    if (!f.tls_client_ca.empty())
+      error = "--tls-client-ca needs --tls-cert and --tls-key";
+    return grpc::InsecureServerCredentials();
+  }
+  std::string cert, key, ca;
+  for (auto [path, text] : {std::pair{&f.tls_cert, &cert}, std::pair{&f.tls_key, &key},
+                            std::pair{&f.tls_client_ca, &ca}}) {
+    if (path->empty()) continue;
+    if (absl::Status s = opportune::ReadTextFile(*path, *text); !s.ok()) {
+      error = std::string(s.message());
+      return nullptr;
+    }
+  }
+  if (cert.empty() || key.empty()) {
+    error = "TLS needs both --tls-cert and --tls-key";
+    return nullptr;
+  }
+  grpc::SslServerCredentialsOptions options(
+      ca.empty() ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                 : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  options.pem_root_certs = ca;
+  options.pem_key_cert_pairs.push_back({key, cert});
+  return grpc::SslServerCredentials(options);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app(
+      "opportune-server: opportunistic planning for robot fleets over gRPC "
+      "(opportune.v1.Planner)");
+  Flags flags;
+  AddFlags(app, flags);
+  CLI11_PARSE(app, argc, argv);
+  SetUpLogging(flags);
+
+  // Signals go to one thread that drains; block them everywhere else first.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  Tenants tenants;
+  if (!flags.tokens.empty()) {
+    absl::StatusOr<Tenants> t = Tenants::Load(flags.tokens);
+    if (!t.ok()) return Fail(std::string(t.status().message()));
+    tenants = *std::move(t);
+  }
+  std::string error;
+  std::shared_ptr<grpc::ServerCredentials> credentials = Credentials(flags, error);
+  if (!error.empty()) return Fail(error);
+
+  absl::StatusOr<std::unique_ptr<opportune::server::SessionStore>> store =
+      opportune::server::OpenSessionStore(flags.store);
+  if (!store.ok()) return Fail(std::string(store.status().message()));
+  Metrics metrics;
+  ServerLimits limits;
+  limits.max_model_bytes = flags.max_model_mb << 20;
+  limits.max_product_states = flags.max_product_states;
+  limits.max_sessions = flags.max_sessions;
+  limits.max_robots_per_session = flags.max_robots;
+  limits.automaton_cache_bytes = flags.automaton_cache_mb << 20;
+  limits.plan_cache_bytes = flags.plan_cache_mb << 20;
+  absl::StatusOr<std::unique_ptr<SessionManager>> manager =
+      SessionManager::Create(*std::move(store), limits, &metrics);
+  if (!manager.ok()) return Fail(std::string(manager.status().message()));
+  PlannerService service(manager->get(), &tenants, &metrics);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int grpc_port = 0;
+  builder.AddListeningPort(flags.listen, credentials, &grpc_port);
+  builder.RegisterService(&service);
+  builder.SetMaxReceiveMessageSize(flags.max_message_mb << 20);
+  builder.SetMaxSendMessageSize(flags.max_message_mb << 20);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, flags.keepalive_time_ms);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, flags.keepalive_timeout_ms);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || grpc_port == 0) {
+    return Fail(absl::StrCat("cannot listen on ", flags.listen));
+  }
+
+  std::unique_ptr<MetricsHttpServer> metrics_http;
+  int metrics_port = 0;
+  if (!flags.metrics_listen.empty()) {
+    metrics_http = std::make_unique<MetricsHttpServer>([&] {
+      const opportune::v1::ServerStatus s = (*manager)->Status();
+      return metrics.Render({
+          {"opportune_sessions", double(s.sessions())},
+          {"opportune_robots", double(s.robots())},
+          {"opportune_serving", service.draining() ? 0.0 : 1.0},
+          {"opportune_automaton_cache_entries", double(s.automaton_cache().entries())},
+          {"opportune_automaton_cache_hits", double(s.automaton_cache().hits())},
+          {"opportune_automaton_cache_misses", double(s.automaton_cache().misses())},
+          {"opportune_automaton_cache_bytes", double(s.automaton_cache().bytes())},
+          {"opportune_plan_cache_entries", double(s.plan_cache().entries())},
+          {"opportune_plan_cache_hits", double(s.plan_cache().hits())},
+          {"opportune_plan_cache_misses", double(s.plan_cache().misses())},
+          {"opportune_plan_cache_evictions", double(s.plan_cache().evictions())},
+          {"opportune_plan_cache_bytes", double(s.plan_cache().bytes())},
+      });
+    });
+    const size_t colon = flags.metrics_listen.rfind(':');
+    int port = 0;
+    if (colon == std::string::npos ||
+        !absl::SimpleAtoi(flags.metrics_listen.substr(colon + 1), &port)) {
+      return Fail(absl::StrCat("--metrics-listen `", flags.metrics_listen,
+                               "`: expected IPv4:PORT"));
+    }
+    absl::StatusOr<int> bound =
+        metrics_http->Start(flags.metrics_listen.substr(0, colon), port);
+    if (!bound.ok()) return Fail(std::string(bound.status().message()));
+    metrics_port = *bound;
+  }
+  if (!flags.port_file.empty()) {
+    const std::string tmp = flags.port_file + ".tmp";
+    std::ofstream(tmp) << "grpc " << grpc_port << "\nmetrics " << metrics_port << "\n";
+    std::rename(tmp.c_str(), flags.port_file.c_str());  // readers see all or nothing
+  }
+  spdlog::info(
+      "opportune-server {} listening on port {} ({}{}), metrics on port {}, store {}, "
+      "{} sessions restored",
+      OPPORTUNE_VERSION, grpc_port, flags.tls_cert.empty() ? "plaintext" : "TLS",
+      flags.tls_client_ca.empty() ? "" : ", client certificates required", metrics_port,
+      flags.store, (*manager)->num_sessions());
+
+  std::thread drainer([&] {
+    int signal = 0;
+    sigwait(&signals, &signal);
+    spdlog::info("signal {}: draining for at most {} s", signal, flags.drain_seconds);
+    service.StartDraining();
+    server->GetHealthCheckService()->SetServingStatus(false);
+    server->Shutdown(std::chrono::system_clock::now() +
+                     std::chrono::milliseconds(int64_t(flags.drain_seconds * 1000)));
+  });
+  server->Wait();
+  drainer.join();
+  if (metrics_http != nullptr) metrics_http->Stop();
+  spdlog::info("stopped");
+  return 0;
+}

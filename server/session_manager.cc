@@ -1,0 +1,927 @@
+#include "server/session_manager.h"
+
+#include <chrono>
+#include <random>
+#include <utility>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "core/automata/dfa_export.h"
+#include "core/preferences/preference_export.h"
+#include "core/preferences/specification.h"
+#include "proto/status_details.h"
+#include "server/content_hash.h"
+#include "server/decision_proto.h"
+#include "server/model_source.h"
+
+namespace opportune::server {
+
+using rpc::ReasonOf;
+using rpc::ToGrpcStatus;
+using rpc::ToRpcStatus;
+using rpc::WithField;
+using rpc::WithReason;
+namespace {
+
+using planning::Plan;
+using preferences::PreferenceAutomaton;
+
+std::string RandomId(absl::string_view prefix) {
+  static std::mutex mu;
+  static std::mt19937_64 rng{std::random_device{}()};
+  std::lock_guard<std::mutex> lock(mu);
+  return absl::StrCat(prefix, absl::Hex(rng(), absl::kZeroPad16));
+}
+
+bool ValidRobotId(absl::string_view id) {
+  if (id.empty() || id.size() > 128) return false;
+  for (char c : id) {
+    if (!absl::ascii_isalnum(c) && c != '-' && c != '_' && c != '.') return false;
+  }
+  return true;
+}
+
+absl::Status BadField(absl::Status s, absl::string_view field, absl::string_view reason) {
+  return WithReason(WithField(std::move(s), field), reason);
+}
+
+absl::Status NotFoundSession(const std::string& id) {
+  return WithReason(
+      WithField(absl::NotFoundError(absl::StrCat("no session `", id, "`")), "session_id"),
+      "SESSION_NOT_FOUND");
+}
+
+// The key under which equal specifications share an automaton: the canonical hash,
+// plus the outcomes' names, which the automaton's node names show.
+std::string SpecificationKey(const preferences::PreferenceOrder& order) {
+  std::string key = order.hash();
+  for (int i = 0; i < order.size(); ++i)
+    absl::StrAppend(&key, "|", order.outcome(i).Label());
+  return key;
+}
+
+uint64_t PlanBytes(const Plan& plan) {
+  const mdp::Mdp& p = plan.product().mdp;
+  return p.num_transitions() * 24 + p.num_choices() * 16 + p.num_states() * 64 +
+         plan.model().num_transitions() * 24 + plan.model().num_states() * 16;
+}
+
+// Replaces inline files by blobs (stored once, shared by every session that uses them).
+absl::Status MoveInlineToBlobs(v1::ModelSource& source, SessionStore& store) {
+  auto move = [&](v1::Content* c) -> absl::Status {
+    if (c->source_case() != v1::Content::kInline) return absl::OkStatus();
+    const std::string sha = Sha256Hex(c->inline_());
+    if (absl::Status s = store.PutBlob(sha, c->inline_()); !s.ok()) return s;
+    c->set_blob_sha256(sha);
+    return absl::OkStatus();
+  };
+  switch (source.format_case()) {
+    case v1::ModelSource::kJson:
+      return move(source.mutable_json());
+    case v1::ModelSource::kGridworld:
+      return move(source.mutable_gridworld());
+    case v1::ModelSource::kPrism: {
+      absl::Status s = move(source.mutable_prism()->mutable_tra());
+      if (s.ok()) s = move(source.mutable_prism()->mutable_lab());
+      if (s.ok() && source.prism().has_sta())
+        s = move(source.mutable_prism()->mutable_sta());
+      return s;
+    }
+    case v1::ModelSource::FORMAT_NOT_SET:
+      break;
+  }
+  return absl::OkStatus();
+}
+
+// "NAME:LINE:COLUMN: error: ..." -> line and column (0 when absent).
+void ErrorPosition(absl::string_view message, absl::string_view name, int& line,
+                   int& column) {
+  line = column = 0;
+  if (!absl::StartsWith(message, name) || message.size() <= name.size() ||
+      message[name.size()] != ':') {
+    return;
+  }
+  std::vector<absl::string_view> parts =
+      absl::StrSplit(message.substr(name.size() + 1), absl::MaxSplits(':', 2));
+  if (parts.size() >= 2 && absl::SimpleAtoi(parts[0], &line)) {
+    if (!absl::SimpleAtoi(parts[1], &column)) column = 0;
+  } else {
+    line = 0;
+  }
+}
+
+std::string SpecName(const v1::Specification& spec) {
+  return spec.name().empty() ? "specification" : spec.name();
+}
+
+}  // namespace
+
+SessionManager::SessionManager(std::unique_ptr<SessionStore> store, ServerLimits limits,
+                               Metrics* metrics)
+    : store_(std::move(store)),
+      limits_(limits),
+      metrics_(metrics),
+      automata_(limits.automaton_cache_bytes),
+      plans_(limits.plan_cache_bytes) {}
+
+absl::StatusOr<std::unique_ptr<SessionManager>> SessionManager::Create(
+    std::unique_ptr<SessionStore> store, ServerLimits limits, Metrics* metrics) {
+  std::unique_ptr<SessionManager> m(
+      new SessionManager(std::move(store), limits, metrics));
+  absl::StatusOr<std::vector<StoredSession>> sessions = m->store_->LoadSessions();
+  if (!sessions.ok()) return sessions.status();
+  absl::StatusOr<std::vector<StoredRobot>> robots = m->store_->LoadRobots();
+  if (!robots.ok()) return robots.status();
+  absl::MutexLock lock(&m->mu_);
+  for (StoredSession& s : *sessions) {
+    auto session = std::make_shared<Session>();
+    session->id = s.id;
+    session->tenant = s.tenant;
+    session->created_unix_ms = s.created_unix_ms;
+    if (!session->request.ParseFromString(s.request)) {
+      return absl::DataLossError(absl::StrCat("stored session ", s.id, " is unreadable"));
+    }
+    m->sessions_[s.id] = std::move(session);
+  }
+  for (StoredRobot& r : *robots) {
+    auto it = m->sessions_.find(r.session_id);
+    if (it == m->sessions_.end()) continue;  // the session was deleted
+    auto robot = std::make_shared<Robot>();
+    absl::MutexLock robot_lock(&robot->mu);
+    if (!robot->last.ParseFromString(r.last_response)) {
+      return absl::DataLossError(
+          absl::StrCat("stored robot ", r.robot_id, " is unreadable"));
+    }
+    robot->stored = std::move(r);
+    absl::MutexLock session_lock(&it->second->mu);
+    it->second->robots[robot->stored.robot_id] = robot;
+    ++m->robots_total_;
+  }
+  return m;
+}
+
+absl::StatusOr<bool> SessionManager::HasBlob(const std::string& sha256) {
+  return store_->HasBlob(sha256);
+}
+
+absl::Status SessionManager::PutBlob(const std::string& sha256, const std::string& data) {
+  return store_->PutBlob(sha256, data);
+}
+
+absl::StatusOr<SessionManager::Compiled> SessionManager::Compile(
+    const v1::Specification& spec, const std::string& field) {
+  const std::string name = SpecName(spec);
+  absl::StatusOr<preferences::Specification> parsed =
+      preferences::ParseSpecification(spec.text(), name);
+  if (!parsed.ok())
+    return BadField(parsed.status(), field + ".text", "BAD_SPECIFICATION");
+  absl::StatusOr<preferences::PreferenceOrder> order =
+      preferences::BuildPreferenceOrder(*parsed);
+  if (!order.ok()) return BadField(order.status(), field + ".text", "BAD_SPECIFICATION");
+  const std::string key = SpecificationKey(*order);
+  Compiled c;
+  c.automaton = automata_.Find(key);
+  if (c.automaton != nullptr &&
+      c.automaton->order().canonical_form() == order->canonical_form()) {
+    c.cache_hit = true;
+    return c;
+  }
+  absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> built =
+      PreferenceAutomaton::Build(
+          std::make_shared<const preferences::PreferenceOrder>(*std::move(order)));
+  if (!built.ok()) return BadField(built.status(), field + ".text", "BAD_SPECIFICATION");
+  c.automaton = *built;
+  // The DFAs dominate an automaton's size; the lazily expanded tuples grow with use.
+  uint64_t bytes = 4096;
+  for (int i = 0; i < c.automaton->order().size(); ++i) {
+    bytes += c.automaton->outcome_dfa(i).num_states() * 256;
+  }
+  automata_.Insert(key, c.automaton, bytes);
+  return c;
+}
+
+v1::ValidateSpecificationResponse SessionManager::ValidateSpecification(
+    const v1::Specification& spec) {
+  v1::ValidateSpecificationResponse out;
+  absl::StatusOr<Compiled> c = Compile(spec, "specification");
+  if (!c.ok()) {
+    int line = 0, column = 0;
+    ErrorPosition(c.status().message(), SpecName(spec), line, column);
+    out.set_valid(false);
+    out.set_error(std::string(c.status().message()));
+    out.set_line(line);
+    out.set_column(column);
+    return out;
+  }
+  const PreferenceAutomaton& a = *c->automaton;
+  out.set_valid(true);
+  for (int i = 0; i < a.order().size(); ++i)
+    out.add_outcomes(a.order().outcome(i).Label());
+  out.set_specification_hash(a.order().hash());
+  absl::StatusOr<std::vector<preferences::Label>> letters = preferences::AllLetters(a);
+  if (letters.ok()) {
+    absl::StatusOr<preferences::ExplicitPreferenceDfa> expanded =
+        preferences::Expand(a, *letters, size_t{1} << 22);
+    if (expanded.ok()) {
+      for (int n = 0; n < a.num_nodes(); ++n) {
+        out.add_nodes(preferences::NodeLabel(a.order(), a.node(n)));
+      }
+    }
+  }
+  return out;
+}
+
+absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
+    const v1::CreateSessionRequest& request, const ProgressFn& progress,
+    const StopFn& stop) {
+  const absl::Time start = absl::Now();
+  auto report = [&](absl::string_view phase, double fraction, std::string detail = "") {
+    if (!progress) return;
+    v1::Progress p;
+    p.set_phase(std::string(phase));
+    p.set_fraction(fraction);
+    p.set_detail(std::move(detail));
+    progress(p);
+  };
+  const v1::SessionOptions& options = request.options();
+  if (options.max_rank() < 0 || options.max_rank() > 64) {
+    return BadField(absl::InvalidArgumentError(absl::StrCat(
+                        "max_rank ", options.max_rank(), " is outside 0..64")),
+                    "options.max_rank", "BAD_OPTIONS");
+  }
+  if (options.max_product_states() > limits_.max_product_states) {
+    return WithReason(
+        WithField(absl::ResourceExhaustedError(absl::StrCat(
+                      "max_product_states ", options.max_product_states(),
+                      " is above this server's limit of ", limits_.max_product_states)),
+                  "options.max_product_states"),
+        "PRODUCT_TOO_LARGE");
+  }
+  if (options.plan_from_initial_states() && options.starts_size() > 0) {
+    return BadField(absl::InvalidArgumentError(
+                        "give either starts or plan_from_initial_states, not both"),
+                    "options.starts", "BAD_OPTIONS");
+  }
+  if (options.mode() < 0 || options.mode() > v1::MODE_ALLOW_POSITIVE) {
+    return BadField(
+        absl::InvalidArgumentError(absl::StrCat("unknown mode ", options.mode())),
+        "options.mode", "BAD_OPTIONS");
+  }
+  report("loading model", 0.0);
+  absl::StatusOr<ResolvedModel> resolved =
+      ResolveModel(request.model(), *store_, limits_.max_model_bytes);
+  if (!resolved.ok()) return resolved.status();
+  if (absl::Status s = stop(); !s.ok()) return s;
+  report("compiling specification", 0.05);
+  absl::StatusOr<Compiled> compiled = Compile(request.specification(), "specification");
+  if (!compiled.ok()) return compiled.status();
+
+  Solved out;
+  out.automaton_cache_hit = compiled->cache_hit;
+  out.model_sha256 = resolved->sha256;
+  const std::string key =
+      absl::StrCat(resolved->sha256, "|", SpecificationKey(compiled->automaton->order()),
+                   "|", options.plan_from_initial_states() ? "initial" : "listed", ":",
+                   absl::StrJoin(options.starts(), ";"), "|rank:", options.max_rank());
+  out.plan = plans_.Find(key);
+  if (out.plan != nullptr) {
+    out.plan_cache_hit = true;
+    report("done", 1.0, "from the plan cache");
+    if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
+    return out;
+  }
+  absl::StatusOr<mdp::Mdp> parsed = ParseModel(*resolved);
+  if (!parsed.ok()) return parsed.status();
+  auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
+  resolved = ResolvedModel();  // the text is parsed: free it before the product grows
+  report("model loaded", 0.1,
+         absl::StrCat(model->num_states(), " states, ", model->num_transitions(),
+                      " transitions"));
+
+  planning::SolveOptions solve;
+  for (int i = 0; i < options.starts_size(); ++i) {
+    absl::StatusOr<mdp::StateIndex> s = mdp::ParseState(*model, options.starts(i));
+    if (!s.ok()) {
+      return BadField(absl::InvalidArgumentError(s.status().message()),
+                      absl::StrCat("options.starts[", i, "]"), "BAD_STATE");
+    }
+    solve.starts.push_back(*s);
+  }
+  if (solve.starts.empty() && !options.plan_from_initial_states()) {
+    solve.starts.resize(model->num_states());
+    for (mdp::StateIndex s = 0; s < model->num_states(); ++s) solve.starts[s] = s;
+  }
+  solve.max_product_states = options.max_product_states() != 0
+                                 ? options.max_product_states()
+                                 : limits_.max_product_states;
+  solve.max_rank = options.max_rank() != 0 ? options.max_rank() : 8;
+  absl::Status stopped;
+  solve.should_stop = [&] {
+    stopped = stop();
+    return !stopped.ok();
+  };
+  solve.progress = [&](absl::string_view phase, double fraction) {
+    report(phase, 0.1 + 0.9 * fraction);
+  };
+  absl::StatusOr<std::shared_ptr<const Plan>> plan =
+      Plan::Solve(model, compiled->automaton, solve);
+  if (!stopped.ok()) return stopped;
+  if (!plan.ok()) {
+    if (plan.status().code() == absl::StatusCode::kResourceExhausted) {
+      return WithReason(WithField(plan.status(), "options.max_product_states"),
+                        "PRODUCT_TOO_LARGE");
+    }
+    return plan.status();
+  }
+  out.plan = *plan;
+  out.seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  plans_.Insert(key, out.plan, PlanBytes(*out.plan));
+  if (metrics_ != nullptr) metrics_->ObserveSolve(out.seconds, false);
+  return out;
+}
+
+v1::Session SessionManager::Summarize(const Solved& solved, planning::Mode mode) const {
+  const Plan& plan = *solved.plan;
+  v1::Session summary;
+  summary.set_model_sha256(solved.model_sha256);
+  summary.set_specification_hash(plan.automaton().order().hash());
+  v1::Sizes* sizes = summary.mutable_sizes();
+  sizes->set_model_states(plan.model().num_states());
+  sizes->set_model_transitions(plan.model().num_transitions());
+  sizes->set_product_states(plan.product().mdp.num_states());
+  sizes->set_product_transitions(plan.product().mdp.num_transitions());
+  sizes->set_preference_nodes(plan.regions().num_nodes());
+  sizes->set_automaton_states(plan.automaton().num_states());
+  for (int n = 0; n < plan.regions().num_nodes(); ++n) {
+    v1::PreferenceNodeInfo* node = summary.add_nodes();
+    node->set_id(n);
+    node->set_name(plan.NodeName(n));
+    for (int m = 0; m < plan.regions().num_nodes(); ++m) {
+      if (plan.regions().Better(m, n)) node->add_better(m);
+    }
+  }
+  for (mdp::StateIndex s : plan.model().initial_states()) {
+    planning::Executor executor(solved.plan, mode);
+    absl::StatusOr<planning::Decision> d = executor.Start(s);
+    if (!d.ok()) continue;  // not among the session's starts
+    v1::StartSummary* start = summary.add_initial();
+    start->set_state(plan.model().StateName(s));
+    for (int n : d->mp) start->add_securable(plan.NodeName(n));
+    start->set_rule(RuleToProto(d->rule));
+    start->set_action(d->action);
+    start->set_guaranteed(d->guaranteed);
+    start->set_possible(d->possible);
+  }
+  summary.set_automaton_cache_hit(solved.automaton_cache_hit);
+  summary.set_plan_cache_hit(solved.plan_cache_hit);
+  for (const planning::PhaseTime& p : plan.phases()) {
+    v1::PhaseTime* phase = summary.add_phases();
+    phase->set_phase(p.phase);
+    phase->set_seconds(p.seconds);
+  }
+  summary.set_solve_seconds(solved.seconds);
+  return summary;
+}
+
+v1::Session SessionManager::Describe(const Session& session) {
+  absl::MutexLock lock(&session.mu);
+  v1::Session out = session.summary;
+  out.set_id(session.id);
+  out.set_tenant(session.tenant);
+  out.set_display_name(session.request.display_name());
+  *out.mutable_options() = session.request.options();
+  out.set_created_unix_ms(session.created_unix_ms);
+  out.set_solved(session.plan != nullptr);
+  out.set_robots(static_cast<int32_t>(session.robots.size()));
+  return out;
+}
+
+absl::StatusOr<v1::Session> SessionManager::CreateSession(
+    const std::string& tenant, const v1::CreateSessionRequest& request,
+    const ProgressFn& progress, const StopFn& stop) {
+  if (num_sessions() >= limits_.max_sessions) {
+    return WithReason(absl::ResourceExhaustedError(absl::StrCat(
+                          "this server holds its limit of ", limits_.max_sessions,
+                          " sessions; delete some first")),
+                      "TOO_MANY_SESSIONS");
+  }
+  absl::StatusOr<Solved> solved = Solve(request, progress, stop);
+  if (!solved.ok()) return solved.status();
+
+  auto session = std::make_shared<Session>();
+  session->id = RandomId("s-");
+  session->tenant = tenant;
+  session->created_unix_ms = absl::ToUnixMillis(absl::Now());
+  session->request = request;
+  if (absl::Status s = MoveInlineToBlobs(*session->request.mutable_model(), *store_);
+      !s.ok()) {
+    return s;
+  }
+
+  const v1::Session summary = Summarize(*solved, ModeOf(*session, v1::MODE_UNSPECIFIED));
+  {
+    absl::MutexLock lock(&session->mu);
+    session->plan = solved->plan;
+    session->summary = summary;
+  }
+  StoredSession stored{session->id, tenant, session->created_unix_ms,
+                       session->request.SerializeAsString()};
+  if (absl::Status s = store_->PutSession(stored); !s.ok()) return s;
+  {
+    absl::MutexLock lock(&mu_);
+    sessions_[session->id] = session;
+  }
+  return Describe(*session);
+}
+
+absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::FindSession(
+    const std::string& tenant, const std::string& id) {
+  absl::ReaderMutexLock lock(&mu_);
+  auto it = sessions_.find(id);
+  // Another tenant's session is reported exactly like a missing one.
+  if (it == sessions_.end() || it->second->tenant != tenant) return NotFoundSession(id);
+  return it->second;
+}
+
+uint64_t SessionManager::num_sessions() const {
+  absl::ReaderMutexLock lock(&mu_);
+  return sessions_.size();
+}
+
+absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::EnsurePlan(
+    Session& session, const StopFn& stop) {
+  {
+    absl::MutexLock lock(&session.mu);
+    if (session.plan != nullptr) return session.plan;
+  }
+  absl::MutexLock solve_lock(&session.solve_mu);
+  {
+    absl::MutexLock lock(&session.mu);
+    if (session.plan != nullptr) return session.plan;  // solved while we waited
+  }
+  absl::StatusOr<Solved> solved = Solve(session.request, nullptr, stop);
+  if (!solved.ok()) {
+    return absl::Status(
+        solved.status().code(),
+        absl::StrCat("rebuilding session ", session.id, ": ", solved.status().message()));
+  }
+  const v1::Session summary = Summarize(*solved, ModeOf(session, v1::MODE_UNSPECIFIED));
+  absl::MutexLock lock(&session.mu);
+  session.plan = solved->plan;
+  session.summary = summary;
+  return session.plan;
+}
+
+absl::StatusOr<v1::Session> SessionManager::GetSession(const std::string& tenant,
+                                                       const std::string& id) {
+  absl::StatusOr<std::shared_ptr<Session>> s = FindSession(tenant, id);
+  if (!s.ok()) return s.status();
+  return Describe(**s);
+}
+
+std::vector<v1::Session> SessionManager::ListSessions(const std::string& tenant) {
+  std::vector<std::shared_ptr<Session>> mine;
+  {
+    absl::ReaderMutexLock lock(&mu_);
+    for (const auto& [id, s] : sessions_) {
+      if (s->tenant == tenant) mine.push_back(s);
+    }
+  }
+  std::sort(mine.begin(), mine.end(),
+            [](const auto& a, const auto& b) { return a->id < b->id; });
+  std::vector<v1::Session> out;
+  out.reserve(mine.size());
+  for (const auto& s : mine) out.push_back(Describe(*s));
+  return out;
+}
+
+absl::Status SessionManager::DeleteSession(const std::string& tenant,
+                                           const std::string& id) {
+  absl::StatusOr<std::shared_ptr<Session>> s = FindSession(tenant, id);
+  if (!s.ok()) return s.status();
+  if (absl::Status st = store_->DeleteSession(id); !st.ok()) return st;
+  size_t robots = 0;
+  {
+    absl::MutexLock lock(&(*s)->mu);
+    (*s)->deleted = true;
+    robots = (*s)->robots.size();
+  }
+  robots_total_ -= robots;
+  absl::MutexLock lock(&mu_);
+  sessions_.erase(id);
+  return absl::OkStatus();
+}
+
+planning::Mode SessionManager::ModeOf(const Session& session, int requested) const {
+  const int mode =
+      requested != v1::MODE_UNSPECIFIED ? requested : session.request.options().mode();
+  return mode == v1::MODE_ALLOW_POSITIVE ? planning::Mode::kAllowPositive
+                                         : planning::Mode::kAlmostSureOnly;
+}
+
+absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::FindRobot(
+    Session& session, const std::string& robot_id) {
+  absl::MutexLock lock(&session.mu);
+  auto it = session.robots.find(robot_id);
+  if (it == session.robots.end()) {
+    return WithReason(
+        WithField(absl::NotFoundError(absl::StrCat("session ", session.id,
+                                                   " has no robot `", robot_id, "`")),
+                  "robot_id"),
+        "ROBOT_NOT_FOUND");
+  }
+  return it->second;
+}
+
+absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
+    const std::string& tenant, const v1::CreateRobotRequest& request,
+    const StopFn& stop) {
+  absl::StatusOr<std::shared_ptr<Session>> found =
+      FindSession(tenant, request.session_id());
+  if (!found.ok()) return found.status();
+  Session& session = **found;
+  std::string robot_id =
+      request.robot_id().empty() ? RandomId("robot-") : request.robot_id();
+  if (!ValidRobotId(robot_id)) {
+    return BadField(absl::InvalidArgumentError(
+                        "robot ids are 1 to 128 letters, digits, '-', '_' or '.'"),
+                    "robot_id", "BAD_ROBOT_ID");
+  }
+  if (request.mode() < 0 || request.mode() > v1::MODE_ALLOW_POSITIVE) {
+    return BadField(
+        absl::InvalidArgumentError(absl::StrCat("unknown mode ", request.mode())), "mode",
+        "BAD_OPTIONS");
+  }
+  absl::StatusOr<std::shared_ptr<const Plan>> plan = EnsurePlan(session, stop);
+  if (!plan.ok()) return plan.status();
+  absl::StatusOr<mdp::StateIndex> s = mdp::ParseState((*plan)->model(), request.state());
+  if (!s.ok()) {
+    return BadField(absl::InvalidArgumentError(s.status().message()), "state",
+                    "BAD_STATE");
+  }
+  planning::Executor executor(*plan, ModeOf(session, request.mode()));
+  absl::StatusOr<planning::Decision> d = executor.Start(*s);
+  if (!d.ok()) {
+    return BadField(absl::FailedPreconditionError(absl::StrCat(
+                        "state ", (*plan)->model().StateName(*s),
+                        " is not among the session's starts: ", d.status().message())),
+                    "state", "STATE_NOT_PLANNED");
+  }
+  auto robot = std::make_shared<Robot>();
+  absl::MutexLock robot_lock(&robot->mu);
+  StoredRobot& r = robot->stored;
+  r.session_id = session.id;
+  r.robot_id = robot_id;
+  r.seq = 0;
+  r.mode = request.mode();
+  r.model_state = d->model_state;
+  r.automaton_state = d->automaton_state;
+  r.rule = static_cast<int>(d->rule);
+  r.aim = d->aim;
+  r.improved = d->improved;
+  robot->last.set_session_id(session.id);
+  robot->last.set_robot_id(robot_id);
+  robot->last.set_seq(0);
+  *robot->last.mutable_decision() = DecisionToProto(**plan, *d);
+  r.last_response = robot->last.SerializeAsString();
+  robot->executor = std::make_unique<planning::Executor>(std::move(executor));
+  {
+    absl::MutexLock lock(&session.mu);
+    if (session.deleted) return NotFoundSession(session.id);
+    if (session.robots.count(robot_id) != 0) {
+      return BadField(
+          absl::AlreadyExistsError(absl::StrCat("session ", session.id,
+                                                " already has a robot `", robot_id, "`")),
+          "robot_id", "ROBOT_EXISTS");
+    }
+    if (session.robots.size() >= limits_.max_robots_per_session) {
+      return WithReason(absl::ResourceExhaustedError(
+                            absl::StrCat("session ", session.id, " holds its limit of ",
+                                         limits_.max_robots_per_session, " robots")),
+                        "TOO_MANY_ROBOTS");
+    }
+    if (absl::Status st = store_->CreateRobot(r); !st.ok()) return st;
+    session.robots[robot_id] = robot;
+  }
+  ++robots_total_;
+  v1::Robot out;
+  out.set_session_id(session.id);
+  out.set_robot_id(robot_id);
+  out.set_seq(0);
+  out.set_mode(static_cast<v1::Mode>(r.mode));
+  *out.mutable_decision() = robot->last.decision();
+  return out;
+}
+
+absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
+                                                   const std::string& session_id,
+                                                   const std::string& robot_id) {
+  absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
+  if (!session.ok()) return session.status();
+  absl::StatusOr<std::shared_ptr<Robot>> robot = FindRobot(**session, robot_id);
+  if (!robot.ok()) return robot.status();
+  absl::MutexLock lock(&(*robot)->mu);
+  v1::Robot out;
+  out.set_session_id(session_id);
+  out.set_robot_id(robot_id);
+  out.set_seq((*robot)->stored.seq);
+  out.set_mode(static_cast<v1::Mode>((*robot)->stored.mode));
+  *out.mutable_decision() = (*robot)->last.decision();
+  return out;
+}
+
+absl::StatusOr<std::vector<v1::Robot>> SessionManager::ListRobots(
+    const std::string& tenant, const std::string& session_id) {
+  absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
+  if (!session.ok()) return session.status();
+  std::vector<std::string> ids;
+  {
+    absl::MutexLock lock(&(*session)->mu);
+    for (const auto& [id, r] : (*session)->robots) ids.push_back(id);
+  }
+  std::sort(ids.begin(), ids.end());
+  std::vector<v1::Robot> out;
+  for (const std::string& id : ids) {
+    absl::StatusOr<v1::Robot> r = GetRobot(tenant, session_id, id);
+    if (r.ok()) out.push_back(*std::move(r));  // skips robots deleted meanwhile
+  }
+  return out;
+}
+
+absl::Status SessionManager::DeleteRobot(const std::string& tenant,
+                                         const std::string& session_id,
+                                         const std::string& robot_id) {
+  absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
+  if (!session.ok()) return session.status();
+  absl::MutexLock lock(&(*session)->mu);
+  if ((*session)->robots.count(robot_id) == 0) {
+    return WithReason(
+        WithField(absl::NotFoundError(absl::StrCat("session ", session_id,
+                                                   " has no robot `", robot_id, "`")),
+                  "robot_id"),
+        "ROBOT_NOT_FOUND");
+  }
+  if (absl::Status s = store_->DeleteRobot(session_id, robot_id); !s.ok()) return s;
+  (*session)->robots.erase(robot_id);
+  --robots_total_;
+  return absl::OkStatus();
+}
+
+absl::Status SessionManager::EnsureExecutor(Session& session, Robot& robot,
+                                            const StopFn& stop) {
+  if (robot.executor != nullptr) return absl::OkStatus();
+  absl::StatusOr<std::shared_ptr<const Plan>> plan = EnsurePlan(session, stop);
+  if (!plan.ok()) return plan.status();
+  auto executor =
+      std::make_unique<planning::Executor>(*plan, ModeOf(session, robot.stored.mode));
+  const StoredRobot& r = robot.stored;
+  absl::StatusOr<planning::Decision> d =
+      executor->Restore(r.model_state, r.automaton_state,
+                        static_cast<planning::Rule>(r.rule), r.aim, r.improved);
+  if (!d.ok()) {
+    return absl::DataLossError(absl::StrCat(
+        "robot ", r.robot_id, " cannot be restored: ", d.status().message()));
+  }
+  robot.executor = std::move(executor);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<v1::ActionResponse> SessionManager::Act(
+    const std::string& tenant, const v1::GetActionRequest& request, const StopFn& stop) {
+  absl::StatusOr<std::shared_ptr<Session>> found =
+      FindSession(tenant, request.session_id());
+  if (!found.ok()) return found.status();
+  Session& session = **found;
+  if (request.mode() < 0 || request.mode() > v1::MODE_ALLOW_POSITIVE) {
+    return BadField(
+        absl::InvalidArgumentError(absl::StrCat("unknown mode ", request.mode())), "mode",
+        "BAD_OPTIONS");
+  }
+  if (request.robot_id().empty()) {  // stateless: a fresh start at the state
+    absl::StatusOr<std::shared_ptr<const Plan>> plan = EnsurePlan(session, stop);
+    if (!plan.ok()) return plan.status();
+    absl::StatusOr<mdp::StateIndex> s =
+        mdp::ParseState((*plan)->model(), request.state());
+    if (!s.ok()) {
+      return BadField(absl::InvalidArgumentError(s.status().message()), "state",
+                      "BAD_STATE");
+    }
+    planning::Executor executor(*plan, ModeOf(session, request.mode()));
+    absl::StatusOr<planning::Decision> d = executor.Start(*s);
+    if (!d.ok()) {
+      return BadField(absl::FailedPreconditionError(d.status().message()), "state",
+                      "STATE_NOT_PLANNED");
+    }
+    v1::ActionResponse out;
+    out.set_session_id(session.id);
+    *out.mutable_decision() = DecisionToProto(**plan, *d);
+    return out;
+  }
+
+  absl::StatusOr<std::shared_ptr<Robot>> found_robot =
+      FindRobot(session, request.robot_id());
+  if (!found_robot.ok()) return found_robot.status();
+  Robot& robot = **found_robot;
+  absl::MutexLock lock(&robot.mu);
+  const uint64_t current = robot.stored.seq;
+  const std::vector<std::pair<std::string, std::string>> expected = {
+      {"expected_seq", absl::StrCat(current + 1)},
+      {"current_seq", absl::StrCat(current)}};
+  if (request.seq() == current) {  // a retry of the last update: the same answer
+    v1::ActionResponse replay = robot.last;
+    replay.set_replayed(true);
+    return replay;
+  }
+  if (request.seq() < current) {
+    return WithReason(
+        WithField(absl::FailedPreconditionError(absl::StrCat(
+                      "stale update: robot ", robot.stored.robot_id,
+                      " has applied update ", current, "; send seq ", current + 1)),
+                  "seq"),
+        "STALE_SEQUENCE", expected);
+  }
+  if (request.seq() > current + 1) {
+    return WithReason(WithField(absl::FailedPreconditionError(absl::StrCat(
+                                    "update ", request.seq(), " skips ahead: robot ",
+                                    robot.stored.robot_id, " expects seq ", current + 1)),
+                                "seq"),
+                      "SKIPPED_SEQUENCE", expected);
+  }
+  if (absl::Status s = EnsureExecutor(session, robot, stop); !s.ok()) return s;
+  const Plan& plan = robot.executor->plan();
+  absl::StatusOr<mdp::StateIndex> next = mdp::ParseState(plan.model(), request.state());
+  if (!next.ok()) {
+    return BadField(absl::InvalidArgumentError(next.status().message()), "state",
+                    "BAD_STATE");
+  }
+  // Step a copy: the robot changes only once the update is stored.
+  planning::Executor stepped = *robot.executor;
+  absl::StatusOr<planning::Decision> d;
+  if (request.resync()) {
+    const uint32_t q = plan.Step(robot.stored.automaton_state, *next);
+    d = stepped.Resync(*next, q);
+    if (!d.ok()) {
+      return BadField(absl::FailedPreconditionError(absl::StrCat(
+                          "cannot resynchronise at ", plan.model().StateName(*next), ": ",
+                          d.status().message())),
+                      "state", "STATE_NOT_PLANNED");
+    }
+  } else {
+    d = stepped.Observe(*next, request.action());
+  }
+  if (!d.ok()) {
+    const bool impossible = d.status().code() == absl::StatusCode::kFailedPrecondition;
+    return BadField(d.status(), impossible ? "state" : "action",
+                    impossible ? "IMPOSSIBLE_OBSERVATION" : "BAD_ACTION");
+  }
+  StoredRobot r = robot.stored;
+  r.seq = request.seq();
+  r.model_state = d->model_state;
+  r.automaton_state = d->automaton_state;
+  r.rule = static_cast<int>(d->rule);
+  r.aim = d->aim;
+  r.improved = d->improved;
+  v1::ActionResponse out;
+  out.set_session_id(session.id);
+  out.set_robot_id(r.robot_id);
+  out.set_seq(r.seq);
+  *out.mutable_decision() = DecisionToProto(plan, *d);
+  r.last_response = out.SerializeAsString();
+  if (absl::Status s = store_->UpdateRobot(r, current); !s.ok()) {
+    return s.code() == absl::StatusCode::kAborted ? WithReason(s, "CONCURRENT_UPDATE")
+                                                  : s;
+  }
+  robot.stored = std::move(r);
+  *robot.executor = std::move(stepped);
+  robot.last = out;
+  return out;
+}
+
+absl::StatusOr<v1::ExportAutomatonResponse> SessionManager::ExportAutomaton(
+    const std::string& tenant, const v1::ExportAutomatonRequest& request) {
+  absl::StatusOr<std::shared_ptr<Session>> session =
+      FindSession(tenant, request.session_id());
+  if (!session.ok()) return session.status();
+  absl::StatusOr<Compiled> compiled =
+      Compile((*session)->request.specification(), "specification");
+  if (!compiled.ok()) return compiled.status();
+  const PreferenceAutomaton& a = *compiled->automaton;
+  v1::ExportAutomatonResponse out;
+  switch (request.format()) {
+    case v1::EXPORT_FORMAT_GRAPH:
+      out.set_content(preferences::PreferenceGraphDot(a));
+      out.set_media_type("text/vnd.graphviz");
+      return out;
+    case v1::EXPORT_FORMAT_HOA:
+      for (int i = 0; i < a.order().size(); ++i) {
+        out.mutable_content()->append(automata::ToHoa(a.outcome_dfa(i)));
+      }
+      out.set_media_type("text/x-hoa");
+      return out;
+    case v1::EXPORT_FORMAT_UNSPECIFIED:
+    case v1::EXPORT_FORMAT_DOT:
+    case v1::EXPORT_FORMAT_JSON:
+      break;
+    default:
+      return BadField(absl::InvalidArgumentError(
+                          absl::StrCat("unknown export format ", request.format())),
+                      "format", "BAD_FORMAT");
+  }
+  absl::StatusOr<std::vector<preferences::Label>> letters = preferences::AllLetters(a);
+  absl::StatusOr<preferences::ExplicitPreferenceDfa> expanded =
+      letters.ok() ? preferences::Expand(a, *letters) : letters.status();
+  if (!expanded.ok()) {
+    return WithReason(expanded.status(), "AUTOMATON_TOO_LARGE");
+  }
+  const preferences::ExplicitPreferenceDfa minimized =
+      preferences::MinimizeMoore(*expanded);
+  if (request.format() == v1::EXPORT_FORMAT_JSON) {
+    out.set_content(preferences::PreferenceJson(a, *expanded, minimized));
+    out.set_media_type("application/json");
+  } else {
+    out.set_content(preferences::PreferenceDfaDot(a, minimized));
+    out.set_media_type("text/vnd.graphviz");
+  }
+  return out;
+}
+
+absl::StatusOr<v1::CompareOutcomesResponse> SessionManager::CompareOutcomes(
+    const std::string& tenant, const v1::CompareOutcomesRequest& request) {
+  absl::StatusOr<std::shared_ptr<Session>> session =
+      FindSession(tenant, request.session_id());
+  if (!session.ok()) return session.status();
+  absl::StatusOr<Compiled> compiled =
+      Compile((*session)->request.specification(), "specification");
+  if (!compiled.ok()) return compiled.status();
+  const preferences::PreferenceOrder& order = compiled->automaton->order();
+  auto to_set = [&](const google::protobuf::RepeatedPtrField<std::string>& names,
+                    absl::string_view field) -> absl::StatusOr<preferences::OutcomeSet> {
+    preferences::OutcomeSet set = 0;
+    for (int k = 0; k < names.size(); ++k) {
+      int found = -1;
+      for (int i = 0; i < order.size() && found < 0; ++i) {
+        for (const std::string& n : order.outcome(i).names) {
+          if (n == names[k]) found = i;
+        }
+      }
+      if (found < 0) {
+        return BadField(absl::InvalidArgumentError(absl::StrCat(
+                            "`", names[k], "` is not an outcome of the specification")),
+                        absl::StrCat(field, "[", k, "]"), "UNKNOWN_OUTCOME");
+      }
+      set |= preferences::OutcomeSet{1} << found;
+    }
+    return set;
+  };
+  absl::StatusOr<preferences::OutcomeSet> a = to_set(request.a(), "a");
+  if (!a.ok()) return a.status();
+  absl::StatusOr<preferences::OutcomeSet> b = to_set(request.b(), "b");
+  if (!b.ok()) return b.status();
+  v1::CompareOutcomesResponse out;
+  switch (order.Compare(*a, *b)) {
+    case preferences::Verdict::kBetter:
+      out.set_verdict(v1::VERDICT_BETTER);
+      break;
+    case preferences::Verdict::kWorse:
+      out.set_verdict(v1::VERDICT_WORSE);
+      break;
+    case preferences::Verdict::kIndifferent:
+      out.set_verdict(v1::VERDICT_INDIFFERENT);
+      break;
+    case preferences::Verdict::kIncomparable:
+      out.set_verdict(v1::VERDICT_INCOMPARABLE);
+      break;
+  }
+  for (int i = 0; i < order.size(); ++i) {
+    if ((order.MostPreferred(*a) >> i) & 1)
+      out.add_most_preferred_a(order.outcome(i).Label());
+    if ((order.MostPreferred(*b) >> i) & 1)
+      out.add_most_preferred_b(order.outcome(i).Label());
+  }
+  return out;
+}
+
+v1::ServerStatus SessionManager::Status() {
+  v1::ServerStatus out;
+  out.set_sessions(num_sessions());
+  out.set_robots(robots_total_);
+  auto fill = [](const CacheCounts& c, v1::CacheStats* s) {
+    s->set_entries(c.entries);
+    s->set_hits(c.hits);
+    s->set_misses(c.misses);
+    s->set_evictions(c.evictions);
+    s->set_bytes(c.bytes);
+    s->set_capacity_bytes(c.capacity_bytes);
+  };
+  fill(automata_.Counts(), out.mutable_automaton_cache());
+  fill(plans_.Counts(), out.mutable_plan_cache());
+  out.set_blobs(store_->CountBlobs().value_or(0));
+  return out;
+}
+
+}  // namespace opportune::server

@@ -1,0 +1,165 @@
+// The service's state and logic, independent of the transport: sessions (a model, a
+// preference specification, options and the solved plan), their robots (one executor
+// and one sequence number each), the automaton and plan caches, and the store that
+// makes all of it survive restarts. The gRPC layer (planner_service) authenticates,
+// streams and maps errors; everything here returns absl::Status with the request
+// field and reason attached (proto/status_details.h).
+//
+// Thread-safe. Locks: the session table, then one session (its robots and plan), then
+// one robot; a plan is solved under the session's solve lock only, so other sessions
+// and other robots never wait for it.
+#ifndef OPPORTUNE_SERVER_SESSION_MANAGER_H_
+#define OPPORTUNE_SERVER_SESSION_MANAGER_H_
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "core/planning/executor.h"
+#include "core/planning/plan.h"
+#include "core/preferences/preference_automaton.h"
+#include "opportune/v1/opportune.pb.h"
+#include "server/lru_cache.h"
+#include "server/metrics.h"
+#include "server/session_store.h"
+
+namespace opportune::server {
+
+struct ServerLimits {
+  uint64_t max_model_bytes = uint64_t{512} << 20;
+  uint64_t max_product_states = uint64_t{1} << 27;
+  uint64_t max_sessions = 1000;
+  uint64_t max_robots_per_session = 100000;
+  uint64_t automaton_cache_bytes = uint64_t{256} << 20;
+  uint64_t plan_cache_bytes = uint64_t{8} << 30;
+};
+
+// Called while a session is created: phase, fraction of the whole creation (0..1).
+using ProgressFn = std::function<void(const v1::Progress&)>;
+// Polled inside long computations; a non-OK answer (CANCELLED, DEADLINE_EXCEEDED,
+// UNAVAILABLE) stops them with that status.
+using StopFn = std::function<absl::Status()>;
+
+class SessionManager {
+ public:
+  // Loads every stored session and robot (their plans are rebuilt on first use).
+  static absl::StatusOr<std::unique_ptr<SessionManager>> Create(
+      std::unique_ptr<SessionStore> store, ServerLimits limits, Metrics* metrics);
+
+  // Blobs: the upload handler hashes and checks; this stores.
+  absl::StatusOr<bool> HasBlob(const std::string& sha256);
+  absl::Status PutBlob(const std::string& sha256, const std::string& data);
+  const ServerLimits& limits() const { return limits_; }
+
+  v1::ValidateSpecificationResponse ValidateSpecification(const v1::Specification& spec);
+
+  absl::StatusOr<v1::Session> CreateSession(const std::string& tenant,
+                                            const v1::CreateSessionRequest& request,
+                                            const ProgressFn& progress,
+                                            const StopFn& stop);
+  absl::StatusOr<v1::Session> GetSession(const std::string& tenant,
+                                         const std::string& id);
+  std::vector<v1::Session> ListSessions(const std::string& tenant);
+  absl::Status DeleteSession(const std::string& tenant, const std::string& id);
+
+  absl::StatusOr<v1::Robot> CreateRobot(const std::string& tenant,
+                                        const v1::CreateRobotRequest& request,
+                                        const StopFn& stop);
+  absl::StatusOr<v1::Robot> GetRobot(const std::string& tenant,
+                                     const std::string& session_id,
+                                     const std::string& robot_id);
+  absl::StatusOr<std::vector<v1::Robot>> ListRobots(const std::string& tenant,
+                                                    const std::string& session_id);
+  absl::Status DeleteRobot(const std::string& tenant, const std::string& session_id,
+                           const std::string& robot_id);
+
+  // One robot update (seq, observed state, action taken), or a stateless answer when
+  // robot_id is empty.
+  absl::StatusOr<v1::ActionResponse> Act(const std::string& tenant,
+                                         const v1::GetActionRequest& request,
+                                         const StopFn& stop);
+
+  absl::StatusOr<v1::ExportAutomatonResponse> ExportAutomaton(
+      const std::string& tenant, const v1::ExportAutomatonRequest& request);
+  absl::StatusOr<v1::CompareOutcomesResponse> CompareOutcomes(
+      const std::string& tenant, const v1::CompareOutcomesRequest& request);
+
+  v1::ServerStatus Status();
+  uint64_t num_sessions() const;
+  uint64_t num_robots() const { return robots_total_; }
+
+ private:
+  struct Robot {
+    absl::Mutex mu;
+    StoredRobot stored ABSL_GUARDED_BY(mu);
+    std::unique_ptr<planning::Executor> executor ABSL_GUARDED_BY(mu);  // null until used
+    v1::ActionResponse last ABSL_GUARDED_BY(mu);
+  };
+  struct Session {
+    std::string id;
+    std::string tenant;
+    int64_t created_unix_ms = 0;
+    v1::CreateSessionRequest request;  // as stored: files by content or blob
+    absl::Mutex solve_mu;              // one solve at a time per session
+    mutable absl::Mutex mu;
+    std::shared_ptr<const planning::Plan> plan ABSL_GUARDED_BY(mu);
+    v1::Session summary ABSL_GUARDED_BY(mu);  // filled when solved
+    absl::flat_hash_map<std::string, std::shared_ptr<Robot>> robots ABSL_GUARDED_BY(mu);
+    bool deleted ABSL_GUARDED_BY(mu) = false;
+  };
+  struct Compiled {
+    std::shared_ptr<const preferences::PreferenceAutomaton> automaton;
+    bool cache_hit = false;
+  };
+  struct Solved {
+    std::shared_ptr<const planning::Plan> plan;
+    bool automaton_cache_hit = false;
+    bool plan_cache_hit = false;
+    double seconds = 0;
+    std::string model_sha256;
+  };
+
+  SessionManager(std::unique_ptr<SessionStore> store, ServerLimits limits,
+                 Metrics* metrics);
+
+  absl::StatusOr<Compiled> Compile(const v1::Specification& spec,
+                                   const std::string& field);
+  absl::StatusOr<Solved> Solve(const v1::CreateSessionRequest& request,
+                               const ProgressFn& progress, const StopFn& stop);
+  // The session's plan, solving it again if needed (after a restart).
+  absl::StatusOr<std::shared_ptr<const planning::Plan>> EnsurePlan(Session& session,
+                                                                   const StopFn& stop);
+  absl::StatusOr<std::shared_ptr<Session>> FindSession(const std::string& tenant,
+                                                       const std::string& id);
+  absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
+                                                   const std::string& robot_id);
+  // The robot's executor, restored from its stored state if needed.
+  absl::Status EnsureExecutor(Session& session, Robot& robot, const StopFn& stop)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
+  v1::Session Describe(const Session& session) ABSL_LOCKS_EXCLUDED(session.mu);
+  // The solved part of a session's summary: sizes, nodes, what the starts secure.
+  v1::Session Summarize(const Solved& solved, planning::Mode mode) const;
+  planning::Mode ModeOf(const Session& session, int requested) const;
+
+  std::unique_ptr<SessionStore> store_;
+  const ServerLimits limits_;
+  Metrics* metrics_;
+  LruCache<preferences::PreferenceAutomaton> automata_;
+  LruCache<planning::Plan> plans_;
+
+  mutable absl::Mutex mu_;
+  absl::flat_hash_map<std::string, std::shared_ptr<Session>> sessions_
+      ABSL_GUARDED_BY(mu_);
+  std::atomic<uint64_t> robots_total_{0};
+};
+
+}  // namespace opportune::server
+
+#endif  // OPPORTUNE_SERVER_SESSION_MANAGER_H_

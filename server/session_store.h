@@ -1,0 +1,77 @@
+// Where sessions survive restarts: the inputs of every session (the creation request,
+// with uploaded files by hash), its robots with their sequence numbers and last
+// answers, and the uploaded blobs. Automata and solutions are not stored; they are
+// rebuilt from the inputs on demand.
+//
+// Every write is durable when it returns (the service answers only after it), and
+// robot updates are compare-and-set on the sequence number, so two writers (threads or
+// replicas sharing a store) can never both apply update n.
+#ifndef OPPORTUNE_SERVER_SESSION_STORE_H_
+#define OPPORTUNE_SERVER_SESSION_STORE_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+
+namespace opportune::server {
+
+struct StoredSession {
+  std::string id;
+  std::string tenant;
+  int64_t created_unix_ms = 0;
+  std::string request;  // a serialized opportune.v1.CreateSessionRequest
+};
+
+struct StoredRobot {
+  std::string session_id;
+  std::string robot_id;
+  uint64_t seq = 0;
+  int mode = 0;  // opportune.v1.Mode
+  // The executor's state after the last decision (planning::Executor::Restore).
+  uint32_t model_state = 0;
+  uint32_t automaton_state = 0;
+  int rule = 0;  // planning::Rule
+  int aim = -1;
+  bool improved = false;
+  std::string last_response;  // a serialized opportune.v1.ActionResponse
+};
+
+class SessionStore {
+ public:
+  virtual ~SessionStore() = default;
+
+  virtual absl::Status PutBlob(absl::string_view sha256, absl::string_view data) = 0;
+  virtual absl::StatusOr<bool> HasBlob(absl::string_view sha256) = 0;
+  virtual absl::StatusOr<std::string> GetBlob(absl::string_view sha256) = 0;  // NOT_FOUND
+  virtual absl::StatusOr<uint64_t> CountBlobs() = 0;
+
+  virtual absl::Status PutSession(const StoredSession& session) = 0;
+  // Deletes the session and its robots.
+  virtual absl::Status DeleteSession(absl::string_view id) = 0;
+  virtual absl::StatusOr<std::vector<StoredSession>> LoadSessions() = 0;
+
+  // ALREADY_EXISTS if the robot exists.
+  virtual absl::Status CreateRobot(const StoredRobot& robot) = 0;
+  // Writes the robot if its stored seq is still `expected_seq`; ABORTED otherwise
+  // (another writer applied that update first), NOT_FOUND if it was deleted.
+  virtual absl::Status UpdateRobot(const StoredRobot& robot, uint64_t expected_seq) = 0;
+  virtual absl::Status DeleteRobot(absl::string_view session_id,
+                                   absl::string_view robot_id) = 0;
+  virtual absl::StatusOr<std::vector<StoredRobot>> LoadRobots() = 0;
+};
+
+std::unique_ptr<SessionStore> NewMemorySessionStore();
+absl::StatusOr<std::unique_ptr<SessionStore>> OpenSqliteSessionStore(
+    const std::string& path);
+
+// "sqlite:PATH" (one file, WAL journal) or "memory" (nothing survives a restart).
+absl::StatusOr<std::unique_ptr<SessionStore>> OpenSessionStore(absl::string_view url);
+
+}  // namespace opportune::server
+
+#endif  // OPPORTUNE_SERVER_SESSION_STORE_H_

@@ -1,0 +1,267 @@
+// The default store: one SQLite file in WAL mode with synchronous=NORMAL, which makes
+// every committed write survive the process being killed (kill -9); an operating
+// system crash may lose the last transactions. One connection, serialized by a mutex:
+// the writes are small, and SQLite serializes writers anyway.
+#include <sqlite3.h>
+
+#include <utility>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "server/session_store.h"
+
+namespace opportune::server {
+namespace {
+
+constexpr const char* kSchema = R"sql(
+CREATE TABLE IF NOT EXISTS blobs (
+  sha256 TEXT PRIMARY KEY,
+  data BLOB NOT NULL
+);
+CREATE TABLE IF NOT EXISTS sessions (
+  id TEXT PRIMARY KEY,
+  tenant TEXT NOT NULL,
+  created_unix_ms INTEGER NOT NULL,
+  request BLOB NOT NULL
+);
+CREATE TABLE IF NOT EXISTS robots (
+  session_id TEXT NOT NULL REFERENCES sessions(id) ON DELETE CASCADE,
+  robot_id TEXT NOT NULL,
+  seq INTEGER NOT NULL,
+  mode INTEGER NOT NULL,
+  model_state INTEGER NOT NULL,
+  automaton_state INTEGER NOT NULL,
+  rule INTEGER NOT NULL,
+  aim INTEGER NOT NULL,
+  improved INTEGER NOT NULL,
+  last_response BLOB NOT NULL,
+  PRIMARY KEY (session_id, robot_id)
+);
+)sql";
+
+// A prepared statement, reset on destruction so the connection can be reused.
+class Statement {
+ public:
+  Statement(sqlite3* db, const char* sql) : db_(db) {
+    status_ = sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr);
+  }
+  ~Statement() { sqlite3_finalize(stmt_); }
+  Statement(const Statement&) = delete;
+  Statement& operator=(const Statement&) = delete;
+
+  void Bind(int i, absl::string_view text) {
+    sqlite3_bind_text(stmt_, i, text.data(), static_cast<int>(text.size()),
+                      SQLITE_TRANSIENT);
+  }
+  void BindBlob(int i, absl::string_view bytes) {
+    sqlite3_bind_blob(stmt_, i, bytes.data(), static_cast<int>(bytes.size()),
+                      SQLITE_TRANSIENT);
+  }
+  void Bind(int i, int64_t value) { sqlite3_bind_int64(stmt_, i, value); }
+  // SQLITE_ROW, SQLITE_DONE or an error code.
+  int Step() { return status_ == SQLITE_OK ? sqlite3_step(stmt_) : status_; }
+  int64_t Int(int i) { return sqlite3_column_int64(stmt_, i); }
+  std::string Bytes(int i) {
+    const void* data = sqlite3_column_blob(stmt_, i);
+    const int n = sqlite3_column_bytes(stmt_, i);
+    return data == nullptr ? std::string()
+                           : std::string(static_cast<const char*>(data), size_t(n));
+  }
+  absl::Status Error(absl::string_view what) const {
+    return absl::InternalError(
+        absl::StrCat("session store: ", what, ": ", sqlite3_errmsg(db_)));
+  }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+  int status_;
+};
+
+class SqliteSessionStore : public SessionStore {
+ public:
+  explicit SqliteSessionStore(sqlite3* db) : db_(db) {}
+  ~SqliteSessionStore() override { sqlite3_close(db_); }
+
+  absl::Status Init() {
+    for (const char* sql :
+         {"PRAGMA journal_mode=WAL;", "PRAGMA synchronous=NORMAL;",
+          "PRAGMA foreign_keys=ON;", "PRAGMA busy_timeout=10000;", kSchema}) {
+      char* message = nullptr;
+      if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) != SQLITE_OK) {
+        absl::Status s = absl::InternalError(absl::StrCat("session store: ", message));
+        sqlite3_free(message);
+        return s;
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status PutBlob(absl::string_view sha256, absl::string_view data) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_, "INSERT OR IGNORE INTO blobs (sha256, data) VALUES (?, ?)");
+    st.Bind(1, sha256);
+    st.BindBlob(2, data);
+    return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("storing a blob");
+  }
+  absl::StatusOr<bool> HasBlob(absl::string_view sha256) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_, "SELECT 1 FROM blobs WHERE sha256 = ?");
+    st.Bind(1, sha256);
+    const int rc = st.Step();
+    if (rc != SQLITE_ROW && rc != SQLITE_DONE) return st.Error("looking up a blob");
+    return rc == SQLITE_ROW;
+  }
+  absl::StatusOr<std::string> GetBlob(absl::string_view sha256) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_, "SELECT data FROM blobs WHERE sha256 = ?");
+    st.Bind(1, sha256);
+    const int rc = st.Step();
+    if (rc == SQLITE_DONE)
+      return absl::NotFoundError(absl::StrCat("no blob with sha256 ", sha256));
+    if (rc != SQLITE_ROW) return st.Error("reading a blob");
+    return st.Bytes(0);
+  }
+  absl::StatusOr<uint64_t> CountBlobs() override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_, "SELECT COUNT(*) FROM blobs");
+    if (st.Step() != SQLITE_ROW) return st.Error("counting blobs");
+    return static_cast<uint64_t>(st.Int(0));
+  }
+
+  absl::Status PutSession(const StoredSession& s) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_,
+                 "INSERT OR REPLACE INTO sessions (id, tenant, created_unix_ms, request) "
+                 "VALUES (?, ?, ?, ?)");
+    st.Bind(1, s.id);
+    st.Bind(2, s.tenant);
+    st.Bind(3, s.created_unix_ms);
+    st.BindBlob(4, s.request);
+    return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("storing a session");
+  }
+  absl::Status DeleteSession(absl::string_view id) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_, "DELETE FROM sessions WHERE id = ?");  // robots cascade
+    st.Bind(1, id);
+    return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("deleting a session");
+  }
+  absl::StatusOr<std::vector<StoredSession>> LoadSessions() override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_,
+                 "SELECT id, tenant, created_unix_ms, request FROM sessions ORDER BY id");
+    std::vector<StoredSession> out;
+    int rc;
+    while ((rc = st.Step()) == SQLITE_ROW) {
+      out.push_back({st.Bytes(0), st.Bytes(1), st.Int(2), st.Bytes(3)});
+    }
+    if (rc != SQLITE_DONE) return st.Error("loading sessions");
+    return out;
+  }
+
+  absl::Status CreateRobot(const StoredRobot& r) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_,
+                 "INSERT INTO robots (session_id, robot_id, seq, mode, model_state, "
+                 "automaton_state, rule, aim, improved, last_response) "
+                 "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    BindRobot(st, r);
+    const int rc = st.Step();
+    if (rc == SQLITE_CONSTRAINT) {
+      return absl::AlreadyExistsError(absl::StrCat("robot ", r.robot_id, " exists"));
+    }
+    return rc == SQLITE_DONE ? absl::OkStatus() : st.Error("storing a robot");
+  }
+  absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(
+        db_,
+        "UPDATE robots SET seq = ?3, mode = ?4, model_state = ?5, "
+        "automaton_state = ?6, rule = ?7, aim = ?8, improved = ?9, "
+        "last_response = ?10 WHERE session_id = ?1 AND robot_id = ?2 AND seq = ?11");
+    BindRobot(st, r);
+    st.Bind(11, static_cast<int64_t>(expected_seq));
+    if (st.Step() != SQLITE_DONE) return st.Error("updating a robot");
+    if (sqlite3_changes(db_) == 1) return absl::OkStatus();
+    Statement check(db_, "SELECT seq FROM robots WHERE session_id = ? AND robot_id = ?");
+    check.Bind(1, r.session_id);
+    check.Bind(2, r.robot_id);
+    if (check.Step() != SQLITE_ROW) {
+      return absl::NotFoundError(absl::StrCat("robot ", r.robot_id, " is gone"));
+    }
+    return absl::AbortedError(absl::StrCat("robot ", r.robot_id, " is at seq ",
+                                           check.Int(0), ", not ", expected_seq));
+  }
+  absl::Status DeleteRobot(absl::string_view session_id,
+                           absl::string_view robot_id) override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_, "DELETE FROM robots WHERE session_id = ? AND robot_id = ?");
+    st.Bind(1, session_id);
+    st.Bind(2, robot_id);
+    return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("deleting a robot");
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
+    absl::MutexLock lock(&mu_);
+    Statement st(db_,
+                 "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, "
+                 "rule, aim, improved, last_response FROM robots "
+                 "ORDER BY session_id, robot_id");
+    std::vector<StoredRobot> out;
+    int rc;
+    while ((rc = st.Step()) == SQLITE_ROW) {
+      StoredRobot r;
+      r.session_id = st.Bytes(0);
+      r.robot_id = st.Bytes(1);
+      r.seq = static_cast<uint64_t>(st.Int(2));
+      r.mode = static_cast<int>(st.Int(3));
+      r.model_state = static_cast<uint32_t>(st.Int(4));
+      r.automaton_state = static_cast<uint32_t>(st.Int(5));
+      r.rule = static_cast<int>(st.Int(6));
+      r.aim = static_cast<int>(st.Int(7));
+      r.improved = st.Int(8) != 0;
+      r.last_response = st.Bytes(9);
+      out.push_back(std::move(r));
+    }
+    if (rc != SQLITE_DONE) return st.Error("loading robots");
+    return out;
+  }
+
+ private:
+  static void BindRobot(Statement& st, const StoredRobot& r) {
+    st.Bind(1, r.session_id);
+    st.Bind(2, r.robot_id);
+    st.Bind(3, static_cast<int64_t>(r.seq));
+    st.Bind(4, int64_t{r.mode});
+    st.Bind(5, int64_t{r.model_state});
+    st.Bind(6, int64_t{r.automaton_state});
+    st.Bind(7, int64_t{r.rule});
+    st.Bind(8, int64_t{r.aim});
+    st.Bind(9, int64_t{r.improved ? 1 : 0});
+    st.BindBlob(10, r.last_response);
+  }
+
+  absl::Mutex mu_;
+  sqlite3* db_ ABSL_PT_GUARDED_BY(mu_);
+};
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<SessionStore>> OpenSqliteSessionStore(
+    const std::string& path) {
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(path.c_str(), &db,
+                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                      nullptr) != SQLITE_OK) {
+    absl::Status s = absl::FailedPreconditionError(
+        absl::StrCat("cannot open the session store `", path,
+                     "`: ", db != nullptr ? sqlite3_errmsg(db) : "out of memory"));
+    sqlite3_close(db);
+    return s;
+  }
+  auto store = std::make_unique<SqliteSessionStore>(db);
+  if (absl::Status s = store->Init(); !s.ok()) return s;
+  return store;
+}
+
+}  // namespace opportune::server

@@ -1,0 +1,162 @@
+#include "tests/server/server_process.h"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "core/util/text_file.h"
+
+namespace opportune::testing {
+
+std::string MakeTempDir(const std::string& name) {
+  const char* base = std::getenv("TEST_TMPDIR");
+  std::string root = base != nullptr ? base : "/tmp";
+  std::string dir =
+      absl::StrCat(root, "/opportune-", name, "-", getpid(), "-",
+                   std::chrono::steady_clock::now().time_since_epoch().count());
+  mkdir(dir.c_str(), 0700);
+  return dir;
+}
+
+absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
+    const std::string& dir, const std::vector<std::string>& args, int port) {
+  std::unique_ptr<ServerProcess> p(new ServerProcess());
+  const std::string port_file = dir + "/ports";
+  std::remove(port_file.c_str());
+  p->log_ = dir + "/server.log";
+  std::vector<std::string> argv = {
+      OPPORTUNE_SERVER_BINARY, absl::StrCat("--listen=127.0.0.1:", port),
+      "--port-file=" + port_file, "--metrics-listen=127.0.0.1:0", "--log-level=debug"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  std::vector<char*> c_argv;
+  for (std::string& a : argv) c_argv.push_back(a.data());
+  c_argv.push_back(nullptr);
+  const int log_fd =
+      open(p->log_.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0600);
+  p->pid_ = fork();
+  if (p->pid_ < 0) return absl::InternalError("fork failed");
+  if (p->pid_ == 0) {  // only async-signal-safe calls until exec
+    dup2(log_fd, STDERR_FILENO);
+    execv(c_argv[0], c_argv.data());
+    _exit(127);
+  }
+  close(log_fd);
+  // Bounded wait for the port file (the server writes it once listening).
+  for (int i = 0; i < 600; ++i) {
+    std::ifstream in(port_file);
+    std::string key;
+    int value = 0;
+    while (in >> key >> value) {
+      if (key == "grpc") p->port_ = value;
+      if (key == "metrics") p->metrics_port_ = value;
+    }
+    if (p->port_ != 0) return p;
+    int status = 0;
+    if (waitpid(p->pid_, &status, WNOHANG) == p->pid_) {
+      p->reaped_ = true;
+      std::string log;
+      ReadTextFile(p->log_, log).IgnoreError();
+      return absl::InternalError(absl::StrCat("the server exited at start: ", log));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return absl::DeadlineExceededError("the server did not listen within 30 s");
+}
+
+ServerProcess::~ServerProcess() {
+  if (reaped_ || pid_ <= 0) return;
+  Signal(SIGTERM);
+  if (!Wait(15000).ok()) {
+    Signal(SIGKILL);
+    Wait(5000).IgnoreError();
+  }
+}
+
+void ServerProcess::Signal(int signal) {
+  if (!reaped_ && pid_ > 0) kill(pid_, signal);
+}
+
+absl::StatusOr<int> ServerProcess::Wait(int timeout_ms) {
+  for (int waited = 0; waited <= timeout_ms; waited += 10) {
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      reaped_ = true;
+      return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return absl::DeadlineExceededError("the server did not exit in time");
+}
+
+client::ClientOptions ServerProcess::ClientOptionsFor(const std::string& token) const {
+  client::ClientOptions o;
+  o.target = target();
+  o.token = token;
+  o.deadline = std::chrono::milliseconds(30000);
+  o.session_deadline = std::chrono::milliseconds(120000);
+  return o;
+}
+
+absl::StatusOr<std::unique_ptr<client::Client>> ServerProcess::Connect(
+    const std::string& token) const {
+  return client::Client::Connect(ClientOptionsFor(token));
+}
+
+absl::StatusOr<std::string> ServerProcess::ScrapeMetrics() const {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<uint16_t>(metrics_port_));
+  inet_pton(AF_INET, "127.0.0.1", &address.sin_addr);
+  timeval timeout{5, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));
+  if (connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0) {
+    close(fd);
+    return absl::UnavailableError("cannot connect to the metrics endpoint");
+  }
+  const std::string request = "GET /metrics HTTP/1.0\r\n\r\n";
+  if (send(fd, request.data(), request.size(), MSG_NOSIGNAL) < 0) {
+    close(fd);
+    return absl::UnavailableError("cannot send the metrics request");
+  }
+  std::string response;
+  char buffer[4096];
+  ssize_t n;
+  while ((n = read(fd, buffer, sizeof(buffer))) > 0) response.append(buffer, size_t(n));
+  close(fd);
+  const size_t body = response.find("\r\n\r\n");
+  if (response.rfind("HTTP/1.0 200", 0) != 0 || body == std::string::npos) {
+    return absl::InternalError("bad metrics response: " + response.substr(0, 200));
+  }
+  return response.substr(body + 4);
+}
+
+std::string ReadExample(const std::string& name) {
+  std::string text;
+  ReadTextFile(absl::StrCat(OPPORTUNE_SOURCE_DIR, "/examples/", name), text)
+      .IgnoreError();
+  return text;
+}
+
+v1::CreateSessionRequest RunningExampleRequest(const std::string& spec) {
+  v1::CreateSessionRequest r;
+  r.mutable_model()->mutable_gridworld()->set_inline_(ReadExample("cleaning-robot.grid"));
+  r.mutable_specification()->set_text(ReadExample(spec));
+  r.mutable_specification()->set_name(spec);
+  r.set_display_name("running example");
+  return r;
+}
+
+}  // namespace opportune::testing

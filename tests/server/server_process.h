@@ -1,0 +1,59 @@
+// Starts the real opportune-server binary on an ephemeral loopback port for a test,
+// and stops it (SIGTERM, then SIGKILL after a bounded wait) when the object dies.
+#ifndef OPPORTUNE_TESTS_SERVER_SERVER_PROCESS_H_
+#define OPPORTUNE_TESTS_SERVER_SERVER_PROCESS_H_
+
+#include <sys/types.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "clients/cpp/opportune_client.h"
+
+namespace opportune::testing {
+
+// A fresh directory under the test's temporary directory.
+std::string MakeTempDir(const std::string& name);
+
+class ServerProcess {
+ public:
+  // `args` come after the test's own --listen, --port-file and --metrics-listen.
+  static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
+      const std::string& dir, const std::vector<std::string>& args, int port = 0);
+  ~ServerProcess();
+
+  int port() const { return port_; }
+  int metrics_port() const { return metrics_port_; }
+  std::string target() const { return "127.0.0.1:" + std::to_string(port_); }
+  pid_t pid() const { return pid_; }
+  const std::string& log_file() const { return log_; }
+
+  // Sends a signal; Wait reaps the process (bounded) and gives its exit status, or
+  // -signal if it died of one.
+  void Signal(int signal);
+  absl::StatusOr<int> Wait(int timeout_ms = 20000);
+
+  client::ClientOptions ClientOptionsFor(const std::string& token = "") const;
+  absl::StatusOr<std::unique_ptr<client::Client>> Connect(
+      const std::string& token = "") const;
+  // GET /metrics from the server's metrics endpoint.
+  absl::StatusOr<std::string> ScrapeMetrics() const;
+
+ private:
+  ServerProcess() = default;
+  pid_t pid_ = -1;
+  int port_ = 0;
+  int metrics_port_ = 0;
+  std::string log_;
+  bool reaped_ = false;
+};
+
+// The running example's inputs, read from examples/.
+std::string ReadExample(const std::string& name);
+v1::CreateSessionRequest RunningExampleRequest(const std::string& spec = "po1.pref");
+
+}  // namespace opportune::testing
+
+#endif  // OPPORTUNE_TESTS_SERVER_SERVER_PROCESS_H_
