@@ -289,6 +289,18 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
                    "|", options.plan_from_initial_states() ? "initial" : "listed", ":",
                    absl::StrJoin(options.starts(), ";"), "|rank:", options.max_rank());
   out.plan = plans_.Find(key);
+  const uint64_t max_states = options.max_product_states() != 0
+                                  ? options.max_product_states()
+                                  : limits_.max_product_states;
+  // A cached solution obeys the same limit as a fresh one would.
+  if (out.plan != nullptr && out.plan->product().mdp.num_states() > max_states) {
+    return WithReason(
+        WithField(absl::ResourceExhaustedError(absl::StrCat(
+                      "the product has ", out.plan->product().mdp.num_states(),
+                      " states, more than max_product_states = ", max_states)),
+                  "options.max_product_states"),
+        "PRODUCT_TOO_LARGE");
+  }
   if (out.plan != nullptr) {
     out.plan_cache_hit = true;
     report("done", 1.0, "from the plan cache");
@@ -316,9 +328,7 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
     solve.starts.resize(model->num_states());
     for (mdp::StateIndex s = 0; s < model->num_states(); ++s) solve.starts[s] = s;
   }
-  solve.max_product_states = options.max_product_states() != 0
-                                 ? options.max_product_states()
-                                 : limits_.max_product_states;
+  solve.max_product_states = max_states;
   solve.max_rank = options.max_rank() != 0 ? options.max_rank() : 8;
   absl::Status stopped;
   solve.should_stop = [&] {
