@@ -46,6 +46,7 @@ target_compile_definitions(opportune_server_test_support PUBLIC
   OPPORTUNE_SERVER_BINARY="$<TARGET_FILE:opportune-server>"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(opportune_server_test_support opportune-server)
-opportune_test(server_test server/service_test.cc server/bad_input_test.cc)
+opportune_test(server_test server/service_test.cc server/bad_input_test.cc
+  server/crash_test.cc server/concurrency_test.cc server/tls_test.cc)
 target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
                       nlohmann_json::nlohmann_json)

@@ -1,0 +1,169 @@
+// kill -9 during a stream: after a restart on the same store every session and robot
+// is back, no acknowledged update is lost, and each robot continues exactly as an
+// uninterrupted run would (the executor is restored, not re-planned from scratch).
+#include <signal.h>
+
+#include <atomic>
+#include <map>
+#include <random>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "core/mdp/gridworld.h"
+#include "core/planning/executor.h"
+#include "gtest/gtest.h"
+#include "server/decision_proto.h"
+#include "tests/server/server_process.h"
+#include "tests/support/running_example.h"
+
+namespace opportune::testing {
+namespace {
+
+constexpr int kRobots = 4;
+constexpr uint64_t kSteps = 150;
+
+struct Trajectory {
+  std::string robot;
+  std::vector<v1::RobotUpdate> updates;  // updates[i] has seq i + 1
+  std::vector<v1::Decision> decisions;   // the decision after updates[i]
+};
+
+std::vector<Trajectory> Trajectories(const std::string& session) {
+  absl::StatusOr<mdp::GridworldSpec> grid =
+      mdp::ParseGridworld(ReadExample("cleaning-robot.grid"));
+  auto model = std::make_shared<const mdp::Mdp>(mdp::BuildGridworld(*grid).value());
+  auto plan =
+      SolveFromEverywhere(model, AutomatonOf(ReadExample("po2.pref")).value()).value();
+  const mdp::Mdp& m = *model;
+  std::vector<Trajectory> out;
+  std::mt19937_64 rng(11);
+  for (int r = 0; r < kRobots; ++r) {
+    Trajectory t;
+    t.robot = absl::StrCat("robot-", r);
+    planning::Executor local(plan, planning::Mode::kAllowPositive);
+    mdp::StateIndex s = m.initial_states().front();
+    planning::Decision d = local.Start(s).value();
+    for (uint64_t seq = 1; seq <= kSteps; ++seq) {
+      const mdp::ChoiceIndex c = d.choices[rng() % d.choices.size()];
+      s = m.successor(m.transition_begin(c) +
+                      rng() % (m.transition_end(c) - m.transition_begin(c)));
+      d = local.Observe(s, m.action(c)).value();
+      v1::RobotUpdate u;
+      u.set_session_id(session);
+      u.set_robot_id(t.robot);
+      u.set_seq(seq);
+      u.set_state(m.StateName(s));
+      u.set_action(m.action(c));
+      t.updates.push_back(u);
+      t.decisions.push_back(server::DecisionToProto(*plan, d));
+    }
+    out.push_back(std::move(t));
+  }
+  return out;
+}
+
+void ExpectSame(const v1::Decision& got, const v1::Decision& want,
+                const std::string& where) {
+  EXPECT_EQ(got.state(), want.state()) << where;
+  EXPECT_EQ(got.rule(), want.rule()) << where;
+  EXPECT_EQ(got.action(), want.action()) << where;
+  EXPECT_EQ(got.aim(), want.aim()) << where;
+  EXPECT_EQ(got.automaton_state(), want.automaton_state()) << where;
+  EXPECT_EQ(got.explanation(), want.explanation()) << where;
+}
+
+TEST(CrashTest, KillDuringAStreamLosesNoAcknowledgedUpdate) {
+  const std::string dir = MakeTempDir("crash");
+  const std::vector<std::string> args = {"--store=sqlite:" + dir + "/store.db"};
+  absl::StatusOr<std::unique_ptr<ServerProcess>> server = ServerProcess::Start(dir, args);
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto client = (*server)->Connect().value();
+  v1::CreateSessionRequest request = RunningExampleRequest("po2.pref");
+  request.mutable_options()->set_mode(v1::MODE_ALLOW_POSITIVE);
+  absl::StatusOr<v1::Session> session = client->CreateSession(request);
+  ASSERT_TRUE(session.ok()) << session.status();
+  const std::vector<Trajectory> runs = Trajectories(session->id());
+  for (const Trajectory& t : runs) {
+    v1::CreateRobotRequest create;
+    create.set_session_id(session->id());
+    create.set_robot_id(t.robot);
+    create.set_state("x=2,y=1,battery=4");
+    ASSERT_TRUE(client->CreateRobot(create).ok());
+  }
+
+  // Stream every robot's updates round-robin; acknowledge as answers come back; kill
+  // the server after 10 acknowledgements (robots still moving), updates in flight.
+  std::map<std::string, uint64_t> acked, sent;
+  {
+    std::unique_ptr<client::ActionStream> stream =
+        client->OpenActionStream(session->id());
+    absl::Mutex mu;
+    std::thread writer([&] {
+      for (uint64_t i = 0; i < kSteps; ++i) {
+        for (const Trajectory& t : runs) {
+          if (!stream->Send(t.updates[i])) return;
+          absl::MutexLock lock(&mu);
+          sent[t.robot] = i + 1;
+        }
+      }
+    });
+    v1::StreamActionsResponse r;
+    int acknowledged = 0;
+    while (stream->Read(r)) {
+      ASSERT_TRUE(r.has_action()) << r.error().message();
+      acked[r.robot_id()] = r.seq();
+      if (++acknowledged == 10) (*server)->Signal(SIGKILL);
+    }
+    writer.join();
+    EXPECT_FALSE(stream->Finish().ok());
+    EXPECT_GE(acknowledged, 10);
+  }
+  absl::StatusOr<int> died = (*server)->Wait();
+  ASSERT_TRUE(died.ok());
+  EXPECT_EQ(*died, -SIGKILL);
+
+  server = ServerProcess::Start(dir, args);
+  ASSERT_TRUE(server.ok()) << server.status();
+  client = (*server)->Connect().value();
+  absl::StatusOr<std::vector<v1::Session>> sessions = client->ListSessions();
+  ASSERT_TRUE(sessions.ok());
+  ASSERT_EQ(sessions->size(), 1u);
+  EXPECT_EQ((*sessions)[0].id(), session->id());
+  EXPECT_EQ((*sessions)[0].robots(), kRobots);
+  EXPECT_FALSE((*sessions)[0].solved());  // rebuilt on demand
+
+  std::unique_ptr<client::ActionStream> stream = client->OpenActionStream(session->id());
+  std::map<std::string, uint64_t> resumed_at;
+  for (const Trajectory& t : runs) {
+    absl::StatusOr<v1::Robot> robot = client->GetRobot(session->id(), t.robot);
+    ASSERT_TRUE(robot.ok()) << robot.status();
+    EXPECT_GE(robot->seq(), acked[t.robot])
+        << t.robot << ": an acknowledged update was lost";
+    EXPECT_LE(robot->seq(), sent[t.robot]) << t.robot;
+    if (robot->seq() > 0) {
+      ExpectSame(robot->decision(), t.decisions[robot->seq() - 1], t.robot);
+    }
+    resumed_at[t.robot] = robot->seq();
+  }
+  // Continue every run to its end, one robot after another, checking each answer.
+  for (const Trajectory& t : runs) {
+    for (uint64_t seq = resumed_at[t.robot] + 1; seq <= kSteps; ++seq) {
+      ASSERT_TRUE(stream->Send(t.updates[seq - 1]));
+      v1::StreamActionsResponse r;
+      ASSERT_TRUE(stream->Read(r));
+      ASSERT_TRUE(r.has_action())
+          << t.robot << " seq " << seq << ": " << r.error().message();
+      ExpectSame(r.action().decision(), t.decisions[seq - 1],
+                 absl::StrCat(t.robot, " seq ", seq));
+    }
+  }
+  EXPECT_TRUE(stream->Finish().ok());
+  for (const Trajectory& t : runs) {
+    EXPECT_EQ(client->GetRobot(session->id(), t.robot)->seq(), kSteps);
+  }
+  EXPECT_TRUE(client->GetSession(session->id())->solved());
+}
+
+}  // namespace
+}  // namespace opportune::testing
