@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# The main job, at this stage of the pipeline: the paper's two preference objectives
+# The main job: the paper's running example end to end. The two preference objectives
 # (PO1, PO2): their outcome formulas as minimal good-prefix DFAs, the specifications as
-# preference automata and preference graphs (rendered to SVG in build/demo/ when
-# Graphviz is installed), then the cleaning robot planned offline: pictures of the
-# executor's actions, answers with their rationale, and a simulation. Regions A-F are the propositions a-f (F is the eventually operator, so a
+# preference automata and graphs (SVG in build/demo/ when Graphviz is installed); then
+# an opportune-server started on a loopback port, the cleaning robot planned through
+# it with the C++ client (sessions, decisions with their rationale, a robot reporting
+# its steps, a simulated fleet, exports, the caches), and the server stopped with
+# SIGTERM. Regions A-F are the propositions a-f (F is the eventually operator, so a
 # region literally named F would be written "F" in quotes).
 set -euo pipefail
 build=${1:-build}
@@ -56,7 +58,7 @@ echo "The same PO1 in the authors' exchange format has the same hash:"
 "$opportune" pref examples/po1.prefscltl | grep hash
 
 echo
-echo "##### The running example, planned end to end (offline; the service comes next)"
+echo "##### The running example, planned end to end through the planning service"
 echo "=== The world: examples/cleaning-robot.grid"
 sed -n '/^#   y=4/,/^#       x=0/p' examples/cleaning-robot.grid
 "$opportune" mdp examples/cleaning-robot.grid
@@ -68,14 +70,64 @@ done
   -o "$build/demo/robot-po2-4.svg"
 echo "(drawn with the executor's actions: $build/demo/robot-po1-4.svg, robot-po1-2.svg,"
 echo " robot-po2-4.svg)"
+
 echo
-echo "=== PO1 (B > A, E > A) from (2,1) with 4 and with 2 units of battery"
-"$opportune" plan examples/cleaning-robot.grid --spec examples/po1.pref \
-  --state x=2,y=1,battery=4 --state x=2,y=1,battery=2 --positive
+echo "=== Starting opportune-server on a loopback port (sessions in memory)"
+server="$build/server/opportune-server"
+rm -f "$build/demo/ports"
+"$server" --listen 127.0.0.1:0 --port-file "$build/demo/ports" --store memory \
+  --metrics-listen 127.0.0.1:0 2>"$build/demo/server.log" &
+server_pid=$!
+trap 'kill -TERM $server_pid 2>/dev/null || true' EXIT
+for _ in $(seq 100); do [ -s "$build/demo/ports" ] && break; sleep 0.1; done
+port=$(awk '/^grpc/ {print $2}' "$build/demo/ports")
+metrics=$(awk '/^metrics/ {print $2}' "$build/demo/ports")
+export OPPORTUNE_SERVER="127.0.0.1:$port"
+echo "listening on $OPPORTUNE_SERVER (metrics on 127.0.0.1:$metrics/metrics)"
+
 echo
-echo "=== PO2 (D > B~C > A, F > C) from (2,1) with 4 units, and from (2,3) with 3"
-"$opportune" plan examples/cleaning-robot.grid --spec examples/po2.pref \
-  --state x=2,y=1,battery=4 --state x=2,y=3,battery=3
+echo "=== A session for PO1 (B > A, E > A): the server solves it and summarizes"
+po1=$("$opportune" session create examples/cleaning-robot.grid --spec examples/po1.pref \
+  --positive --name "cleaning robot, PO1" | tee /dev/stderr | tail -1)
+echo
+echo "=== PO1 from (2,1) with 4 and with 2 units of battery, asked of the server"
+"$opportune" act "$po1" --state x=2,y=1,battery=4 --state x=2,y=1,battery=2 --positive
+
+echo
+echo "=== A session for PO2 (D > B~C > A, F > C) and its preference graph"
+po2=$("$opportune" session create examples/cleaning-robot.grid --spec examples/po2.pref \
+  --name "cleaning robot, PO2" | tee /dev/stderr | tail -1)
+"$opportune" export "$po2" --format graph -o "$build/demo/po2-graph-from-server.dot"
+echo "(exported: $build/demo/po2-graph-from-server.dot)"
+echo
+echo "=== A robot under PO2 reports each step; the server tracks what it has satisfied"
+"$opportune" robot add "$po2" --id demo-robot --state x=2,y=3,battery=3
+"$opportune" act "$po2" --robot demo-robot --seq 1 --state x=2,y=4,battery=2 --action north
+"$opportune" act "$po2" --robot demo-robot --seq 2 --state x=3,y=4,battery=1 --action east
+echo "--- the same update again (a client retrying) is answered from the store:"
+"$opportune" act "$po2" --robot demo-robot --seq 2 --state x=3,y=4,battery=1 --action east \
+  | head -2
+echo "--- an update that skips a step is refused with where to resume:"
+"$opportune" act "$po2" --robot demo-robot --seq 5 --state x=3,y=4,battery=0 || true
+
+echo
+echo "=== A simulated fleet of 8 robots streaming their observations (PO2, from (2,1))"
+"$opportune" fleet "$po2" examples/cleaning-robot.grid --state x=2,y=1,battery=4 \
+  --robots 8 --steps 6 --quiet
+
+echo
+echo "=== A second PO1 session: the automaton and the solution come from the caches"
+"$opportune" session create examples/cleaning-robot.grid --spec examples/po1.pref \
+  --positive | sed -n 3p
+"$opportune" status
+
+echo
+echo "=== Stopping the server (SIGTERM: NOT_SERVING, drain, exit)"
+kill -TERM $server_pid
+wait $server_pid
+trap - EXIT
+tail -2 "$build/demo/server.log"
+
 echo
 echo "=== What opportunism buys: PO2 from (2,1) with 4 units, 10,000 seeded episodes"
 "$opportune" simulate examples/cleaning-robot.grid --spec examples/po2.pref \

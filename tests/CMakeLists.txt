@@ -50,3 +50,5 @@ opportune_test(server_test server/service_test.cc server/bad_input_test.cc
   server/crash_test.cc server/concurrency_test.cc server/tls_test.cc)
 target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
                       nlohmann_json::nlohmann_json)
+opportune_test(server_parts_test server/store_test.cc)
+target_link_libraries(server_parts_test PRIVATE opportune_server opportune_server_test_support)
