@@ -19,3 +19,6 @@ echo "== Gridworld families: load, almost-sure region, product (bench/gridworld_
 echo
 echo "== The whole planning pipeline on the battery family, 5 outcomes (bench/pipeline_bench)"
 "$build/bench/pipeline_bench"
+echo
+echo "== The planning service on loopback: sessions, action latency, stream throughput (bench/service_bench)"
+"$build/bench/service_bench"

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
 #include "server/session_store.h"
@@ -40,13 +41,18 @@ CREATE TABLE IF NOT EXISTS robots (
 );
 )sql";
 
-// A prepared statement, reset on destruction so the connection can be reused.
+// A prepared statement borrowed from the store's cache (preparing costs more than a
+// small write), reset and unbound on destruction so the next user finds it clean.
 class Statement {
  public:
-  Statement(sqlite3* db, const char* sql) : db_(db) {
-    status_ = sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr);
+  Statement(sqlite3* db, sqlite3_stmt* stmt, int status)
+      : db_(db), stmt_(stmt), status_(status) {}
+  ~Statement() {
+    if (stmt_ != nullptr) {
+      sqlite3_reset(stmt_);
+      sqlite3_clear_bindings(stmt_);
+    }
   }
-  ~Statement() { sqlite3_finalize(stmt_); }
   Statement(const Statement&) = delete;
   Statement& operator=(const Statement&) = delete;
 
@@ -55,8 +61,7 @@ class Statement {
                       SQLITE_TRANSIENT);
   }
   void BindBlob(int i, absl::string_view bytes) {
-    sqlite3_bind_blob(stmt_, i, bytes.data(), static_cast<int>(bytes.size()),
-                      SQLITE_TRANSIENT);
+    sqlite3_bind_blob64(stmt_, i, bytes.data(), bytes.size(), SQLITE_TRANSIENT);
   }
   void Bind(int i, int64_t value) { sqlite3_bind_int64(stmt_, i, value); }
   // SQLITE_ROW, SQLITE_DONE or an error code.
@@ -75,14 +80,17 @@ class Statement {
 
  private:
   sqlite3* db_;
-  sqlite3_stmt* stmt_ = nullptr;
+  sqlite3_stmt* stmt_;
   int status_;
 };
 
 class SqliteSessionStore : public SessionStore {
  public:
   explicit SqliteSessionStore(sqlite3* db) : db_(db) {}
-  ~SqliteSessionStore() override { sqlite3_close(db_); }
+  ~SqliteSessionStore() override {
+    for (auto& [sql, stmt] : statements_) sqlite3_finalize(stmt);
+    sqlite3_close(db_);
+  }
 
   absl::Status Init() {
     for (const char* sql :
@@ -100,14 +108,14 @@ class SqliteSessionStore : public SessionStore {
 
   absl::Status PutBlob(absl::string_view sha256, absl::string_view data) override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_, "INSERT OR IGNORE INTO blobs (sha256, data) VALUES (?, ?)");
+    Statement st = Prepare("INSERT OR IGNORE INTO blobs (sha256, data) VALUES (?, ?)");
     st.Bind(1, sha256);
     st.BindBlob(2, data);
     return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("storing a blob");
   }
   absl::StatusOr<bool> HasBlob(absl::string_view sha256) override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_, "SELECT 1 FROM blobs WHERE sha256 = ?");
+    Statement st = Prepare("SELECT 1 FROM blobs WHERE sha256 = ?");
     st.Bind(1, sha256);
     const int rc = st.Step();
     if (rc != SQLITE_ROW && rc != SQLITE_DONE) return st.Error("looking up a blob");
@@ -115,7 +123,7 @@ class SqliteSessionStore : public SessionStore {
   }
   absl::StatusOr<std::string> GetBlob(absl::string_view sha256) override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_, "SELECT data FROM blobs WHERE sha256 = ?");
+    Statement st = Prepare("SELECT data FROM blobs WHERE sha256 = ?");
     st.Bind(1, sha256);
     const int rc = st.Step();
     if (rc == SQLITE_DONE)
@@ -125,16 +133,16 @@ class SqliteSessionStore : public SessionStore {
   }
   absl::StatusOr<uint64_t> CountBlobs() override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_, "SELECT COUNT(*) FROM blobs");
+    Statement st = Prepare("SELECT COUNT(*) FROM blobs");
     if (st.Step() != SQLITE_ROW) return st.Error("counting blobs");
     return static_cast<uint64_t>(st.Int(0));
   }
 
   absl::Status PutSession(const StoredSession& s) override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_,
-                 "INSERT OR REPLACE INTO sessions (id, tenant, created_unix_ms, request) "
-                 "VALUES (?, ?, ?, ?)");
+    Statement st = Prepare(
+        "INSERT OR REPLACE INTO sessions (id, tenant, created_unix_ms, request) "
+        "VALUES (?, ?, ?, ?)");
     st.Bind(1, s.id);
     st.Bind(2, s.tenant);
     st.Bind(3, s.created_unix_ms);
@@ -143,14 +151,14 @@ class SqliteSessionStore : public SessionStore {
   }
   absl::Status DeleteSession(absl::string_view id) override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_, "DELETE FROM sessions WHERE id = ?");  // robots cascade
+    Statement st = Prepare("DELETE FROM sessions WHERE id = ?");  // robots cascade
     st.Bind(1, id);
     return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("deleting a session");
   }
   absl::StatusOr<std::vector<StoredSession>> LoadSessions() override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_,
-                 "SELECT id, tenant, created_unix_ms, request FROM sessions ORDER BY id");
+    Statement st =
+        Prepare("SELECT id, tenant, created_unix_ms, request FROM sessions ORDER BY id");
     std::vector<StoredSession> out;
     int rc;
     while ((rc = st.Step()) == SQLITE_ROW) {
@@ -162,10 +170,10 @@ class SqliteSessionStore : public SessionStore {
 
   absl::Status CreateRobot(const StoredRobot& r) override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_,
-                 "INSERT INTO robots (session_id, robot_id, seq, mode, model_state, "
-                 "automaton_state, rule, aim, improved, last_response) "
-                 "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    Statement st = Prepare(
+        "INSERT INTO robots (session_id, robot_id, seq, mode, model_state, "
+        "automaton_state, rule, aim, improved, last_response) "
+        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     BindRobot(st, r);
     const int rc = st.Step();
     if (rc == SQLITE_CONSTRAINT) {
@@ -175,8 +183,7 @@ class SqliteSessionStore : public SessionStore {
   }
   absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
     absl::MutexLock lock(&mu_);
-    Statement st(
-        db_,
+    Statement st = Prepare(
         "UPDATE robots SET seq = ?3, mode = ?4, model_state = ?5, "
         "automaton_state = ?6, rule = ?7, aim = ?8, improved = ?9, "
         "last_response = ?10 WHERE session_id = ?1 AND robot_id = ?2 AND seq = ?11");
@@ -184,7 +191,8 @@ class SqliteSessionStore : public SessionStore {
     st.Bind(11, static_cast<int64_t>(expected_seq));
     if (st.Step() != SQLITE_DONE) return st.Error("updating a robot");
     if (sqlite3_changes(db_) == 1) return absl::OkStatus();
-    Statement check(db_, "SELECT seq FROM robots WHERE session_id = ? AND robot_id = ?");
+    Statement check =
+        Prepare("SELECT seq FROM robots WHERE session_id = ? AND robot_id = ?");
     check.Bind(1, r.session_id);
     check.Bind(2, r.robot_id);
     if (check.Step() != SQLITE_ROW) {
@@ -196,17 +204,17 @@ class SqliteSessionStore : public SessionStore {
   absl::Status DeleteRobot(absl::string_view session_id,
                            absl::string_view robot_id) override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_, "DELETE FROM robots WHERE session_id = ? AND robot_id = ?");
+    Statement st = Prepare("DELETE FROM robots WHERE session_id = ? AND robot_id = ?");
     st.Bind(1, session_id);
     st.Bind(2, robot_id);
     return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("deleting a robot");
   }
   absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
     absl::MutexLock lock(&mu_);
-    Statement st(db_,
-                 "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, "
-                 "rule, aim, improved, last_response FROM robots "
-                 "ORDER BY session_id, robot_id");
+    Statement st = Prepare(
+        "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, "
+        "rule, aim, improved, last_response FROM robots "
+        "ORDER BY session_id, robot_id");
     std::vector<StoredRobot> out;
     int rc;
     while ((rc = st.Step()) == SQLITE_ROW) {
@@ -228,6 +236,14 @@ class SqliteSessionStore : public SessionStore {
   }
 
  private:
+  // The cached statement for `sql` (a literal: its address is the key).
+  Statement Prepare(const char* sql) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    sqlite3_stmt*& stmt = statements_[sql];
+    int status = SQLITE_OK;
+    if (stmt == nullptr) status = sqlite3_prepare_v2(db_, sql, -1, &stmt, nullptr);
+    return Statement(db_, stmt, status);
+  }
+
   static void BindRobot(Statement& st, const StoredRobot& r) {
     st.Bind(1, r.session_id);
     st.Bind(2, r.robot_id);
@@ -243,6 +259,7 @@ class SqliteSessionStore : public SessionStore {
 
   absl::Mutex mu_;
   sqlite3* db_ ABSL_PT_GUARDED_BY(mu_);
+  absl::flat_hash_map<const char*, sqlite3_stmt*> statements_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace

@@ -29,9 +29,13 @@ absl::StatusOr<StateIndex> Mdp::FindState(absl::Span<const int32_t> values) cons
         absl::StrCat("a state of this model has ", variables_.size(), " variables (",
                      absl::StrJoin(variables_, ", "), "), not ", values.size()));
   }
-  for (StateIndex s = 0; s < num_states(); ++s) {
-    if (std::equal(values.begin(), values.end(), valuation(s).begin())) return s;
-  }
+  auto it = std::lower_bound(by_valuation_.begin(), by_valuation_.end(), values,
+                             [this](StateIndex s, absl::Span<const int32_t> v) {
+                               const absl::Span<const int32_t> vs = valuation(s);
+                               return std::lexicographical_compare(vs.begin(), vs.end(),
+                                                                   v.begin(), v.end());
+                             });
+  if (it != by_valuation_.end() && valuation(*it) == values) return *it;
   std::string wanted;
   for (size_t i = 0; i < values.size(); ++i) {
     absl::StrAppend(&wanted, i == 0 ? "" : ",", variables_[i], "=", values[i]);
@@ -274,14 +278,21 @@ absl::Status MdpBuilder::ValidateValuations() {
           absl::StrCat("state ", s, " has no valuation of the ", k, " state variables"));
     }
   }
-  absl::flat_hash_map<absl::Span<const int32_t>, StateIndex> seen;
-  seen.reserve(n);
-  for (StateIndex s = 0; s < n; ++s) {
-    auto [it, inserted] = seen.try_emplace(m_.valuation(s), s);
-    if (!inserted) {
-      return absl::InvalidArgumentError(absl::StrCat("states ", it->second, " and ", s,
-                                                     " have the same valuation ",
-                                                     m_.StateName(s)));
+  // The index FindState searches; equal neighbours in it are duplicate valuations.
+  std::vector<StateIndex>& index = m_.by_valuation_;
+  index.resize(n);
+  for (StateIndex s = 0; s < n; ++s) index[s] = s;
+  const Mdp& m = m_;
+  std::sort(index.begin(), index.end(), [&m](StateIndex a, StateIndex b) {
+    const absl::Span<const int32_t> va = m.valuation(a), vb = m.valuation(b);
+    return std::lexicographical_compare(va.begin(), va.end(), vb.begin(), vb.end()) ||
+           (va == vb && a < b);
+  });
+  for (size_t i = 1; i < n; ++i) {
+    if (m_.valuation(index[i - 1]) == m_.valuation(index[i])) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("states ", index[i - 1], " and ", index[i],
+                       " have the same valuation ", m_.StateName(index[i])));
     }
   }
   return absl::OkStatus();

@@ -58,8 +58,8 @@ class Mdp {
   // and battery): they let people name states by what they mean. Empty when absent.
   const std::vector<std::string>& variables() const { return variables_; }
   absl::Span<const int32_t> valuation(StateIndex s) const;
-  // The state with exactly these values (one per variable), or NOT_FOUND. Linear in the
-  // number of states: meant for queries, not for inner loops.
+  // The state with exactly these values (one per variable), or NOT_FOUND. A binary
+  // search in an index sorted by valuation (4 bytes per state): O(k log n).
   absl::StatusOr<StateIndex> FindState(absl::Span<const int32_t> values) const;
   // "(x=2,y=1,battery=4)" when the model has variables, else the index.
   std::string StateName(StateIndex s) const;
@@ -78,7 +78,8 @@ class Mdp {
   std::vector<std::string> propositions_;
   std::vector<StateIndex> initial_;
   std::vector<std::string> variables_;
-  std::vector<int32_t> values_;  // num_states x variables, row-major
+  std::vector<int32_t> values_;           // num_states x variables, row-major
+  std::vector<StateIndex> by_valuation_;  // states sorted by valuation (FindState)
 };
 
 // A state written by people: "x=2,y=1,battery=4" (every variable, any order), "2,1,4"

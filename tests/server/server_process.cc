@@ -38,7 +38,10 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
   p->log_ = dir + "/server.log";
   std::vector<std::string> argv = {
       OPPORTUNE_SERVER_BINARY, absl::StrCat("--listen=127.0.0.1:", port),
-      "--port-file=" + port_file, "--metrics-listen=127.0.0.1:0", "--log-level=debug"};
+      "--port-file=" + port_file, "--metrics-listen=127.0.0.1:0"};
+  bool log_level = false;
+  for (const std::string& a : args) log_level = log_level || a.rfind("--log-level", 0) == 0;
+  if (!log_level) argv.push_back("--log-level=debug");
   argv.insert(argv.end(), args.begin(), args.end());
   std::vector<char*> c_argv;
   for (std::string& a : argv) c_argv.push_back(a.data());

@@ -1,0 +1,217 @@
+// Load generator for the planning service on loopback: the real server binary (SQLite
+// store, the default configuration), driven by the C++ client. For the running example
+// and a battery gridworld of about 10^6 states it reports session creation with and
+// without a cache hit, on-demand action latency (p50, p99; sequential unary updates
+// of robots that follow the server's advice, each persisted before it is answered),
+// and stream throughput (updates per second, robots pipelined on one or two streams).
+// Not a test: nothing is asserted.
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <random>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "bench/gridworld_families.h"
+#include "core/mdp/gridworld.h"
+#include "tests/server/server_process.h"
+
+namespace opportune::bench {
+namespace {
+
+using testing::ServerProcess;
+
+struct Model {
+  std::string name;
+  std::string grid_text;
+  std::string spec;
+  bool from_initial;
+};
+
+// The robot's next observed state after taking the advised action (sampled).
+mdp::StateIndex Sample(const mdp::Mdp& m, mdp::StateIndex s, const std::string& action,
+                       std::mt19937_64& rng) {
+  mdp::ChoiceIndex choice = m.choice_begin(s);
+  for (mdp::ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
+    if (m.action(c) == action) choice = c;
+  }
+  double u = std::uniform_real_distribution<double>(0, 1)(rng);
+  for (size_t t = m.transition_begin(choice); t < m.transition_end(choice); ++t) {
+    if (u < m.probability(t)) return m.successor(t);
+    u -= m.probability(t);
+  }
+  return m.successor(m.transition_end(choice) - 1);
+}
+
+struct Walker {
+  std::string id;
+  mdp::StateIndex state;
+  std::string action;
+  uint64_t seq = 0;
+};
+
+double Percentile(std::vector<double> v, double p) {
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, size_t(p * double(v.size())))];
+}
+
+void Run(const Model& model) {
+  const std::string dir = testing::MakeTempDir("bench");
+  auto server = ServerProcess::Start(
+      dir, {"--store=sqlite:" + dir + "/store.db", "--log-level=warn"});
+  if (!server.ok()) {
+    std::printf("%s: %s\n", model.name.c_str(), server.status().ToString().c_str());
+    return;
+  }
+  auto client = (*server)->Connect().value();
+  const mdp::Mdp m =
+      mdp::BuildGridworld(mdp::ParseGridworld(model.grid_text).value()).value();
+  v1::CreateSessionRequest request;
+  request.mutable_model()->mutable_gridworld()->set_inline_(model.grid_text);
+  request.mutable_specification()->set_text(model.spec);
+  request.mutable_options()->set_plan_from_initial_states(model.from_initial);
+  absl::Time t0 = absl::Now();
+  absl::StatusOr<v1::Session> session = client->CreateSession(request);
+  const double cold = absl::ToDoubleSeconds(absl::Now() - t0);
+  if (!session.ok()) {
+    std::printf("%s: %s\n", model.name.c_str(), session.status().ToString().c_str());
+    return;
+  }
+  t0 = absl::Now();
+  absl::StatusOr<v1::Session> warm_session = client->CreateSession(request);
+  const double warm = absl::ToDoubleSeconds(absl::Now() - t0);
+  request.mutable_specification()->set_text(model.spec + "\n# another session\n");
+  request.mutable_options()->set_max_rank(7);  // another plan, the same automaton
+  t0 = absl::Now();
+  absl::StatusOr<v1::Session> automaton_only = client->CreateSession(request);
+  const double automaton_hit = absl::ToDoubleSeconds(absl::Now() - t0);
+  std::printf("%-22s model %9zu states, product %9llu states\n", model.name.c_str(),
+              m.num_states(),
+              static_cast<unsigned long long>(session->sizes().product_states()));
+  std::printf(
+      "  create session: %9.1f ms cold, %9.1f ms automaton cached, %7.2f ms fully "
+      "cached (%s, %s)\n",
+      cold * 1e3, automaton_hit * 1e3, warm * 1e3,
+      warm_session.ok() && warm_session->plan_cache_hit() ? "plan hit" : "plan miss",
+      automaton_only.ok() && automaton_only->automaton_cache_hit() ? "automaton hit"
+                                                                   : "automaton miss");
+
+  const mdp::StateIndex start = m.initial_states().front();
+  auto make_walkers = [&](const std::string& prefix, int n) {
+    std::vector<Walker> walkers;
+    for (int i = 0; i < n; ++i) {
+      v1::CreateRobotRequest create;
+      create.set_session_id(session->id());
+      create.set_robot_id(absl::StrCat(prefix, i));
+      create.set_state(m.StateName(start));
+      absl::StatusOr<v1::Robot> r = client->CreateRobot(create);
+      if (!r.ok()) continue;
+      walkers.push_back({create.robot_id(), start, r->decision().action(), 0});
+    }
+    return walkers;
+  };
+  auto next_update = [&](Walker& w, std::mt19937_64& rng, const std::string& session_id) {
+    v1::GetActionRequest u;
+    u.set_session_id(session_id);
+    u.set_robot_id(w.id);
+    u.set_seq(++w.seq);
+    // Robots whose battery is spent keep reporting (idle): the same work per update.
+    const mdp::StateIndex next = Sample(m, w.state, w.action, rng);
+    u.set_state(m.StateName(next));
+    u.set_action(w.action);
+    w.state = next;
+    return u;
+  };
+
+  // On-demand latency: sequential unary updates.
+  std::vector<Walker> walkers = make_walkers("unary-", 16);
+  std::mt19937_64 rng(1);
+  std::vector<double> latencies;
+  const int kUnary = 3000;
+  for (int i = 0; i < kUnary; ++i) {
+    Walker& w = walkers[size_t(i) % walkers.size()];
+    const v1::GetActionRequest u = next_update(w, rng, session->id());
+    const absl::Time start_call = absl::Now();
+    absl::StatusOr<v1::ActionResponse> r = client->GetAction(u);
+    latencies.push_back(absl::ToDoubleMicroseconds(absl::Now() - start_call));
+    if (!r.ok()) {
+      std::printf("  unary error: %s\n", r.status().ToString().c_str());
+      return;
+    }
+    w.action = r->decision().action();
+  }
+  double sum = 0;
+  for (double l : latencies) sum += l;
+  std::printf(
+      "  on-demand action: p50 %6.0f us, p99 %6.0f us, mean %6.0f us (%d calls)\n",
+      Percentile(latencies, 0.5), Percentile(latencies, 0.99),
+      sum / double(latencies.size()), kUnary);
+
+  // Stream throughput: robots pipelined, one update of each in flight.
+  for (int streams : {1, 2}) {
+    std::atomic<uint64_t> done{0};
+    std::atomic<bool> failed{false};
+    const absl::Duration window = absl::Seconds(3);
+    std::vector<std::thread> threads;
+    const absl::Time begin = absl::Now();
+    for (int k = 0; k < streams; ++k) {
+      threads.emplace_back([&, k] {
+        std::vector<Walker> fleet =
+            make_walkers(absl::StrCat("stream", streams, "-", k, "-"), 64);
+        std::mt19937_64 local_rng(uint64_t(100 + k));
+        auto stream = client->OpenActionStream(session->id());
+        auto send = [&](Walker& w) {
+          const v1::GetActionRequest u = next_update(w, local_rng, session->id());
+          v1::RobotUpdate ru;
+          ru.set_session_id(u.session_id());
+          ru.set_robot_id(u.robot_id());
+          ru.set_seq(u.seq());
+          ru.set_state(u.state());
+          ru.set_action(u.action());
+          return stream->Send(ru);
+        };
+        for (Walker& w : fleet) send(w);
+        size_t index = 0;
+        v1::StreamActionsResponse r;
+        while (absl::Now() - begin < window && stream->Read(r)) {
+          if (!r.has_action()) {
+            failed = true;
+            std::printf("  stream error: %s\n", r.error().message().c_str());
+            break;
+          }
+          ++done;
+          Walker& w = fleet[index];  // answers come in the order sent
+          index = (index + 1) % fleet.size();
+          w.action = r.action().decision().action();
+          if (!send(w)) break;
+        }
+        stream->Cancel();
+        stream->Finish().IgnoreError();
+      });
+    }
+    for (std::thread& t : threads) t.join();
+    const double seconds = absl::ToDoubleSeconds(absl::Now() - begin);
+    std::printf("  stream throughput: %8.0f updates/s with %d stream(s) of 64 robots%s\n",
+                double(done.load()) / seconds, streams, failed ? " (errors)" : "");
+  }
+}
+
+}  // namespace
+}  // namespace opportune::bench
+
+int main() {
+  using opportune::bench::Model;
+  const std::string po2 = opportune::testing::ReadExample("po2.pref");
+  const std::string grid = opportune::testing::ReadExample("cleaning-robot.grid");
+  const std::string big =
+      opportune::mdp::GridworldToText(opportune::bench::WithBattery(100, 99));
+  std::printf("Service on loopback (server and client on this machine, %u cores)\n",
+              std::thread::hardware_concurrency());
+  opportune::bench::Run({"running example, PO2", grid, po2, false});
+  opportune::bench::Run(
+      {"battery-100 (10^6)", big,
+       "outcome A = F a\noutcome B = F b\noutcome C = F c\nB > A\nC > A\n", true});
+  return 0;
+}
