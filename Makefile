@@ -43,7 +43,7 @@ bench: build
 
 # clang-tidy over the library and tools (checks: .clang-tidy); fails on any warning.
 lint: build
-	@out=$$(for f in $$(git ls-files 'core/*.cc' 'tools/*.cc'); do \
+	@out=$$(for f in $$(git ls-files 'core/*.cc' 'tools/*.cc' 'server/*.cc' 'clients/cpp/*.cc' 'proto/*.cc'); do \
 	  clang-tidy -p build --quiet "$$f" 2>/dev/null; done | grep -E 'warning:|error:'); \
 	 if [ -n "$$out" ]; then echo "$$out"; exit 1; fi; echo "clang-tidy: clean"
 

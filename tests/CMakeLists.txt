@@ -41,7 +41,7 @@ target_compile_definitions(layout_search PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT
 
 # The service, through the real server binary on loopback ports.
 add_library(opportune_server_test_support server/server_process.cc)
-target_link_libraries(opportune_server_test_support PUBLIC opportune_client)
+target_link_libraries(opportune_server_test_support PUBLIC opportune_client GTest::gtest)
 target_compile_definitions(opportune_server_test_support PUBLIC
   OPPORTUNE_SERVER_BINARY="$<TARGET_FILE:opportune-server>"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -51,4 +51,7 @@ opportune_test(server_test server/service_test.cc server/bad_input_test.cc
 target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
                       nlohmann_json::nlohmann_json)
 opportune_test(server_parts_test server/store_test.cc)
+opportune_test(cli_remote_test server/cli_remote_test.cc)
+target_link_libraries(cli_remote_test PRIVATE opportune_server_test_support)
+target_compile_definitions(cli_remote_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 target_link_libraries(server_parts_test PRIVATE opportune_server opportune_server_test_support)

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "gtest/gtest.h"
 #include "core/util/text_file.h"
 
 namespace opportune::testing {
@@ -79,11 +80,24 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
 }
 
 ServerProcess::~ServerProcess() {
-  if (reaped_ || pid_ <= 0) return;
-  Signal(SIGTERM);
-  if (!Wait(15000).ok()) {
-    Signal(SIGKILL);
-    Wait(5000).IgnoreError();
+  if (!reaped_ && pid_ > 0) {
+    Signal(SIGTERM);
+    if (!Wait(15000).ok()) {
+      ADD_FAILURE() << "the server did not drain within 15 s of SIGTERM";
+      Signal(SIGKILL);
+      Wait(5000).IgnoreError();
+    }
+  }
+  // A sanitizer report in the server's log fails the test that ran it.
+  std::string log;
+  ReadTextFile(log_, log).IgnoreError();
+  for (const char* marker : {"AddressSanitizer", "LeakSanitizer", "runtime error:"}) {
+    const size_t at = log.find(marker);
+    if (at != std::string::npos) {
+      ADD_FAILURE() << "the server's log has a sanitizer report:\n"
+                    << log.substr(at > 200 ? at - 200 : 0, 4000);
+      break;
+    }
   }
 }
 

@@ -10,6 +10,7 @@
 #include "absl/strings/str_join.h"
 #include "core/mdp/model_files.h"
 #include "core/util/text_file.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "proto/status_details.h"
 #include "tools/opportune/cli_util.h"
 
@@ -196,9 +197,14 @@ RemoteCommands::RemoteCommands(CLI::App& app) {
   export_->add_option("-o,--output", args_.output, "Write to FILE instead of stdout");
 
   status_ = app.add_subcommand("status", "The server's version, sessions and caches");
+  health_ = app.add_subcommand(
+      "health",
+      "Probe a server with the standard gRPC health protocol: prints SERVING and exits "
+      "0,\n"
+      "or prints the status and exits 1 (for container health checks and probes).");
 
   for (CLI::App* cmd : {session_create_, session_list_, session_get_, session_delete_,
-                        robot_add_, act_, fleet_, export_, status_}) {
+                        robot_add_, act_, fleet_, export_, status_, health_}) {
     AddConnection(cmd, args_.connection);
   }
 }
@@ -213,6 +219,7 @@ int RemoteCommands::Run() {
   if (fleet_->parsed()) return Fleet();
   if (export_->parsed()) return Export();
   if (status_->parsed()) return Status();
+  if (health_->parsed()) return Health();
   return -1;
 }
 
@@ -429,6 +436,27 @@ int RemoteCommands::Export() {
     return FailRemote("export", s);
   }
   return 0;
+}
+
+int RemoteCommands::Health() {
+  client::ClientOptions options = args_.connection;
+  options.deadline = std::chrono::milliseconds(5000);
+  absl::StatusOr<std::unique_ptr<client::Client>> c = client::Client::Connect(options);
+  if (!c.ok()) return FailRemote("health", c.status());
+  auto stub = grpc::health::v1::Health::NewStub((*c)->channel());
+  grpc::ClientContext context;
+  (*c)->Prepare(context, "", options.deadline);
+  grpc::health::v1::HealthCheckResponse response;
+  const grpc::Status s =
+      stub->Check(&context, grpc::health::v1::HealthCheckRequest(), &response);
+  if (!s.ok()) {
+    std::cout << "UNREACHABLE: " << s.error_message() << "\n";
+    return 1;
+  }
+  std::cout << grpc::health::v1::HealthCheckResponse::ServingStatus_Name(
+                   response.status())
+            << "\n";
+  return response.status() == grpc::health::v1::HealthCheckResponse::SERVING ? 0 : 1;
 }
 
 int RemoteCommands::Status() {

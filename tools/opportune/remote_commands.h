@@ -1,4 +1,4 @@
-// `opportune session|robot|act|fleet|export|status`: talk to an opportune-server.
+// `opportune session|robot|act|fleet|export|status|health`: talk to an opportune-server.
 #ifndef OPPORTUNE_TOOLS_OPPORTUNE_REMOTE_COMMANDS_H_
 #define OPPORTUNE_TOOLS_OPPORTUNE_REMOTE_COMMANDS_H_
 
@@ -53,6 +53,7 @@ class RemoteCommands {
   int Fleet();
   int Export();
   int Status();
+  int Health();
 
   RemoteArgs args_;
   CLI::App* session_create_ = nullptr;
@@ -64,6 +65,7 @@ class RemoteCommands {
   CLI::App* fleet_ = nullptr;
   CLI::App* export_ = nullptr;
   CLI::App* status_ = nullptr;
+  CLI::App* health_ = nullptr;
 };
 
 }  // namespace opportune::cli

@@ -1,0 +1,94 @@
+// The `opportune` subcommands that talk to a server, run as a user runs them.
+#include <sys/wait.h>
+
+#include <cstdio>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/strip.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/server/server_process.h"
+
+namespace opportune::testing {
+namespace {
+
+using ::testing::HasSubstr;
+
+struct Result {
+  int status = -1;
+  std::string out;
+};
+
+Result RunCli(const std::string& args) {
+  const std::string command = absl::StrCat(OPPORTUNE_CLI_BINARY, " ", args, " 2>&1");
+  Result r;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return r;
+  char buffer[4096];
+  size_t n;
+  while ((n = fread(buffer, 1, sizeof(buffer), pipe)) > 0) r.out.append(buffer, n);
+  const int status = pclose(pipe);
+  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+TEST(CliRemoteTest, SessionsRobotsActionsFleetsExportsAndHealth) {
+  const std::string dir = MakeTempDir("cli");
+  auto server = ServerProcess::Start(dir, {"--store=memory"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  const std::string at = " --server " + (*server)->target();
+  const std::string examples = absl::StrCat(OPPORTUNE_SOURCE_DIR, "/examples/");
+
+  Result r = RunCli("health" + at);
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(r.out, "SERVING\n");
+  r = RunCli(absl::StrCat("session create ", examples, "cleaning-robot.grid --spec ",
+                          examples, "po1.pref --positive -q", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::string session(absl::StripTrailingAsciiWhitespace(r.out));
+  EXPECT_THAT(session, ::testing::StartsWith("s-"));
+
+  r = RunCli(absl::StrCat("act ", session, " --state x=2,y=1,battery=4 --positive", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("rule:        SASI"));
+  EXPECT_THAT(r.out, HasSubstr("do:          west"));
+  r = RunCli(absl::StrCat("robot add ", session, " --id cli-robot --state 2,1,4", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  r = RunCli(absl::StrCat("act ", session,
+                          " --robot cli-robot --seq 1 --state 1,1,3 --action west", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("seq 1"));
+  r = RunCli(
+      absl::StrCat("act ", session, " --robot cli-robot --seq 3 --state 0,1,2", at));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.out, HasSubstr("[SKIPPED_SEQUENCE] (field seq)"));
+
+  r = RunCli(absl::StrCat("fleet ", session, " ", examples,
+                          "cleaning-robot.grid --state 2,1,4 --robots 3 --steps 5 -q",
+                          at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("3 robots, 5 steps each; final nodes:"));
+  r = RunCli(absl::StrCat("export ", session, " --format hoa", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("HOA: v1"));
+  r = RunCli("session list" + at);
+  EXPECT_THAT(r.out, HasSubstr(session));
+  r = RunCli("status" + at);
+  EXPECT_THAT(r.out, HasSubstr("sessions: 1, robots: 4"));
+  r = RunCli(absl::StrCat("session delete ", session, at));
+  EXPECT_EQ(r.status, 0) << r.out;
+  r = RunCli(absl::StrCat("session get ", session, at));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.out, HasSubstr("NOT_FOUND"));
+  r = RunCli(absl::StrCat("session create ", examples, "cleaning-robot.grid --spec ",
+                          examples, "cleaning-robot.grid", at));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.out, HasSubstr("[BAD_SPECIFICATION] (field specification.text)"));
+
+  server->reset();  // drains and stops
+  r = RunCli("health" + at);
+  EXPECT_EQ(r.status, 1);
+}
+
+}  // namespace
+}  // namespace opportune::testing
