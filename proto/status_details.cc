@@ -68,8 +68,8 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
   const google::rpc::Status rpc = ToRpcStatus(status);
   // absl and gRPC share the canonical code numbers.
-  return grpc::Status(static_cast<grpc::StatusCode>(rpc.code()), rpc.message(),
-                      rpc.SerializeAsString());
+  return {static_cast<grpc::StatusCode>(rpc.code()), rpc.message(),
+          rpc.SerializeAsString()};
 }
 
 absl::Status FromRpcStatus(const google::rpc::Status& rpc) {
@@ -93,8 +93,7 @@ absl::Status FromGrpcStatus(const grpc::Status& status) {
   if (status.ok()) return absl::OkStatus();
   google::rpc::Status rpc;
   if (status.error_details().empty() || !rpc.ParseFromString(status.error_details())) {
-    return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                        status.error_message());
+    return {static_cast<absl::StatusCode>(status.error_code()), status.error_message()};
   }
   return FromRpcStatus(rpc);
 }

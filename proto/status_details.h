@@ -33,7 +33,7 @@ grpc::Status ToGrpcStatus(const absl::Status& status);
 // The inverse of ToGrpcStatus: the first field violation and the ErrorInfo reason and
 // metadata become payloads again.
 absl::Status FromGrpcStatus(const grpc::Status& status);
-absl::Status FromRpcStatus(const google::rpc::Status& status);
+absl::Status FromRpcStatus(const google::rpc::Status& rpc);
 // The metadata value `key` of a status's reason, "" when absent.
 std::string MetadataOf(const absl::Status& status, absl::string_view key);
 

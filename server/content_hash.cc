@@ -2,6 +2,9 @@
 
 #include <openssl/evp.h>
 
+#include <algorithm>
+#include <array>
+
 #include "absl/strings/escaping.h"
 
 namespace opportune::server {
@@ -17,11 +20,11 @@ void Sha256::Update(absl::string_view bytes) {
 }
 
 std::string Sha256::HexDigest() {
-  unsigned char digest[EVP_MAX_MD_SIZE];
+  std::array<unsigned char, EVP_MAX_MD_SIZE> digest{};
   unsigned int length = 0;
-  EVP_DigestFinal_ex(ctx_, digest, &length);
+  EVP_DigestFinal_ex(ctx_, digest.data(), &length);
   return absl::BytesToHexString(
-      absl::string_view(reinterpret_cast<const char*>(digest), length));
+      absl::string_view(reinterpret_cast<const char*>(digest.data()), length));
 }
 
 std::string Sha256Hex(absl::string_view bytes) {
@@ -31,11 +34,9 @@ std::string Sha256Hex(absl::string_view bytes) {
 }
 
 bool IsSha256Hex(absl::string_view text) {
-  if (text.size() != 64) return false;
-  for (char c : text) {
-    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
-  }
-  return true;
+  return text.size() == 64 && std::all_of(text.begin(), text.end(), [](char c) {
+           return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+         });
 }
 
 }  // namespace opportune::server

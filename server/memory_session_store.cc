@@ -19,7 +19,7 @@ class MemorySessionStore : public SessionStore {
   }
   absl::StatusOr<bool> HasBlob(absl::string_view sha256) override {
     absl::MutexLock lock(&mu_);
-    return blobs_.count(std::string(sha256)) != 0;
+    return blobs_.contains(std::string(sha256));
   }
   absl::StatusOr<std::string> GetBlob(absl::string_view sha256) override {
     absl::MutexLock lock(&mu_);

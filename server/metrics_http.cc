@@ -6,6 +6,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <array>
 #include <cerrno>
 #include <cstring>
 
@@ -64,16 +65,16 @@ void MetricsHttpServer::Serve() {
 
 void MetricsHttpServer::Answer(int connection) {
   std::string request;
-  char buffer[2048];
+  std::array<char, 2048> buffer{};
   // Read the request head, for at most one second and 16 KiB.
   for (int i = 0;
        i < 10 && request.find("\r\n\r\n") == std::string::npos && request.size() < 16384;
        ++i) {
     pollfd p{connection, POLLIN, 0};
     if (poll(&p, 1, 100) <= 0) continue;
-    const ssize_t n = read(connection, buffer, sizeof(buffer));
+    const ssize_t n = read(connection, buffer.data(), buffer.size());
     if (n <= 0) break;
-    request.append(buffer, size_t(n));
+    request.append(buffer.data(), size_t(n));
   }
   const bool metrics = absl::StartsWith(request, "GET /metrics ") ||
                        absl::StartsWith(request, "GET /metrics?");

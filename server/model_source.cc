@@ -9,9 +9,6 @@
 
 namespace opportune::server {
 
-using rpc::ReasonOf;
-using rpc::ToGrpcStatus;
-using rpc::ToRpcStatus;
 using rpc::WithField;
 using rpc::WithReason;
 namespace {
@@ -60,7 +57,9 @@ absl::StatusOr<ResolvedModel> ResolveModel(const v1::ModelSource& source,
                                            SessionStore& store, uint64_t max_bytes,
                                            const std::string& field) {
   ResolvedModel m;
-  std::string h1, h2, h3;
+  std::string h1;
+  std::string h2;
+  std::string h3;
   absl::Status s;
   switch (source.format_case()) {
     case v1::ModelSource::kJson:

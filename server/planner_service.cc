@@ -199,8 +199,9 @@ grpc::Status PlannerService::GetSession(grpc::ServerContext* context,
   absl::StatusOr<v1::Session> s =
       tenant.ok() ? manager_->GetSession(*tenant, request->session_id())
                   : absl::StatusOr<v1::Session>(tenant.status());
+  const absl::Status status = s.status();
   if (s.ok()) *response = *std::move(s);
-  return Finish("GetSession", start, s.status(), request->session_id());
+  return Finish("GetSession", start, status, request->session_id());
 }
 
 grpc::Status PlannerService::ListSessions(grpc::ServerContext* context,
@@ -235,9 +236,10 @@ grpc::Status PlannerService::CreateRobot(grpc::ServerContext* context,
   absl::StatusOr<v1::Robot> r =
       tenant.ok() ? manager_->CreateRobot(*tenant, *request, StopFor(context))
                   : absl::StatusOr<v1::Robot>(tenant.status());
+  const absl::Status status = r.status();
   if (r.ok()) *response = *std::move(r);
-  return Finish("CreateRobot", start, r.status(), request->session_id(),
-                r.ok() ? response->robot_id() : request->robot_id());
+  return Finish("CreateRobot", start, status, request->session_id(),
+                status.ok() ? response->robot_id() : request->robot_id());
 }
 
 grpc::Status PlannerService::GetRobot(grpc::ServerContext* context,
@@ -249,9 +251,9 @@ grpc::Status PlannerService::GetRobot(grpc::ServerContext* context,
       tenant.ok()
           ? manager_->GetRobot(*tenant, request->session_id(), request->robot_id())
           : absl::StatusOr<v1::Robot>(tenant.status());
+  const absl::Status status = r.status();
   if (r.ok()) *response = *std::move(r);
-  return Finish("GetRobot", start, r.status(), request->session_id(),
-                request->robot_id());
+  return Finish("GetRobot", start, status, request->session_id(), request->robot_id());
 }
 
 grpc::Status PlannerService::ListRobots(grpc::ServerContext* context,
@@ -288,9 +290,9 @@ grpc::Status PlannerService::GetAction(grpc::ServerContext* context,
   absl::StatusOr<v1::ActionResponse> a =
       tenant.ok() ? manager_->Act(*tenant, *request, StopFor(context))
                   : absl::StatusOr<v1::ActionResponse>(tenant.status());
+  const absl::Status status = a.status();
   if (a.ok()) *response = *std::move(a);
-  return Finish("GetAction", start, a.status(), request->session_id(),
-                request->robot_id());
+  return Finish("GetAction", start, status, request->session_id(), request->robot_id());
 }
 
 grpc::Status PlannerService::StreamActions(
@@ -349,8 +351,9 @@ grpc::Status PlannerService::ExportAutomaton(grpc::ServerContext* context,
   absl::StatusOr<v1::ExportAutomatonResponse> e =
       tenant.ok() ? manager_->ExportAutomaton(*tenant, *request)
                   : absl::StatusOr<v1::ExportAutomatonResponse>(tenant.status());
+  const absl::Status status = e.status();
   if (e.ok()) *response = *std::move(e);
-  return Finish("ExportAutomaton", start, e.status(), request->session_id());
+  return Finish("ExportAutomaton", start, status, request->session_id());
 }
 
 grpc::Status PlannerService::CompareOutcomes(grpc::ServerContext* context,
@@ -361,8 +364,9 @@ grpc::Status PlannerService::CompareOutcomes(grpc::ServerContext* context,
   absl::StatusOr<v1::CompareOutcomesResponse> c =
       tenant.ok() ? manager_->CompareOutcomes(*tenant, *request)
                   : absl::StatusOr<v1::CompareOutcomesResponse>(tenant.status());
+  const absl::Status status = c.status();
   if (c.ok()) *response = *std::move(c);
-  return Finish("CompareOutcomes", start, c.status(), request->session_id());
+  return Finish("CompareOutcomes", start, status, request->session_id());
 }
 
 grpc::Status PlannerService::GetServerStatus(

@@ -4,8 +4,8 @@
 // a flag given on the command line wins. SIGTERM and SIGINT drain: the health status
 // turns NOT_SERVING, new calls get UNAVAILABLE, running calls get --drain-seconds to
 // finish, then the server stops.
-#include <signal.h>
-
+#include <array>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -63,7 +63,7 @@ struct Flags {
 // The log message as a JSON string body (quotes, backslashes, control characters).
 class JsonMessageFlag : public spdlog::custom_flag_formatter {
  public:
-  void format(const spdlog::details::log_msg& msg, const std::tm&,
+  void format(const spdlog::details::log_msg& msg, const std::tm& /*time*/,
               spdlog::memory_buf_t& dest) override {
     for (char c : std::string_view(msg.payload.data(), msg.payload.size())) {
       switch (c) {
@@ -78,9 +78,9 @@ class JsonMessageFlag : public spdlog::custom_flag_formatter {
           break;
         default:
           if (static_cast<unsigned char>(c) < 0x20) {
-            char buf[8];
-            std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-            dest.append(std::string_view(buf));
+            std::array<char, 8> buf{};
+            std::snprintf(buf.data(), buf.size(), "\\u%04x", c);
+            dest.append(std::string_view(buf.data()));
           } else {
             dest.push_back(c);
           }
@@ -194,7 +194,9 @@ std::shared_ptr<grpc::ServerCredentials> Credentials(const Flags& f, std::string
       error = "--tls-client-ca needs --tls-cert and --tls-key";
     return grpc::InsecureServerCredentials();
   }
-  std::string cert, key, ca;
+  std::string cert;
+  std::string key;
+  std::string ca;
   for (auto [path, text] : {std::pair{&f.tls_cert, &cert}, std::pair{&f.tls_key, &key},
                             std::pair{&f.tls_client_ca, &ca}}) {
     if (path->empty()) continue;
@@ -215,9 +217,7 @@ std::shared_ptr<grpc::ServerCredentials> Credentials(const Flags& f, std::string
   return grpc::SslServerCredentials(options);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+int Main(int argc, char** argv) {
   CLI::App app(
       "opportune-server: opportunistic planning for robot fleets over gRPC "
       "(opportune.v1.Planner)");
@@ -334,4 +334,17 @@ int main(int argc, char** argv) {
   if (metrics_http != nullptr) metrics_http->Stop();
   spdlog::info("stopped");
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Errors are statuses; an exception here is an allocation failure or a bug, and gets
+  // a message instead of an abort.
+  try {
+    return Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "opportune-server: internal error: %s\n", e.what());
+    return 1;
+  }
 }

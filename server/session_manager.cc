@@ -1,5 +1,6 @@
 #include "server/session_manager.h"
 
+#include <algorithm>
 #include <chrono>
 #include <random>
 #include <utility>
@@ -21,9 +22,6 @@
 
 namespace opportune::server {
 
-using rpc::ReasonOf;
-using rpc::ToGrpcStatus;
-using rpc::ToRpcStatus;
 using rpc::WithField;
 using rpc::WithReason;
 namespace {
@@ -39,11 +37,9 @@ std::string RandomId(absl::string_view prefix) {
 }
 
 bool ValidRobotId(absl::string_view id) {
-  if (id.empty() || id.size() > 128) return false;
-  for (char c : id) {
-    if (!absl::ascii_isalnum(c) && c != '-' && c != '_' && c != '.') return false;
-  }
-  return true;
+  return !id.empty() && id.size() <= 128 && std::all_of(id.begin(), id.end(), [](char c) {
+    return absl::ascii_isalnum(c) || c == '-' || c == '_' || c == '.';
+  });
 }
 
 absl::Status BadField(absl::Status s, absl::string_view field, absl::string_view reason) {
@@ -199,7 +195,7 @@ absl::StatusOr<SessionManager::Compiled> SessionManager::Compile(
   // The DFAs dominate an automaton's size; the lazily expanded tuples grow with use.
   uint64_t bytes = 4096;
   for (int i = 0; i < c.automaton->order().size(); ++i) {
-    bytes += c.automaton->outcome_dfa(i).num_states() * 256;
+    bytes += static_cast<uint64_t>(c.automaton->outcome_dfa(i).num_states()) * 256;
   }
   automata_.Insert(key, c.automaton, bytes);
   return c;
@@ -210,7 +206,8 @@ v1::ValidateSpecificationResponse SessionManager::ValidateSpecification(
   v1::ValidateSpecificationResponse out;
   absl::StatusOr<Compiled> c = Compile(spec, "specification");
   if (!c.ok()) {
-    int line = 0, column = 0;
+    int line = 0;
+    int column = 0;
     ErrorPosition(c.status().message(), SpecName(spec), line, column);
     out.set_valid(false);
     out.set_error(std::string(c.status().message()));
@@ -355,7 +352,7 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
   return out;
 }
 
-v1::Session SessionManager::Summarize(const Solved& solved, planning::Mode mode) const {
+v1::Session SessionManager::Summarize(const Solved& solved, planning::Mode mode) {
   const Plan& plan = *solved.plan;
   v1::Session summary;
   summary.set_model_sha256(solved.model_sha256);
@@ -527,7 +524,7 @@ absl::Status SessionManager::DeleteSession(const std::string& tenant,
   return absl::OkStatus();
 }
 
-planning::Mode SessionManager::ModeOf(const Session& session, int requested) const {
+planning::Mode SessionManager::ModeOf(const Session& session, int requested) {
   const int mode =
       requested != v1::MODE_UNSPECIFIED ? requested : session.request.options().mode();
   return mode == v1::MODE_ALLOW_POSITIVE ? planning::Mode::kAllowPositive
@@ -908,9 +905,9 @@ absl::StatusOr<v1::CompareOutcomesResponse> SessionManager::CompareOutcomes(
       break;
   }
   for (int i = 0; i < order.size(); ++i) {
-    if ((order.MostPreferred(*a) >> i) & 1)
+    if (((order.MostPreferred(*a) >> i) & 1) != 0)
       out.add_most_preferred_a(order.outcome(i).Label());
-    if ((order.MostPreferred(*b) >> i) & 1)
+    if (((order.MostPreferred(*b) >> i) & 1) != 0)
       out.add_most_preferred_b(order.outcome(i).Label());
   }
   return out;

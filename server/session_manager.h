@@ -138,15 +138,15 @@ class SessionManager {
                                                                    const StopFn& stop);
   absl::StatusOr<std::shared_ptr<Session>> FindSession(const std::string& tenant,
                                                        const std::string& id);
-  absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
-                                                   const std::string& robot_id);
+  static absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
+                                                          const std::string& robot_id);
   // The robot's executor, restored from its stored state if needed.
   absl::Status EnsureExecutor(Session& session, Robot& robot, const StopFn& stop)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
-  v1::Session Describe(const Session& session) ABSL_LOCKS_EXCLUDED(session.mu);
+  static v1::Session Describe(const Session& session) ABSL_LOCKS_EXCLUDED(session.mu);
   // The solved part of a session's summary: sizes, nodes, what the starts secure.
-  v1::Session Summarize(const Solved& solved, planning::Mode mode) const;
-  planning::Mode ModeOf(const Session& session, int requested) const;
+  static v1::Session Summarize(const Solved& solved, planning::Mode mode);
+  static planning::Mode ModeOf(const Session& session, int requested);
 
   std::unique_ptr<SessionStore> store_;
   const ServerLimits limits_;

@@ -241,7 +241,7 @@ class SqliteSessionStore : public SessionStore {
     sqlite3_stmt*& stmt = statements_[sql];
     int status = SQLITE_OK;
     if (stmt == nullptr) status = sqlite3_prepare_v2(db_, sql, -1, &stmt, nullptr);
-    return Statement(db_, stmt, status);
+    return {db_, stmt, status};
   }
 
   static void BindRobot(Statement& st, const StoredRobot& r) {

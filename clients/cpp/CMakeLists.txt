@@ -1,3 +1,3 @@
 add_library(opportune_client opportune_client.cc)
-target_link_libraries(opportune_client PUBLIC opportune_core opportune_proto gRPC::grpc++
-                      PRIVATE opportune_content_hash)
+    target_link_libraries(opportune_client PUBLIC opportune_core opportune_proto
+                              gRPC::grpc++ PRIVATE opportune_content_hash)

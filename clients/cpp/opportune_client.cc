@@ -14,7 +14,7 @@ namespace {
 
 using rpc::FromGrpcStatus;
 
-constexpr char kSessionHeader[] = "x-opportune-session";
+constexpr absl::string_view kSessionHeader = "x-opportune-session";
 
 // A file's bytes; `.xz` files are decompressed (the server reads plain text).
 absl::StatusOr<std::string> ReadModelFile(const std::string& path) {
@@ -93,7 +93,7 @@ void Client::Prepare(grpc::ClientContext& context, const std::string& session_id
   if (!options_.token.empty()) {
     context.AddMetadata("authorization", absl::StrCat("Bearer ", options_.token));
   }
-  if (!session_id.empty()) context.AddMetadata(kSessionHeader, session_id);
+  if (!session_id.empty()) context.AddMetadata(std::string(kSessionHeader), session_id);
   context.set_deadline(std::chrono::system_clock::now() + deadline);
 }
 
@@ -276,7 +276,7 @@ absl::StatusOr<v1::ActionResponse> Client::GetAction(
 }
 
 std::unique_ptr<ActionStream> Client::OpenActionStream(const std::string& session_id) {
-  auto stream = std::unique_ptr<ActionStream>(new ActionStream());
+  auto stream = std::make_unique<ActionStream>();
   Prepare(stream->context_, session_id, options_.session_deadline);
   stream->rw_ = stub_->StreamActions(&stream->context_);
   return stream;

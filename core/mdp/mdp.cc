@@ -284,7 +284,8 @@ absl::Status MdpBuilder::ValidateValuations() {
   for (StateIndex s = 0; s < n; ++s) index[s] = s;
   const Mdp& m = m_;
   std::sort(index.begin(), index.end(), [&m](StateIndex a, StateIndex b) {
-    const absl::Span<const int32_t> va = m.valuation(a), vb = m.valuation(b);
+    const absl::Span<const int32_t> va = m.valuation(a);
+    const absl::Span<const int32_t> vb = m.valuation(b);
     return std::lexicographical_compare(va.begin(), va.end(), vb.begin(), vb.end()) ||
            (va == vb && a < b);
   });

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <iostream>
 #include <random>
 
@@ -223,7 +224,7 @@ int RemoteCommands::Run() {
   return -1;
 }
 
-int RemoteCommands::CreateSession() {
+int RemoteCommands::CreateSession() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("session create", c.status());
@@ -246,7 +247,7 @@ int RemoteCommands::CreateSession() {
   auto progress = [&](const v1::Progress& p) {
     if (!bar) return;
     const int width = 30;
-    const int filled = static_cast<int>(p.fraction() * width + 0.5);
+    const int filled = static_cast<int>(std::lround(p.fraction() * width));
     std::cerr << "\r[" << std::string(size_t(filled), '#')
               << std::string(size_t(width - filled), ' ') << "] "
               << absl::StrFormat("%3.0f%% %-28s", p.fraction() * 100, p.phase())
@@ -260,7 +261,7 @@ int RemoteCommands::CreateSession() {
   return 0;
 }
 
-int RemoteCommands::ListSessions() {
+int RemoteCommands::ListSessions() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("session list", c.status());
@@ -273,7 +274,7 @@ int RemoteCommands::ListSessions() {
   return 0;
 }
 
-int RemoteCommands::GetSession() {
+int RemoteCommands::GetSession() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("session get", c.status());
@@ -283,7 +284,7 @@ int RemoteCommands::GetSession() {
   return 0;
 }
 
-int RemoteCommands::DeleteSession() {
+int RemoteCommands::DeleteSession() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("session delete", c.status());
@@ -294,7 +295,7 @@ int RemoteCommands::DeleteSession() {
   return 0;
 }
 
-int RemoteCommands::AddRobot() {
+int RemoteCommands::AddRobot() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("robot add", c.status());
@@ -311,7 +312,7 @@ int RemoteCommands::AddRobot() {
   return 0;
 }
 
-int RemoteCommands::Act() {
+int RemoteCommands::Act() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("act", c.status());
@@ -340,7 +341,7 @@ int RemoteCommands::Act() {
   return 0;
 }
 
-int RemoteCommands::Fleet() {
+int RemoteCommands::Fleet() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("fleet", c.status());
@@ -421,7 +422,7 @@ int RemoteCommands::Fleet() {
   return 0;
 }
 
-int RemoteCommands::Export() {
+int RemoteCommands::Export() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("export", c.status());
@@ -438,7 +439,7 @@ int RemoteCommands::Export() {
   return 0;
 }
 
-int RemoteCommands::Health() {
+int RemoteCommands::Health() const {
   client::ClientOptions options = args_.connection;
   options.deadline = std::chrono::milliseconds(5000);
   absl::StatusOr<std::unique_ptr<client::Client>> c = client::Client::Connect(options);
@@ -459,7 +460,7 @@ int RemoteCommands::Health() {
   return response.status() == grpc::health::v1::HealthCheckResponse::SERVING ? 0 : 1;
 }
 
-int RemoteCommands::Status() {
+int RemoteCommands::Status() const {
   absl::StatusOr<std::unique_ptr<client::Client>> c =
       client::Client::Connect(args_.connection);
   if (!c.ok()) return FailRemote("status", c.status());

@@ -44,16 +44,16 @@ class RemoteCommands {
   int Run();
 
  private:
-  int CreateSession();
-  int ListSessions();
-  int GetSession();
-  int DeleteSession();
-  int AddRobot();
-  int Act();
-  int Fleet();
-  int Export();
-  int Status();
-  int Health();
+  int CreateSession() const;
+  int ListSessions() const;
+  int GetSession() const;
+  int DeleteSession() const;
+  int AddRobot() const;
+  int Act() const;
+  int Fleet() const;
+  int Export() const;
+  int Status() const;
+  int Health() const;
 
   RemoteArgs args_;
   CLI::App* session_create_ = nullptr;
