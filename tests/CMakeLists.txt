@@ -55,3 +55,25 @@ opportune_test(cli_remote_test server/cli_remote_test.cc)
 target_link_libraries(cli_remote_test PRIVATE opportune_server_test_support)
 target_compile_definitions(cli_remote_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 target_link_libraries(server_parts_test PRIVATE opportune_server opportune_server_test_support)
+
+# Test-only stubs of gRPC's reflection protocol (the server links gRPC's own copy).
+set(reflection_proto grpc/reflection/v1alpha/reflection)
+set(reflection_dir ${CMAKE_CURRENT_BINARY_DIR}/reflection_proto)
+file(MAKE_DIRECTORY ${reflection_dir})
+add_custom_command(
+  OUTPUT ${reflection_dir}/${reflection_proto}.pb.cc ${reflection_dir}/${reflection_proto}.pb.h
+         ${reflection_dir}/${reflection_proto}.grpc.pb.cc
+         ${reflection_dir}/${reflection_proto}.grpc.pb.h
+  COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR}/server/proto
+          --cpp_out=${reflection_dir} --grpc_out=${reflection_dir}
+          --plugin=protoc-gen-grpc=${GRPC_CPP_PLUGIN} ${reflection_proto}.proto
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/proto/${reflection_proto}.proto
+  COMMENT "protoc ${reflection_proto}.proto (test stubs)")
+add_library(reflection_test_proto STATIC ${reflection_dir}/${reflection_proto}.pb.cc
+            ${reflection_dir}/${reflection_proto}.grpc.pb.cc)
+target_include_directories(reflection_test_proto SYSTEM PUBLIC ${reflection_dir})
+target_compile_options(reflection_test_proto PRIVATE -w)
+target_link_libraries(reflection_test_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+opportune_test(configuration_test server/configuration_test.cc)
+target_link_libraries(configuration_test PRIVATE opportune_server_test_support
+                      reflection_test_proto nlohmann_json::nlohmann_json)
