@@ -16,8 +16,8 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
-#include "gtest/gtest.h"
 #include "core/util/text_file.h"
+#include "gtest/gtest.h"
 
 namespace opportune::testing {
 
@@ -41,7 +41,8 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
       OPPORTUNE_SERVER_BINARY, absl::StrCat("--listen=127.0.0.1:", port),
       "--port-file=" + port_file, "--metrics-listen=127.0.0.1:0"};
   bool log_level = false;
-  for (const std::string& a : args) log_level = log_level || a.rfind("--log-level", 0) == 0;
+  for (const std::string& a : args)
+    log_level = log_level || a.rfind("--log-level", 0) == 0;
   if (!log_level) argv.push_back("--log-level=debug");
   argv.insert(argv.end(), args.begin(), args.end());
   std::vector<char*> c_argv;
