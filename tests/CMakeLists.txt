@@ -47,7 +47,8 @@ target_compile_definitions(opportune_server_test_support PUBLIC
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(opportune_server_test_support opportune-server)
 opportune_test(server_test server/service_test.cc server/bad_input_test.cc
-  server/crash_test.cc server/concurrency_test.cc server/tls_test.cc)
+  server/crash_test.cc server/concurrency_test.cc server/tls_test.cc
+  server/long_solve_test.cc)
 target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
                       nlohmann_json::nlohmann_json)
 opportune_test(server_parts_test server/store_test.cc)

@@ -1,0 +1,68 @@
+// Deadlines and cancellation reach inside a long solve: the server stops working on a
+// session nobody waits for, and says so in its metrics, instead of finishing it.
+#include <chrono>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/server/server_process.h"
+
+namespace opportune::testing {
+namespace {
+
+// A gridworld whose solve takes seconds (about 1.9 M states).
+v1::CreateSessionRequest LongSolve() {
+  v1::CreateSessionRequest r = RunningExampleRequest();
+  r.mutable_model()->mutable_gridworld()->set_inline_(
+      "size 300 300\nbattery 20\nregion a 1,1\nregion b 250,250\nregion e 0,0\n");
+  return r;
+}
+
+// Waits (bounded) until the metrics show `sample`.
+bool MetricsShow(const ServerProcess& server, const std::string& sample) {
+  for (int i = 0; i < 600; ++i) {
+    absl::StatusOr<std::string> m = server.ScrapeMetrics();
+    if (m.ok() && m->find(sample) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return false;
+}
+
+TEST(LongSolveTest, DeadlineStopsTheSolveOnTheServer) {
+  const std::string dir = MakeTempDir("deadline");
+  auto server = ServerProcess::Start(dir, {"--store=memory"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  client::ClientOptions o = (*server)->ClientOptionsFor();
+  o.session_deadline = std::chrono::milliseconds(500);
+  auto client = client::Client::Connect(o).value();
+  EXPECT_EQ(client->CreateSession(LongSolve()).status().code(),
+            absl::StatusCode::kDeadlineExceeded);
+  EXPECT_TRUE(MetricsShow(
+      **server,
+      "opportune_requests_total{method=\"CreateSession\",code=\"DEADLINE_EXCEEDED\"}"));
+  EXPECT_EQ(client->GetServerStatus()->sessions(), 0u);
+}
+
+TEST(LongSolveTest, CancellationStopsTheSolveOnTheServer) {
+  const std::string dir = MakeTempDir("cancel");
+  auto server = ServerProcess::Start(dir, {"--store=memory"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto client = (*server)->Connect().value();
+  grpc::ClientContext context;
+  client->Prepare(context, "", std::chrono::milliseconds(120000));
+  auto reader = client->stub().CreateSession(&context, LongSolve());
+  v1::CreateSessionResponse first;
+  ASSERT_TRUE(reader->Read(&first));  // the solve has started
+  EXPECT_TRUE(first.has_progress());
+  context.TryCancel();
+  while (reader->Read(&first)) {
+  }
+  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  EXPECT_TRUE(MetricsShow(
+      **server, "opportune_requests_total{method=\"CreateSession\",code=\"CANCELLED\"}"));
+  EXPECT_EQ(client->GetServerStatus()->sessions(), 0u);
+}
+
+}  // namespace
+}  // namespace opportune::testing
