@@ -809,15 +809,23 @@ absl::StatusOr<v1::ActionResponse> SessionManager::Act(
   return out;
 }
 
-absl::StatusOr<v1::ExportAutomatonResponse> SessionManager::ExportAutomaton(
-    const std::string& tenant, const v1::ExportAutomatonRequest& request) {
-  absl::StatusOr<std::shared_ptr<Session>> session =
-      FindSession(tenant, request.session_id());
+absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>>
+SessionManager::SessionAutomaton(const std::string& tenant,
+                                 const std::string& session_id) {
+  absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
   if (!session.ok()) return session.status();
   absl::StatusOr<Compiled> compiled =
       Compile((*session)->request.specification(), "specification");
   if (!compiled.ok()) return compiled.status();
-  const PreferenceAutomaton& a = *compiled->automaton;
+  return compiled->automaton;
+}
+
+absl::StatusOr<v1::ExportAutomatonResponse> SessionManager::ExportAutomaton(
+    const std::string& tenant, const v1::ExportAutomatonRequest& request) {
+  absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> automaton =
+      SessionAutomaton(tenant, request.session_id());
+  if (!automaton.ok()) return automaton.status();
+  const PreferenceAutomaton& a = **automaton;
   v1::ExportAutomatonResponse out;
   switch (request.format()) {
     case v1::EXPORT_FORMAT_GRAPH:
@@ -859,13 +867,10 @@ absl::StatusOr<v1::ExportAutomatonResponse> SessionManager::ExportAutomaton(
 
 absl::StatusOr<v1::CompareOutcomesResponse> SessionManager::CompareOutcomes(
     const std::string& tenant, const v1::CompareOutcomesRequest& request) {
-  absl::StatusOr<std::shared_ptr<Session>> session =
-      FindSession(tenant, request.session_id());
-  if (!session.ok()) return session.status();
-  absl::StatusOr<Compiled> compiled =
-      Compile((*session)->request.specification(), "specification");
-  if (!compiled.ok()) return compiled.status();
-  const preferences::PreferenceOrder& order = compiled->automaton->order();
+  absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> automaton =
+      SessionAutomaton(tenant, request.session_id());
+  if (!automaton.ok()) return automaton.status();
+  const preferences::PreferenceOrder& order = (*automaton)->order();
   auto to_set = [&](const google::protobuf::RepeatedPtrField<std::string>& names,
                     absl::string_view field) -> absl::StatusOr<preferences::OutcomeSet> {
     preferences::OutcomeSet set = 0;

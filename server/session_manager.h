@@ -131,6 +131,9 @@ class SessionManager {
 
   absl::StatusOr<Compiled> Compile(const v1::Specification& spec,
                                    const std::string& field);
+  // The automaton of a session's specification (from the cache, or compiled again).
+  absl::StatusOr<std::shared_ptr<const preferences::PreferenceAutomaton>>
+  SessionAutomaton(const std::string& tenant, const std::string& session_id);
   absl::StatusOr<Solved> Solve(const v1::CreateSessionRequest& request,
                                const ProgressFn& progress, const StopFn& stop);
   // The session's plan, solving it again if needed (after a restart).

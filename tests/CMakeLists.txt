@@ -41,7 +41,8 @@ target_compile_definitions(layout_search PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT
 
 # The service, through the real server binary on loopback ports.
 add_library(opportune_server_test_support server/server_process.cc)
-target_link_libraries(opportune_server_test_support PUBLIC opportune_client GTest::gtest)
+target_link_libraries(opportune_server_test_support PUBLIC opportune_client opportune_test_support
+                      GTest::gtest)
 target_compile_definitions(opportune_server_test_support PUBLIC
   OPPORTUNE_SERVER_BINARY="$<TARGET_FILE:opportune-server>"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

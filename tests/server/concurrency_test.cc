@@ -19,13 +19,6 @@
 namespace opportune::testing {
 namespace {
 
-std::shared_ptr<const planning::Plan> LocalPlan(const std::string& spec) {
-  absl::StatusOr<mdp::GridworldSpec> grid =
-      mdp::ParseGridworld(ReadExample("cleaning-robot.grid"));
-  auto model = std::make_shared<const mdp::Mdp>(mdp::BuildGridworld(*grid).value());
-  return SolveFromEverywhere(model, AutomatonOf(ReadExample(spec)).value()).value();
-}
-
 TEST(ConcurrencyTest, ClientsSessionsAndStreamsAtOnce) {
   const std::string dir = MakeTempDir("concurrency");
   absl::StatusOr<std::unique_ptr<ServerProcess>> server =
@@ -33,7 +26,7 @@ TEST(ConcurrencyTest, ClientsSessionsAndStreamsAtOnce) {
   ASSERT_TRUE(server.ok()) << server.status();
   const std::vector<std::string> specs = {"po1.pref", "po2.pref"};
   std::vector<std::shared_ptr<const planning::Plan>> plans;
-  for (const std::string& s : specs) plans.push_back(LocalPlan(s));
+  for (const std::string& s : specs) plans.push_back(RunningExamplePlan(s));
 
   constexpr int kClients = 6;
   std::atomic<int> failures{0};

@@ -30,12 +30,8 @@ struct Trajectory {
 };
 
 std::vector<Trajectory> Trajectories(const std::string& session) {
-  absl::StatusOr<mdp::GridworldSpec> grid =
-      mdp::ParseGridworld(ReadExample("cleaning-robot.grid"));
-  auto model = std::make_shared<const mdp::Mdp>(mdp::BuildGridworld(*grid).value());
-  auto plan =
-      SolveFromEverywhere(model, AutomatonOf(ReadExample("po2.pref")).value()).value();
-  const mdp::Mdp& m = *model;
+  const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po2.pref");
+  const mdp::Mdp& m = plan->model();
   std::vector<Trajectory> out;
   std::mt19937_64 rng(11);
   for (int r = 0; r < kRobots; ++r) {

@@ -16,8 +16,10 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "core/mdp/gridworld.h"
 #include "core/util/text_file.h"
 #include "gtest/gtest.h"
+#include "tests/support/running_example.h"
 
 namespace opportune::testing {
 
@@ -175,6 +177,13 @@ v1::CreateSessionRequest RunningExampleRequest(const std::string& spec) {
   r.mutable_specification()->set_name(spec);
   r.set_display_name("running example");
   return r;
+}
+
+std::shared_ptr<const planning::Plan> RunningExamplePlan(const std::string& spec) {
+  auto model = std::make_shared<const mdp::Mdp>(
+      mdp::BuildGridworld(mdp::ParseGridworld(ReadExample("cleaning-robot.grid")).value())
+          .value());
+  return SolveFromEverywhere(model, AutomatonOf(ReadExample(spec)).value()).value();
 }
 
 }  // namespace opportune::testing

@@ -11,6 +11,7 @@
 
 #include "absl/status/statusor.h"
 #include "clients/cpp/opportune_client.h"
+#include "core/planning/plan.h"
 
 namespace opportune::testing {
 
@@ -53,6 +54,9 @@ class ServerProcess {
 // The running example's inputs, read from examples/.
 std::string ReadExample(const std::string& name);
 v1::CreateSessionRequest RunningExampleRequest(const std::string& spec = "po1.pref");
+// The running example solved here, from every state, as the server solves a session
+// (and as `opportune plan` does): the oracle the service's answers are compared with.
+std::shared_ptr<const planning::Plan> RunningExamplePlan(const std::string& spec);
 
 }  // namespace opportune::testing
 

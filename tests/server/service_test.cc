@@ -70,16 +70,6 @@ class ServiceTest : public ::testing::Test {
     return s.value_or(v1::Session());
   }
 
-  // The plan of the running example solved here, in the test, as `opportune plan` does.
-  static std::shared_ptr<const planning::Plan> LocalPlan(const std::string& spec) {
-    absl::StatusOr<mdp::GridworldSpec> grid =
-        mdp::ParseGridworld(ReadExample("cleaning-robot.grid"));
-    EXPECT_TRUE(grid.ok());
-    auto model = std::make_shared<const mdp::Mdp>(mdp::BuildGridworld(*grid).value());
-    auto automaton = AutomatonOf(ReadExample(spec)).value();
-    return SolveFromEverywhere(model, automaton).value();
-  }
-
   static std::string* dir_;
   static ServerProcess* server_;
   std::unique_ptr<client::Client> alpha_;
@@ -108,7 +98,7 @@ TEST_F(ServiceTest, AnswersLikeTheOfflinePlannerAtEveryStateInBothModes) {
   for (const std::string spec : {"po1.pref", "po2.pref"}) {
     const v1::Session session = Create(RunningExampleRequest(spec));
     ASSERT_FALSE(session.id().empty());
-    const std::shared_ptr<const planning::Plan> plan = LocalPlan(spec);
+    const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan(spec);
     EXPECT_EQ(session.sizes().model_states(), plan->model().num_states());
     EXPECT_EQ(session.sizes().product_states(), plan->product().mdp.num_states());
     EXPECT_EQ(session.sizes().preference_nodes(), plan->regions().num_nodes());
@@ -136,7 +126,7 @@ TEST_F(ServiceTest, AnswersLikeTheOfflinePlannerAtEveryStateInBothModes) {
 
 TEST_F(ServiceTest, RobotRunsMatchTheLocalExecutorStepByStep) {
   const v1::Session session = Create(RunningExampleRequest("po2.pref"));
-  const std::shared_ptr<const planning::Plan> plan = LocalPlan("po2.pref");
+  const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po2.pref");
   const mdp::Mdp& m = plan->model();
   std::mt19937_64 rng(7);
   for (int episode = 0; episode < 20; ++episode) {
@@ -213,7 +203,7 @@ TEST_F(ServiceTest, SecondSessionWithTheSameSpecificationHitsTheCaches) {
 
 TEST_F(ServiceTest, DroppedStreamResumesWithoutRepeatingOrSkipping) {
   const v1::Session session = Create(RunningExampleRequest("po1.pref"));
-  const std::shared_ptr<const planning::Plan> plan = LocalPlan("po1.pref");
+  const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po1.pref");
   const mdp::Mdp& m = plan->model();
   // The robot's trajectory, decided by a local executor: 30 observations.
   planning::Executor local(plan, planning::Mode::kAlmostSureOnly);
