@@ -16,6 +16,7 @@ packages=(
   libsqlite3-dev       # the server's embedded session store
   libssl-dev           # SHA-256 of uploads; TLS comes with gRPC
   openssl              # the tests make their own TLS certificates
+  python3-grpcio python3-protobuf python3-pytest   # the Python client and its tests
   clang-format clang-tidy
 )
 

@@ -139,7 +139,7 @@ void AddFlags(CLI::App& app, Flags& f) {
                      "clients without a certificate it signed are refused"),
       "OPPORTUNE_TLS_CLIENT_CA");
   env(app.add_option("--metrics-listen", f.metrics_listen,
-                     "Prometheus endpoint IPv4:PORT (GET /metrics); empty disables")
+                     "Prometheus endpoint IPv4:PORT (GET /metrics); `off` disables")
           ->capture_default_str(),
       "OPPORTUNE_METRICS_LISTEN");
   env(app.add_option("--max-model-mb", f.max_model_mb,
@@ -278,7 +278,7 @@ int Main(int argc, char** argv) {
 
   std::unique_ptr<MetricsHttpServer> metrics_http;
   int metrics_port = 0;
-  if (!flags.metrics_listen.empty()) {
+  if (!flags.metrics_listen.empty() && flags.metrics_listen != "off") {
     metrics_http = std::make_unique<MetricsHttpServer>([&] {
       const opportune::v1::ServerStatus s = (*manager)->Status();
       return metrics.Render({

@@ -1,0 +1,143 @@
+"""The Python client against the real server: create, on-demand actions, streams with
+resume, error details, uploads, tenants."""
+
+import grpc
+import pytest
+
+from conftest import read_example
+from opportune_client import Client, OpportuneError, Update
+
+
+def running_example(client, spec="po1.pref", **options):
+    return client.create_session(Client.gridworld(read_example("cleaning-robot.grid")),
+                                 read_example(spec), spec_name=spec, **options)
+
+
+def test_create_session_and_ask_for_actions(server):
+    phases = []
+    with Client(server.target) as client:
+        session = running_example(client, mode="positive",
+                                  progress=lambda phase, f: phases.append((phase, f)))
+        assert session.id.startswith("s-")
+        assert session.model_states == 125
+        assert session.nodes[0] == "nothing satisfied"
+        assert "{B, E}" in session.nodes
+        assert phases and phases[-1][1] == pytest.approx(1.0)
+        assert [f for _, f in phases] == sorted(f for _, f in phases)
+        # The paper's claims at (2,1) (notes, section 7), as the C++ tests have them.
+        full = client.act(session.id, "x=2,y=1,battery=4").decision
+        assert (full.rule, full.action, full.secured) == ("SASI", "west", ["{A}"])
+        low = client.act(session.id, "x=2,y=1,battery=2").decision
+        assert low.rule == "SPI"
+        assert "west" in low.actions
+        assert low.secured == ["nothing satisfied"]
+        assert client.compare(session.id, ["B"], ["A"]) == "better"
+        assert client.compare(session.id, ["B"], ["E"]) == "incomparable"
+        assert "digraph" in client.export(session.id, "graph")
+        assert client.export(session.id, "hoa").count("HOA: v1") == 3
+
+
+def test_robot_updates_with_sequence_numbers_and_replays(server):
+    with Client(server.target) as client:
+        session = running_example(client, "po2.pref")
+        robot = client.create_robot(session.id, "x=2,y=3,battery=3", robot_id="py-robot")
+        assert (robot.seq, robot.decision.rule, robot.decision.action) == (0, "SASI", "north")
+        first = client.act(session.id, "x=2,y=4,battery=2", robot="py-robot", seq=1,
+                           action="north")
+        assert (first.seq, first.decision.action) == (1, "east")
+        second = client.act(session.id, "x=3,y=4,battery=1", robot="py-robot", seq=2,
+                            action="east")
+        assert second.decision.improved and second.decision.secured == ["{D}"]
+        again = client.act(session.id, "x=3,y=4,battery=1", robot="py-robot", seq=2,
+                           action="east")
+        assert again.replayed and again.decision == second.decision
+        assert client.get_robot(session.id, "py-robot").seq == 2
+        assert [r.robot_id for r in client.list_robots(session.id)] == ["py-robot"]
+
+
+def test_errors_carry_code_reason_field_and_metadata(server):
+    with Client(server.target) as client:
+        session = running_example(client)
+        client.create_robot(session.id, "2,1,4", robot_id="r")
+        with pytest.raises(OpportuneError) as stale:
+            client.act(session.id, "1,1,3", robot="r", seq=4)
+        e = stale.value
+        assert e.code == grpc.StatusCode.FAILED_PRECONDITION
+        assert e.reason == "SKIPPED_SEQUENCE"
+        assert e.field == "seq"
+        assert e.metadata["expected_seq"] == "1"
+        with pytest.raises(OpportuneError) as bad:
+            client.create_session(Client.gridworld("size 3 3\n"), "outcome A = F (a &\n",
+                                  spec_name="broken.pref")
+        assert bad.value.code == grpc.StatusCode.INVALID_ARGUMENT
+        assert bad.value.reason == "BAD_SPECIFICATION"
+        assert bad.value.violations[0][0] == "specification.text"
+        assert "broken.pref:1:" in bad.value.violations[0][1]
+        with pytest.raises(OpportuneError) as missing:
+            client.get_session("s-nope")
+        assert missing.value.code == grpc.StatusCode.NOT_FOUND
+        assert missing.value.reason == "SESSION_NOT_FOUND"
+        v = client.validate_specification("outcome A = F a\nB > A\n", "v.pref")
+        assert not v.valid and v.line == 2
+
+
+def test_stream_yields_results_and_errors_in_order(server):
+    with Client(server.target) as client:
+        session = running_example(client)
+        client.create_robot(session.id, "2,1,4", robot_id="s")
+        results = list(client.stream(session.id, [
+            Update("s", 1, "x=1,y=1,battery=3", "west"),
+            Update("s", 5, "x=0,y=1,battery=2"),        # skips ahead: an error, not the end
+            Update("s", 2, "x=0,y=1,battery=2", "west"),
+        ]))
+        assert [r.seq for r in results] == [1, 5, 2]
+        assert results[0].result.decision.state == "(x=1,y=1,battery=3)"
+        assert results[1].error.reason == "SKIPPED_SEQUENCE"
+        assert results[2].result.seq == 2
+
+
+def test_robot_stream_resumes_after_a_server_restart(persistent_server):
+    server = persistent_server
+    with Client(server.target) as client:
+        session = running_example(client, "po2.pref")
+        robots = [f"fleet-{i}" for i in range(4)]
+        for r in robots:
+            client.create_robot(session.id, "x=2,y=3,battery=3", robot_id=r)
+        stream = client.robot_stream(session.id, backoff=0.05)
+        path = [("x=2,y=4,battery=2", "north"), ("x=3,y=4,battery=1", "east"),
+                ("x=3,y=4,battery=0", "north")]
+        for seq, (state, action) in enumerate(path, start=1):
+            if seq == 2:  # the server dies and comes back on the same port and store
+                server.kill()
+                server.start(port=server.port)
+            results = stream.send([Update(r, seq, state, action) for r in robots])
+            assert all(x.error is None for x in results), [x.error for x in results]
+            assert [x.result.seq for x in results] == [seq] * len(robots)
+        assert stream.reconnects >= 1
+        for r in robots:
+            robot = client.get_robot(session.id, r)
+            assert robot.seq == 3
+            assert robot.decision.secured == ["{D}"]
+
+
+def test_uploads_are_chunked_and_deduplicated(server):
+    with Client(server.target) as client:
+        text = read_example("cleaning-robot.grid").encode() + b"\n# padding\n" * 100000
+        first = client.upload(text, chunk=64 << 10)
+        assert not first["deduplicated"] and first["size"] == len(text)
+        assert client.upload(text)["deduplicated"]
+        from opportune.v1 import opportune_pb2 as pb
+        model = pb.ModelSource(gridworld=pb.Content(blob_sha256=first["sha256"]))
+        session = client.create_session(model, read_example("po1.pref"))
+        assert session.model_states == 125
+
+
+def test_tokens_and_tenants(secured_server):
+    with Client(secured_server.target) as anonymous:
+        with pytest.raises(OpportuneError) as e:
+            anonymous.list_sessions()
+        assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
+    with Client(secured_server.target, token="py-token") as client:
+        session = running_example(client)
+        assert session.tenant == "python"
+        assert [s.id for s in client.list_sessions()] == [session.id]
