@@ -41,6 +41,7 @@ add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(clients/cpp)
 add_subdirectory(clients/python)
+add_subdirectory(clients/typescript)
 add_subdirectory(tools/opportune)
 
 if(OPPORTUNE_BUILD_TESTS)

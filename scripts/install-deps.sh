@@ -20,6 +20,11 @@ packages=(
   clang-format clang-tidy
 )
 
+# Node.js for the TypeScript client: Debian's, unless the machine has one already.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  packages+=(nodejs npm)
+fi
+
 # `--demo` adds what only the demo uses: Graphviz renders the preference graphs.
 if [ "${1:-}" = "--demo" ]; then packages+=(graphviz); fi
 
@@ -27,7 +32,16 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
 done
+npm_ci() {
+  # The TypeScript client's packages, from the lock file (npm's registry).
+  local dir
+  dir="$(dirname "$0")/../clients/typescript"
+  if [ ! -d "$dir/node_modules" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules" ]; then
+    (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error && touch node_modules)
+  fi
+}
 if [ ${#missing[@]} -eq 0 ]; then
+  npm_ci
   exit 0
 fi
 echo "install-deps: installing ${missing[*]}"
@@ -36,3 +50,4 @@ if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
 export DEBIAN_FRONTEND=noninteractive
 "${sudo_cmd[@]}" apt-get update -qq
 "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+npm_ci

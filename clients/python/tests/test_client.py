@@ -1,6 +1,8 @@
 """The Python client against the real server: create, on-demand actions, streams with
 resume, error details, uploads, tenants."""
 
+import threading
+
 import grpc
 import pytest
 
@@ -107,10 +109,14 @@ def test_robot_stream_resumes_after_a_server_restart(persistent_server):
         path = [("x=2,y=4,battery=2", "north"), ("x=3,y=4,battery=1", "east"),
                 ("x=3,y=4,battery=0", "north")]
         for seq, (state, action) in enumerate(path, start=1):
-            if seq == 2:  # the server dies and comes back on the same port and store
-                server.kill()
-                server.start(port=server.port)
+            restart = None
+            if seq == 2:  # the server dies; it comes back (same port and store) while
+                server.kill()  # the stream is already retrying
+                restart = threading.Timer(0.3, server.start, kwargs={"port": server.port})
+                restart.start()
             results = stream.send([Update(r, seq, state, action) for r in robots])
+            if restart:
+                restart.join()
             assert all(x.error is None for x in results), [x.error for x in results]
             assert [x.result.seq for x in results] == [seq] * len(robots)
         assert stream.reconnects >= 1

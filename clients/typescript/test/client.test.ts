@@ -1,0 +1,203 @@
+// The TypeScript client against the real server (Node's test runner): create,
+// on-demand actions, streams with resume after a restart, error details, tenants.
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import * as fs from "fs";
+import * as os from "os";
+import * as path from "path";
+import { spawn, ChildProcess } from "child_process";
+import * as grpc from "@grpc/grpc-js";
+import { Client, OpportuneError } from "../src";
+
+const EXAMPLES = process.env.OPPORTUNE_EXAMPLES_DIR ?? path.resolve(__dirname, "../../../../examples");
+const example = (name: string) => fs.readFileSync(path.join(EXAMPLES, name), "utf8");
+
+class Server {
+  readonly dir = fs.mkdtempSync(path.join(os.tmpdir(), "opportune-ts-"));
+  process!: ChildProcess;
+  port = 0;
+  constructor(private readonly args: string[]) {}
+
+  get target() {
+    return `127.0.0.1:${this.port}`;
+  }
+
+  async start(port = 0): Promise<void> {
+    const portFile = path.join(this.dir, "ports");
+    fs.rmSync(portFile, { force: true });
+    const log = fs.openSync(path.join(this.dir, "server.log"), "a");
+    this.process = spawn(
+      process.env.OPPORTUNE_SERVER_BINARY!,
+      [`--listen=127.0.0.1:${port}`, `--port-file=${portFile}`, "--metrics-listen=off", ...this.args],
+      { stdio: ["ignore", "ignore", log] },
+    );
+    for (let i = 0; i < 600; ++i) {  // bounded: 30 s
+      if (fs.existsSync(portFile)) {
+        const line = fs.readFileSync(portFile, "utf8").split("\n").find((l) => l.startsWith("grpc "));
+        this.port = Number(line!.split(" ")[1]);
+        return;
+      }
+      if (this.process.exitCode !== null) throw new Error(`the server exited: ${this.process.exitCode}`);
+      await new Promise((r) => setTimeout(r, 50));
+    }
+    throw new Error("the server did not listen within 30 s");
+  }
+
+  async stop(signal: NodeJS.Signals = "SIGTERM"): Promise<void> {
+    if (this.process.exitCode !== null || this.process.signalCode !== null) return;
+    const exited = new Promise((r) => this.process.once("exit", r));
+    this.process.kill(signal);
+    await Promise.race([exited, new Promise((r) => setTimeout(r, 20000).unref())]);
+  }
+}
+
+async function withServer(args: string[], body: (s: Server) => Promise<void>) {
+  const server = new Server(args);
+  await server.start();
+  try {
+    await body(server);
+  } finally {
+    await server.stop();
+  }
+}
+
+const runningExample = (client: Client, spec = "po1.pref", mode?: "positive") =>
+  client.createSession(Client.gridworld(example("cleaning-robot.grid")), example(spec), { specName: spec, mode });
+
+test("create a session and ask for actions", () =>
+  withServer(["--store=memory"], async (server) => {
+    const client = new Client(server.target);
+    const fractions: number[] = [];
+    const session = await client.createSession(Client.gridworld(example("cleaning-robot.grid")), example("po1.pref"), {
+      mode: "positive",
+      progress: (_phase, f) => fractions.push(f),
+    });
+    assert.match(session.id, /^s-/);
+    assert.equal(session.modelStates, 125);
+    assert.ok(session.nodes.includes("{B, E}"));
+    assert.deepEqual(fractions, [...fractions].sort((a, b) => a - b));
+    const full = (await client.act(session.id, "x=2,y=1,battery=4")).decision;
+    assert.deepEqual([full.rule, full.action, full.secured], ["SASI", "west", ["{A}"]]);
+    const low = (await client.act(session.id, "x=2,y=1,battery=2")).decision;
+    assert.equal(low.rule, "SPI");
+    assert.ok(low.actions.includes("west"));
+    assert.equal(await client.compare(session.id, ["B"], ["A"]), "better");
+    assert.equal(await client.compare(session.id, ["B"], ["E"]), "incomparable");
+    assert.equal((await client.export(session.id, "hoa")).split("HOA: v1").length - 1, 3);
+    client.close();
+  }));
+
+test("robot updates, replays and error details", () =>
+  withServer(["--store=memory"], async (server) => {
+    const client = new Client(server.target);
+    const session = await runningExample(client, "po2.pref");
+    const robot = await client.createRobot(session.id, "x=2,y=3,battery=3", "ts-robot");
+    assert.deepEqual([robot.seq, robot.decision.rule, robot.decision.action], [0, "SASI", "north"]);
+    const first = await client.act(session.id, "x=2,y=4,battery=2", { robot: "ts-robot", seq: 1, action: "north" });
+    assert.equal(first.decision.action, "east");
+    const second = await client.act(session.id, "x=3,y=4,battery=1", { robot: "ts-robot", seq: 2, action: "east" });
+    assert.ok(second.decision.improved);
+    assert.deepEqual(second.decision.secured, ["{D}"]);
+    const again = await client.act(session.id, "x=3,y=4,battery=1", { robot: "ts-robot", seq: 2, action: "east" });
+    assert.ok(again.replayed);
+    assert.deepEqual(again.decision, second.decision);
+    await assert.rejects(client.act(session.id, "x=3,y=4,battery=0", { robot: "ts-robot", seq: 9 }), (e: OpportuneError) => {
+      assert.equal(e.code, grpc.status.FAILED_PRECONDITION);
+      assert.equal(e.reason, "SKIPPED_SEQUENCE");
+      assert.equal(e.field, "seq");
+      assert.equal(e.metadata.expected_seq, "3");
+      return true;
+    });
+    await assert.rejects(
+      client.createSession(Client.gridworld("size 3 3\n"), "outcome A = F (a &\n", { specName: "broken.pref" }),
+      (e: OpportuneError) => {
+        assert.equal(e.code, grpc.status.INVALID_ARGUMENT);
+        assert.equal(e.reason, "BAD_SPECIFICATION");
+        assert.equal(e.field, "specification.text");
+        assert.match(e.violations[0].description, /broken\.pref:1:/);
+        return true;
+      },
+    );
+    await assert.rejects(client.getSession("s-nope"), (e: OpportuneError) => e.reason === "SESSION_NOT_FOUND");
+    client.close();
+  }));
+
+test("the stream yields results and errors in order", () =>
+  withServer(["--store=memory"], async (server) => {
+    const client = new Client(server.target);
+    const session = await runningExample(client);
+    await client.createRobot(session.id, "2,1,4", "s");
+    const results = [];
+    for await (const r of client.stream(session.id, [
+      { robotId: "s", seq: 1, state: "x=1,y=1,battery=3", action: "west" },
+      { robotId: "s", seq: 5, state: "x=0,y=1,battery=2" },
+      { robotId: "s", seq: 2, state: "x=0,y=1,battery=2", action: "west" },
+    ])) {
+      results.push(r);
+    }
+    assert.deepEqual(results.map((r) => r.seq), [1, 5, 2]);
+    assert.equal(results[0].result!.decision.state, "(x=1,y=1,battery=3)");
+    assert.equal(results[1].error!.reason, "SKIPPED_SEQUENCE");
+    assert.equal(results[2].result!.seq, 2);
+    client.close();
+  }));
+
+test("a robot stream resumes after the server is killed and restarted", async () => {
+  const server = new Server([`--store=sqlite:${path.join(fs.mkdtempSync(path.join(os.tmpdir(), "ts-db-")), "s.db")}`]);
+  await server.start();
+  try {
+    const client = new Client(server.target);
+    const session = await runningExample(client, "po2.pref");
+    const robots = ["f0", "f1", "f2"];
+    for (const r of robots) await client.createRobot(session.id, "x=2,y=3,battery=3", r);
+    const stream = client.robotStream(session.id, 20, 50);
+    const path_: Array<[string, string]> = [
+      ["x=2,y=4,battery=2", "north"],
+      ["x=3,y=4,battery=1", "east"],
+    ];
+    for (let seq = 1; seq <= path_.length; ++seq) {
+      // Before the second step the server dies; it comes back (same port, same store)
+      // while the stream is already retrying.
+      let restarted: Promise<void> = Promise.resolve();
+      if (seq === 2) {
+        const port = server.port;
+        await server.stop("SIGKILL");
+        restarted = new Promise((r) => setTimeout(r, 300)).then(() => server.start(port));
+      }
+      const [state, action] = path_[seq - 1];
+      const results = await stream.send(robots.map((robotId) => ({ robotId, seq, state, action })));
+      await restarted;
+      assert.ok(results.every((r) => !r.error), JSON.stringify(results.map((r) => r.error?.message)));
+      assert.deepEqual(results.map((r) => r.result!.seq), robots.map(() => seq));
+    }
+    assert.ok(stream.reconnects >= 1);
+    for (const r of robots) {
+      const robot = await client.getRobot(session.id, r);
+      assert.equal(robot.seq, 2);
+      assert.deepEqual(robot.decision.secured, ["{D}"]);
+    }
+    client.close();
+  } finally {
+    await server.stop();
+  }
+});
+
+test("uploads are deduplicated and tokens map to tenants", async () => {
+  const dir = fs.mkdtempSync(path.join(os.tmpdir(), "ts-tokens-"));
+  fs.writeFileSync(path.join(dir, "tokens"), "ts-token typescript\n");
+  await withServer(["--store=memory", `--tokens=${path.join(dir, "tokens")}`], async (server) => {
+    const anonymous = new Client(server.target);
+    await assert.rejects(anonymous.listSessions(), (e: OpportuneError) => e.code === grpc.status.UNAUTHENTICATED);
+    anonymous.close();
+    const client = new Client(server.target, { token: "ts-token" });
+    const data = Buffer.from(example("cleaning-robot.grid") + "\n# padding\n".repeat(100000));
+    const first = await client.upload(data, 64 << 10);
+    assert.equal(first.deduplicated, false);
+    assert.equal(first.size, data.length);
+    assert.equal((await client.upload(data)).deduplicated, true);
+    const session = await client.createSession({ gridworld: { blobSha256: first.sha256 } }, example("po1.pref"));
+    assert.equal(session.tenant, "typescript");
+    assert.equal(session.modelStates, 125);
+    client.close();
+  });
+});
