@@ -14,6 +14,7 @@ packages=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libspdlog-dev        # the server's logs (text or JSON lines)
   libsqlite3-dev       # the server's embedded session store
+  libhiredis-dev redis-server   # the shared session store of several replicas (tests run redis)
   libssl-dev           # SHA-256 of uploads; TLS comes with gRPC
   openssl              # the tests make their own TLS certificates
   python3-grpcio python3-protobuf python3-pytest   # the Python client and its tests

@@ -8,6 +8,7 @@ add_library(opportune_server
   session_store.cc
   memory_session_store.cc
   sqlite_session_store.cc
+  redis_session_store.cc
   metrics.cc
   metrics_http.cc
   tenants.cc
@@ -18,7 +19,7 @@ add_library(opportune_server
 )
 target_link_libraries(opportune_server
   PUBLIC opportune_core opportune_proto opportune_content_hash gRPC::grpc++ spdlog::spdlog
-  PRIVATE SQLite::SQLite3)
+  PRIVATE SQLite::SQLite3 PkgConfig::hiredis)
 target_compile_definitions(opportune_server PUBLIC OPPORTUNE_VERSION="${PROJECT_VERSION}")
 
 add_executable(opportune-server server_main.cc)

@@ -52,6 +52,30 @@ class MemorySessionStore : public SessionStore {
     for (const auto& [id, s] : sessions_) out.push_back(s);
     return out;
   }
+  absl::StatusOr<StoredSession> LoadSession(absl::string_view id) override {
+    absl::MutexLock lock(&mu_);
+    auto it = sessions_.find(std::string(id));
+    if (it == sessions_.end())
+      return absl::NotFoundError(absl::StrCat("no session ", id));
+    return it->second;
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(
+      absl::string_view session_id) override {
+    absl::MutexLock lock(&mu_);
+    std::vector<StoredRobot> out;
+    for (const auto& [key, r] : robots_) {
+      if (key.first == session_id) out.push_back(r);
+    }
+    return out;
+  }
+  absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
+                                        absl::string_view robot_id) override {
+    absl::MutexLock lock(&mu_);
+    auto it = robots_.find(Key(session_id, robot_id));
+    if (it == robots_.end())
+      return absl::NotFoundError(absl::StrCat("no robot ", robot_id));
+    return it->second;
+  }
   absl::Status CreateRobot(const StoredRobot& robot) override {
     absl::MutexLock lock(&mu_);
     if (!robots_.emplace(Key(robot.session_id, robot.robot_id), robot).second) {

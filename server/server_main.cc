@@ -122,7 +122,10 @@ void AddFlags(CLI::App& app, Flags& f) {
   env(app.add_option("--port-file", f.port_file,
                      "Write `grpc PORT` and `metrics PORT` lines here once listening"),
       "OPPORTUNE_PORT_FILE");
-  env(app.add_option("--store", f.store, "Session store: sqlite:PATH or memory")
+  env(app.add_option(
+             "--store", f.store,
+             "Session store: sqlite:PATH, redis://HOST:PORT[/DB] (shared by replicas) "
+             "or memory")
           ->capture_default_str(),
       "OPPORTUNE_STORE");
   env(app.add_option(

@@ -448,11 +448,55 @@ absl::StatusOr<v1::Session> SessionManager::CreateSession(
 
 absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::FindSession(
     const std::string& tenant, const std::string& id) {
-  absl::ReaderMutexLock lock(&mu_);
-  auto it = sessions_.find(id);
+  std::shared_ptr<Session> found;
+  {
+    absl::ReaderMutexLock lock(&mu_);
+    auto it = sessions_.find(id);
+    if (it != sessions_.end()) found = it->second;
+  }
+  if (found == nullptr && store_->shared()) {
+    absl::StatusOr<std::shared_ptr<Session>> adopted = Adopt(id);
+    if (!adopted.ok() && adopted.status().code() != absl::StatusCode::kNotFound) {
+      return adopted.status();
+    }
+    if (adopted.ok()) found = *adopted;
+  }
   // Another tenant's session is reported exactly like a missing one.
-  if (it == sessions_.end() || it->second->tenant != tenant) return NotFoundSession(id);
-  return it->second;
+  if (found == nullptr || found->tenant != tenant) return NotFoundSession(id);
+  return found;
+}
+
+absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::Adopt(
+    const std::string& id) {
+  absl::StatusOr<StoredSession> stored = store_->LoadSession(id);
+  if (!stored.ok()) return stored.status();
+  absl::StatusOr<std::vector<StoredRobot>> robots = store_->LoadRobotsOf(id);
+  if (!robots.ok()) return robots.status();
+  auto session = std::make_shared<Session>();
+  session->id = stored->id;
+  session->tenant = stored->tenant;
+  session->created_unix_ms = stored->created_unix_ms;
+  if (!session->request.ParseFromString(stored->request)) {
+    return absl::DataLossError(absl::StrCat("stored session ", id, " is unreadable"));
+  }
+  for (StoredRobot& r : *robots) {
+    auto robot = std::make_shared<Robot>();
+    absl::MutexLock robot_lock(&robot->mu);
+    if (!robot->last.ParseFromString(r.last_response)) {
+      return absl::DataLossError(
+          absl::StrCat("stored robot ", r.robot_id, " is unreadable"));
+    }
+    robot->stored = std::move(r);
+    absl::MutexLock session_lock(&session->mu);
+    session->robots[robot->stored.robot_id] = robot;
+  }
+  absl::MutexLock lock(&mu_);
+  auto [it, inserted] = sessions_.try_emplace(id, session);
+  if (inserted) {
+    absl::MutexLock session_lock(&session->mu);
+    robots_total_ += session->robots.size();
+  }
+  return it->second;  // another thread may have adopted it first
 }
 
 uint64_t SessionManager::num_sessions() const {
@@ -533,16 +577,33 @@ planning::Mode SessionManager::ModeOf(const Session& session, int requested) {
 
 absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::FindRobot(
     Session& session, const std::string& robot_id) {
-  absl::MutexLock lock(&session.mu);
-  auto it = session.robots.find(robot_id);
-  if (it == session.robots.end()) {
-    return WithReason(
-        WithField(absl::NotFoundError(absl::StrCat("session ", session.id,
-                                                   " has no robot `", robot_id, "`")),
-                  "robot_id"),
-        "ROBOT_NOT_FOUND");
+  {
+    absl::MutexLock lock(&session.mu);
+    auto it = session.robots.find(robot_id);
+    if (it != session.robots.end()) return it->second;
   }
-  return it->second;
+  if (store_->shared()) {  // created through another replica?
+    absl::StatusOr<StoredRobot> stored = store_->LoadRobot(session.id, robot_id);
+    if (stored.ok()) {
+      auto robot = std::make_shared<Robot>();
+      absl::MutexLock robot_lock(&robot->mu);
+      if (!robot->last.ParseFromString(stored->last_response)) {
+        return absl::DataLossError(
+            absl::StrCat("stored robot ", robot_id, " is unreadable"));
+      }
+      robot->stored = *std::move(stored);
+      absl::MutexLock lock(&session.mu);
+      auto [it, inserted] = session.robots.try_emplace(robot_id, robot);
+      if (inserted) ++robots_total_;
+      return it->second;
+    }
+    if (stored.status().code() != absl::StatusCode::kNotFound) return stored.status();
+  }
+  return WithReason(
+      WithField(absl::NotFoundError(absl::StrCat("session ", session.id,
+                                                 " has no robot `", robot_id, "`")),
+                "robot_id"),
+      "ROBOT_NOT_FOUND");
 }
 
 absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
@@ -612,7 +673,11 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
                                          limits_.max_robots_per_session, " robots")),
                         "TOO_MANY_ROBOTS");
     }
-    if (absl::Status st = store_->CreateRobot(r); !st.ok()) return st;
+    if (absl::Status st = store_->CreateRobot(r); !st.ok()) {
+      return st.code() == absl::StatusCode::kAlreadyExists  // created by another replica
+                 ? BadField(st, "robot_id", "ROBOT_EXISTS")
+                 : st;
+    }
     session.robots[robot_id] = robot;
   }
   ++robots_total_;
@@ -633,6 +698,9 @@ absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
   absl::StatusOr<std::shared_ptr<Robot>> robot = FindRobot(**session, robot_id);
   if (!robot.ok()) return robot.status();
   absl::MutexLock lock(&(*robot)->mu);
+  if (store_->shared()) {  // another replica may have moved it: the store knows
+    if (absl::Status s = RefreshRobot(**session, **robot); !s.ok()) return s;
+  }
   v1::Robot out;
   out.set_session_id(session_id);
   out.set_robot_id(robot_id);
@@ -735,6 +803,49 @@ absl::StatusOr<v1::ActionResponse> SessionManager::Act(
   if (!found_robot.ok()) return found_robot.status();
   Robot& robot = **found_robot;
   absl::MutexLock lock(&robot.mu);
+  for (int attempt = 0;; ++attempt) {
+    absl::StatusOr<v1::ActionResponse> out = ApplyUpdate(session, robot, request, stop);
+    // Another replica moved the robot first (shared store): read it again and decide
+    // on the fresh state (a replay, a stale or a skipped update, or this step again).
+    if (out.ok() || !store_->shared() || attempt == 3 ||
+        (out.status().code() != absl::StatusCode::kAborted &&
+         out.status().code() != absl::StatusCode::kNotFound)) {
+      return out;
+    }
+    if (absl::Status s = RefreshRobot(session, robot); !s.ok()) return s;
+  }
+}
+
+absl::Status SessionManager::RefreshRobot(Session& session, Robot& robot) {
+  absl::StatusOr<StoredRobot> fresh =
+      store_->LoadRobot(robot.stored.session_id, robot.stored.robot_id);
+  if (!fresh.ok()) {
+    if (fresh.status().code() == absl::StatusCode::kNotFound) {  // deleted elsewhere
+      absl::MutexLock lock(&session.mu);
+      if (session.robots.erase(robot.stored.robot_id) != 0) --robots_total_;
+      return WithReason(WithField(absl::NotFoundError(absl::StrCat(
+                                      "session ", session.id, " has no robot `",
+                                      robot.stored.robot_id, "`")),
+                                  "robot_id"),
+                        "ROBOT_NOT_FOUND");
+    }
+    return fresh.status();
+  }
+  if (fresh->seq == robot.stored.seq) return absl::OkStatus();
+  v1::ActionResponse last;
+  if (!last.ParseFromString(fresh->last_response)) {
+    return absl::DataLossError(
+        absl::StrCat("stored robot ", fresh->robot_id, " is unreadable"));
+  }
+  robot.stored = *std::move(fresh);
+  robot.last = std::move(last);
+  robot.executor.reset();  // restored from the fresh state when next needed
+  return absl::OkStatus();
+}
+
+absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
+    Session& session, Robot& robot, const v1::GetActionRequest& request,
+    const StopFn& stop) {
   const uint64_t current = robot.stored.seq;
   const std::vector<std::pair<std::string, std::string>> expected = {
       {"expected_seq", absl::StrCat(current + 1)},

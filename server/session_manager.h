@@ -141,8 +141,19 @@ class SessionManager {
                                                                    const StopFn& stop);
   absl::StatusOr<std::shared_ptr<Session>> FindSession(const std::string& tenant,
                                                        const std::string& id);
-  static absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
-                                                          const std::string& robot_id);
+  absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
+                                                   const std::string& robot_id);
+  // A session another replica created, loaded from the (shared) store.
+  absl::StatusOr<std::shared_ptr<Session>> Adopt(const std::string& id);
+  // One robot update under the robot's lock; Act retries it after a lost
+  // compare-and-set on a shared store.
+  absl::StatusOr<v1::ActionResponse> ApplyUpdate(Session& session, Robot& robot,
+                                                 const v1::GetActionRequest& request,
+                                                 const StopFn& stop)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
+  // Reads the robot again from the store (shared stores: another replica moved it).
+  absl::Status RefreshRobot(Session& session, Robot& robot)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
   // The robot's executor, restored from its stored state if needed.
   absl::Status EnsureExecutor(Session& session, Robot& robot, const StopFn& stop)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);

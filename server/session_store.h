@@ -54,6 +54,8 @@ class SessionStore {
   // Deletes the session and its robots.
   virtual absl::Status DeleteSession(absl::string_view id) = 0;
   virtual absl::StatusOr<std::vector<StoredSession>> LoadSessions() = 0;
+  // One session, or NOT_FOUND: how a replica adopts a session another one created.
+  virtual absl::StatusOr<StoredSession> LoadSession(absl::string_view id) = 0;
 
   // ALREADY_EXISTS if the robot exists.
   virtual absl::Status CreateRobot(const StoredRobot& robot) = 0;
@@ -63,13 +65,27 @@ class SessionStore {
   virtual absl::Status DeleteRobot(absl::string_view session_id,
                                    absl::string_view robot_id) = 0;
   virtual absl::StatusOr<std::vector<StoredRobot>> LoadRobots() = 0;
+  // The robots of one session, ordered by id.
+  virtual absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(
+      absl::string_view session_id) = 0;
+  // One robot as stored now, or NOT_FOUND (after a lost compare-and-set).
+  virtual absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
+                                                absl::string_view robot_id) = 0;
+  // Whether other processes may write this store too (sessions can appear, change and
+  // vanish behind this process's back).
+  virtual bool shared() const { return false; }
 };
 
 std::unique_ptr<SessionStore> NewMemorySessionStore();
 absl::StatusOr<std::unique_ptr<SessionStore>> OpenSqliteSessionStore(
     const std::string& path);
 
-// "sqlite:PATH" (one file, WAL journal) or "memory" (nothing survives a restart).
+// "redis://HOST:PORT[/DB]": shared by replicas (server/redis_session_store.cc).
+absl::StatusOr<std::unique_ptr<SessionStore>> OpenRedisSessionStore(
+    absl::string_view url);
+
+// "sqlite:PATH" (one file, WAL journal), "redis://HOST:PORT[/DB]" (shared by replicas)
+// or "memory" (nothing survives a restart).
 absl::StatusOr<std::unique_ptr<SessionStore>> OpenSessionStore(absl::string_view url);
 
 }  // namespace opportune::server

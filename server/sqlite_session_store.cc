@@ -54,6 +54,10 @@ class Statement {
     }
   }
   Statement(const Statement&) = delete;
+  Statement(Statement&& other) noexcept
+      : db_(other.db_),
+        stmt_(std::exchange(other.stmt_, nullptr)),
+        status_(other.status_) {}
   Statement& operator=(const Statement&) = delete;
 
   void Bind(int i, absl::string_view text) {
@@ -211,10 +215,50 @@ class SqliteSessionStore : public SessionStore {
   }
   absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
     absl::MutexLock lock(&mu_);
+    return Robots(
+        Prepare("SELECT session_id, robot_id, seq, mode, model_state, automaton_state, "
+                "rule, aim, "
+                "improved, last_response FROM robots ORDER BY session_id, robot_id"),
+        "loading robots");
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(
+      absl::string_view session_id) override {
+    absl::MutexLock lock(&mu_);
     Statement st = Prepare(
-        "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, "
-        "rule, aim, improved, last_response FROM robots "
-        "ORDER BY session_id, robot_id");
+        "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, rule, "
+        "aim, "
+        "improved, last_response FROM robots WHERE session_id = ? ORDER BY robot_id");
+    st.Bind(1, session_id);
+    return Robots(std::move(st), "loading a session's robots");
+  }
+  absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
+                                        absl::string_view robot_id) override {
+    absl::MutexLock lock(&mu_);
+    Statement st = Prepare(
+        "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, rule, "
+        "aim, "
+        "improved, last_response FROM robots WHERE session_id = ? AND robot_id = ?");
+    st.Bind(1, session_id);
+    st.Bind(2, robot_id);
+    absl::StatusOr<std::vector<StoredRobot>> r = Robots(std::move(st), "loading a robot");
+    if (!r.ok()) return r.status();
+    if (r->empty()) return absl::NotFoundError(absl::StrCat("no robot ", robot_id));
+    return r->front();
+  }
+  absl::StatusOr<StoredSession> LoadSession(absl::string_view id) override {
+    absl::MutexLock lock(&mu_);
+    Statement st =
+        Prepare("SELECT id, tenant, created_unix_ms, request FROM sessions WHERE id = ?");
+    st.Bind(1, id);
+    const int rc = st.Step();
+    if (rc == SQLITE_DONE) return absl::NotFoundError(absl::StrCat("no session ", id));
+    if (rc != SQLITE_ROW) return st.Error("loading a session");
+    return StoredSession{st.Bytes(0), st.Bytes(1), st.Int(2), st.Bytes(3)};
+  }
+
+ private:
+  static absl::StatusOr<std::vector<StoredRobot>> Robots(Statement st,
+                                                         absl::string_view what) {
     std::vector<StoredRobot> out;
     int rc;
     while ((rc = st.Step()) == SQLITE_ROW) {
@@ -231,11 +275,10 @@ class SqliteSessionStore : public SessionStore {
       r.last_response = st.Bytes(9);
       out.push_back(std::move(r));
     }
-    if (rc != SQLITE_DONE) return st.Error("loading robots");
+    if (rc != SQLITE_DONE) return st.Error(what);
     return out;
   }
 
- private:
   // The cached statement for `sql` (a literal: its address is the key).
   Statement Prepare(const char* sql) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     sqlite3_stmt*& stmt = statements_[sql];

@@ -53,6 +53,8 @@ opportune_test(server_test server/service_test.cc server/bad_input_test.cc
 target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
                       nlohmann_json::nlohmann_json)
 opportune_test(server_parts_test server/store_test.cc)
+opportune_test(redis_store_test server/redis_test.cc)
+target_link_libraries(redis_store_test PRIVATE opportune_server opportune_server_test_support)
 opportune_test(cli_remote_test server/cli_remote_test.cc)
 target_link_libraries(cli_remote_test PRIVATE opportune_server_test_support)
 target_compile_definitions(cli_remote_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")

@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -54,7 +55,8 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
       open(p->log_.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0600);
   p->pid_ = fork();
   if (p->pid_ < 0) return absl::InternalError("fork failed");
-  if (p->pid_ == 0) {  // only async-signal-safe calls until exec
+  if (p->pid_ == 0) {                  // only async-signal-safe calls until exec
+    prctl(PR_SET_PDEATHSIG, SIGKILL);  // a crashed test leaves no server behind
     dup2(log_fd, STDERR_FILENO);
     execv(c_argv[0], c_argv.data());
     _exit(127);

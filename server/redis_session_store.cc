@@ -1,0 +1,366 @@
+// The shared store of a multi-replica deployment: every replica reads and writes the
+// same Redis, so any replica can adopt any session. Keys (prefix "opportune:"):
+//   blob:<sha256>             the bytes                 blobs                set of shas
+//   session:<id>              hash tenant, created, request
+//   sessions                  set of ids
+//   robot:<session>:<robot>   hash seq, mode, model_state, automaton_state, rule, aim,
+//                             improved, last_response
+//   robots:<session>          set of robot ids
+// Multi-key changes and the compare-and-set on a robot's seq run as Lua scripts, which
+// Redis executes atomically, so concurrent writers on several replicas are safe.
+// Durability is Redis's (run it with appendonly yes for per-write durability).
+#include <hiredis/hiredis.h>
+
+#include <algorithm>
+#include <memory>
+#include <utility>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "absl/synchronization/mutex.h"
+#include "server/session_store.h"
+
+namespace opportune::server {
+namespace {
+
+constexpr absl::string_view kPrefix = "opportune:";
+
+// KEYS[1] robot hash, KEYS[2] the session's robot set, KEYS[3] the session hash;
+// ARGV[1] robot id, then field/value pairs.
+constexpr char kCreateRobot[] = R"lua(
+if redis.call('EXISTS', KEYS[3]) == 0 then return 'NOSESSION' end
+if redis.call('EXISTS', KEYS[1]) == 1 then return 'EXISTS' end
+redis.call('HSET', KEYS[1], unpack(ARGV, 2))
+redis.call('SADD', KEYS[2], ARGV[1])
+return 'OK'
+)lua";
+
+// KEYS[1] robot hash; ARGV[1] the expected seq, then field/value pairs.
+constexpr char kUpdateRobot[] = R"lua(
+local seq = redis.call('HGET', KEYS[1], 'seq')
+if not seq then return 'GONE' end
+if seq ~= ARGV[1] then return 'SEQ ' .. seq end
+redis.call('HSET', KEYS[1], unpack(ARGV, 2))
+return 'OK'
+)lua";
+
+// KEYS[1] session hash, KEYS[2] the robot set, KEYS[3] the session set;
+// ARGV[1] session id, ARGV[2] the robot key prefix.
+constexpr char kDeleteSession[] = R"lua(
+for _, robot in ipairs(redis.call('SMEMBERS', KEYS[2])) do
+  redis.call('DEL', ARGV[2] .. robot)
+end
+redis.call('DEL', KEYS[1], KEYS[2])
+redis.call('SREM', KEYS[3], ARGV[1])
+return 'OK'
+)lua";
+
+struct ReplyDeleter {
+  void operator()(redisReply* r) const { freeReplyObject(r); }
+};
+using Reply = std::unique_ptr<redisReply, ReplyDeleter>;
+
+std::string Str(const redisReply* r) {
+  return r != nullptr && (r->type == REDIS_REPLY_STRING || r->type == REDIS_REPLY_STATUS)
+             ? std::string(r->str, r->len)
+             : std::string();
+}
+
+class RedisSessionStore : public SessionStore {
+ public:
+  RedisSessionStore(std::string host, int port, int db)
+      : host_(std::move(host)), port_(port), db_(db) {}
+  ~RedisSessionStore() override {
+    if (context_ != nullptr) redisFree(context_);
+  }
+
+  bool shared() const override { return true; }
+
+  absl::Status Connect() {
+    absl::MutexLock lock(&mu_);
+    return ConnectLocked();
+  }
+
+  absl::Status PutBlob(absl::string_view sha256, absl::string_view data) override {
+    absl::StatusOr<Reply> r = Command({"SET", Key("blob:", sha256), data, "NX"});
+    if (!r.ok()) return r.status();
+    return Command({"SADD", Key("blobs"), sha256}).status();
+  }
+  absl::StatusOr<bool> HasBlob(absl::string_view sha256) override {
+    absl::StatusOr<Reply> r = Command({"EXISTS", Key("blob:", sha256)});
+    if (!r.ok()) return r.status();
+    return (*r)->integer == 1;
+  }
+  absl::StatusOr<std::string> GetBlob(absl::string_view sha256) override {
+    absl::StatusOr<Reply> r = Command({"GET", Key("blob:", sha256)});
+    if (!r.ok()) return r.status();
+    if ((*r)->type == REDIS_REPLY_NIL) {
+      return absl::NotFoundError(absl::StrCat("no blob with sha256 ", sha256));
+    }
+    return Str(r->get());
+  }
+  absl::StatusOr<uint64_t> CountBlobs() override {
+    absl::StatusOr<Reply> r = Command({"SCARD", Key("blobs")});
+    if (!r.ok()) return r.status();
+    return static_cast<uint64_t>((*r)->integer);
+  }
+
+  absl::Status PutSession(const StoredSession& s) override {
+    const std::string created = absl::StrCat(s.created_unix_ms);
+    absl::StatusOr<Reply> r = Command({"HSET", Key("session:", s.id), "tenant", s.tenant,
+                                       "created", created, "request", s.request});
+    if (!r.ok()) return r.status();
+    return Command({"SADD", Key("sessions"), s.id}).status();
+  }
+  absl::Status DeleteSession(absl::string_view id) override {
+    return Script(kDeleteSession,
+                  {Key("session:", id), Key("robots:", id), Key("sessions")},
+                  {std::string(id), absl::StrCat(kPrefix, "robot:", id, ":")})
+        .status();
+  }
+  absl::StatusOr<std::vector<StoredSession>> LoadSessions() override {
+    absl::StatusOr<Reply> ids = Command({"SMEMBERS", Key("sessions")});
+    if (!ids.ok()) return ids.status();
+    std::vector<std::string> sorted;
+    for (size_t i = 0; i < (*ids)->elements; ++i)
+      sorted.push_back(Str((*ids)->element[i]));
+    std::sort(sorted.begin(), sorted.end());
+    std::vector<StoredSession> out;
+    for (const std::string& id : sorted) {
+      absl::StatusOr<StoredSession> s = LoadSession(id);
+      if (s.ok()) out.push_back(*std::move(s));  // deleted meanwhile: skipped
+    }
+    return out;
+  }
+  absl::StatusOr<StoredSession> LoadSession(absl::string_view id) override {
+    absl::StatusOr<Reply> r =
+        Command({"HMGET", Key("session:", id), "tenant", "created", "request"});
+    if (!r.ok()) return r.status();
+    if ((*r)->elements != 3 || (*r)->element[0]->type == REDIS_REPLY_NIL) {
+      return absl::NotFoundError(absl::StrCat("no session ", id));
+    }
+    StoredSession s;
+    s.id = std::string(id);
+    s.tenant = Str((*r)->element[0]);
+    if (!absl::SimpleAtoi(Str((*r)->element[1]), &s.created_unix_ms))
+      s.created_unix_ms = 0;
+    s.request = Str((*r)->element[2]);
+    return s;
+  }
+
+  absl::Status CreateRobot(const StoredRobot& robot) override {
+    std::vector<std::string> argv = {robot.robot_id};
+    AppendFields(robot, argv);
+    absl::StatusOr<Reply> r =
+        Script(kCreateRobot,
+               {RobotKey(robot.session_id, robot.robot_id),
+                Key("robots:", robot.session_id), Key("session:", robot.session_id)},
+               argv);
+    if (!r.ok()) return r.status();
+    const std::string answer = Str(r->get());
+    if (answer == "EXISTS") {
+      return absl::AlreadyExistsError(absl::StrCat("robot ", robot.robot_id, " exists"));
+    }
+    if (answer == "NOSESSION") {
+      return absl::NotFoundError(absl::StrCat("session ", robot.session_id, " is gone"));
+    }
+    return absl::OkStatus();
+  }
+  absl::Status UpdateRobot(const StoredRobot& robot, uint64_t expected_seq) override {
+    std::vector<std::string> argv = {absl::StrCat(expected_seq)};
+    AppendFields(robot, argv);
+    absl::StatusOr<Reply> r =
+        Script(kUpdateRobot, {RobotKey(robot.session_id, robot.robot_id)}, argv);
+    if (!r.ok()) return r.status();
+    const std::string answer = Str(r->get());
+    if (answer == "OK") return absl::OkStatus();
+    if (answer == "GONE") {
+      return absl::NotFoundError(absl::StrCat("robot ", robot.robot_id, " is gone"));
+    }
+    return absl::AbortedError(absl::StrCat("robot ", robot.robot_id, " is at ",
+                                           absl::StripPrefix(answer, "SEQ "), ", not ",
+                                           expected_seq));
+  }
+  absl::Status DeleteRobot(absl::string_view session_id,
+                           absl::string_view robot_id) override {
+    absl::StatusOr<Reply> r = Command({"DEL", RobotKey(session_id, robot_id)});
+    if (!r.ok()) return r.status();
+    return Command({"SREM", Key("robots:", session_id), robot_id}).status();
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
+    absl::StatusOr<std::vector<StoredSession>> sessions = LoadSessions();
+    if (!sessions.ok()) return sessions.status();
+    std::vector<StoredRobot> out;
+    for (const StoredSession& s : *sessions) {
+      absl::StatusOr<std::vector<StoredRobot>> robots = LoadRobotsOf(s.id);
+      if (!robots.ok()) return robots.status();
+      out.insert(out.end(), robots->begin(), robots->end());
+    }
+    return out;
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(
+      absl::string_view session_id) override {
+    absl::StatusOr<Reply> ids = Command({"SMEMBERS", Key("robots:", session_id)});
+    if (!ids.ok()) return ids.status();
+    std::vector<std::string> sorted;
+    for (size_t i = 0; i < (*ids)->elements; ++i)
+      sorted.push_back(Str((*ids)->element[i]));
+    std::sort(sorted.begin(), sorted.end());
+    std::vector<StoredRobot> out;
+    for (const std::string& id : sorted) {
+      absl::StatusOr<StoredRobot> r = LoadRobot(session_id, id);
+      if (r.ok()) out.push_back(*std::move(r));
+    }
+    return out;
+  }
+  absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
+                                        absl::string_view robot_id) override {
+    absl::StatusOr<Reply> r =
+        Command({"HMGET", RobotKey(session_id, robot_id), "seq", "mode", "model_state",
+                 "automaton_state", "rule", "aim", "improved", "last_response"});
+    if (!r.ok()) return r.status();
+    if ((*r)->elements != 8 || (*r)->element[0]->type == REDIS_REPLY_NIL) {
+      return absl::NotFoundError(absl::StrCat("no robot ", robot_id));
+    }
+    StoredRobot out;
+    out.session_id = std::string(session_id);
+    out.robot_id = std::string(robot_id);
+    int64_t v[7] = {};
+    for (int i = 0; i < 7; ++i) {
+      if (!absl::SimpleAtoi(Str((*r)->element[i]), &v[i])) {
+        return absl::DataLossError(
+            absl::StrCat("robot ", robot_id, ": unreadable field"));
+      }
+    }
+    out.seq = static_cast<uint64_t>(v[0]);
+    out.mode = static_cast<int>(v[1]);
+    out.model_state = static_cast<uint32_t>(v[2]);
+    out.automaton_state = static_cast<uint32_t>(v[3]);
+    out.rule = static_cast<int>(v[4]);
+    out.aim = static_cast<int>(v[5]);
+    out.improved = v[6] != 0;
+    out.last_response = Str((*r)->element[7]);
+    return out;
+  }
+
+ private:
+  static std::string Key(absl::string_view kind, absl::string_view id = "") {
+    return absl::StrCat(kPrefix, kind, id);
+  }
+  static std::string RobotKey(absl::string_view session, absl::string_view robot) {
+    return absl::StrCat(kPrefix, "robot:", session, ":", robot);
+  }
+  static void AppendFields(const StoredRobot& r, std::vector<std::string>& argv) {
+    for (auto& [field, value] : std::vector<std::pair<const char*, std::string>>{
+             {"seq", absl::StrCat(r.seq)},
+             {"mode", absl::StrCat(r.mode)},
+             {"model_state", absl::StrCat(r.model_state)},
+             {"automaton_state", absl::StrCat(r.automaton_state)},
+             {"rule", absl::StrCat(r.rule)},
+             {"aim", absl::StrCat(r.aim)},
+             {"improved", r.improved ? "1" : "0"},
+             {"last_response", r.last_response}}) {
+      argv.emplace_back(field);
+      argv.push_back(std::move(value));
+    }
+  }
+
+  absl::Status ConnectLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (context_ != nullptr) redisFree(context_);
+    const timeval timeout{5, 0};
+    context_ = redisConnectWithTimeout(host_.c_str(), port_, timeout);
+    if (context_ == nullptr || context_->err != 0) {
+      const std::string error = context_ != nullptr ? context_->errstr : "out of memory";
+      if (context_ != nullptr) redisFree(context_);
+      context_ = nullptr;
+      return absl::UnavailableError(
+          absl::StrCat("session store redis://", host_, ":", port_, ": ", error));
+    }
+    redisSetTimeout(context_, timeout);
+    if (db_ != 0) {
+      Reply r(static_cast<redisReply*>(redisCommand(context_, "SELECT %d", db_)));
+      if (r == nullptr || r->type == REDIS_REPLY_ERROR) {
+        return absl::UnavailableError(absl::StrCat("redis: cannot select db ", db_));
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  // One command, binary-safe; reconnects once if the connection broke.
+  absl::StatusOr<Reply> CommandOf(const std::vector<std::string>& args) {
+    return Command(std::vector<absl::string_view>(args.begin(), args.end()));
+  }
+  absl::StatusOr<Reply> Command(const std::vector<absl::string_view>& args) {
+    std::vector<const char*> argv;
+    std::vector<size_t> lengths;
+    for (absl::string_view a : args) {
+      argv.push_back(a.data());
+      lengths.push_back(a.size());
+    }
+    absl::MutexLock lock(&mu_);
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      if (context_ == nullptr || context_->err != 0) {
+        if (absl::Status s = ConnectLocked(); !s.ok()) return s;
+      }
+      Reply r(static_cast<redisReply*>(redisCommandArgv(
+          context_, static_cast<int>(argv.size()), argv.data(), lengths.data())));
+      if (r == nullptr) continue;  // I/O error: reconnect and retry once
+      if (r->type == REDIS_REPLY_ERROR) {
+        return absl::InternalError(
+            absl::StrCat("redis: ", Str(r.get()), " (", args[0], ")"));
+      }
+      return r;
+    }
+    return absl::UnavailableError(
+        absl::StrCat("session store redis://", host_, ":", port_, ": ",
+                     context_ != nullptr ? context_->errstr : "not connected"));
+  }
+
+  absl::StatusOr<Reply> Script(const char* script, const std::vector<std::string>& keys,
+                               const std::vector<std::string>& argv) {
+    std::vector<std::string> args = {"EVAL", script, absl::StrCat(keys.size())};
+    args.insert(args.end(), keys.begin(), keys.end());
+    args.insert(args.end(), argv.begin(), argv.end());
+    return CommandOf(args);
+  }
+
+  const std::string host_;
+  const int port_;
+  const int db_;
+  absl::Mutex mu_;
+  redisContext* context_ ABSL_GUARDED_BY(mu_) = nullptr;
+};
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<SessionStore>> OpenRedisSessionStore(
+    absl::string_view url) {
+  absl::string_view rest = absl::StripPrefix(url, "redis://");
+  int db = 0;
+  if (const size_t slash = rest.find('/'); slash != absl::string_view::npos) {
+    if (!absl::SimpleAtoi(rest.substr(slash + 1), &db) || db < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("store `", url, "`: bad database number"));
+    }
+    rest = rest.substr(0, slash);
+  }
+  const size_t colon = rest.rfind(':');
+  int port = 6379;
+  if (colon != absl::string_view::npos &&
+      !absl::SimpleAtoi(rest.substr(colon + 1), &port)) {
+    return absl::InvalidArgumentError(absl::StrCat("store `", url, "`: bad port"));
+  }
+  const std::string host(colon == absl::string_view::npos ? rest : rest.substr(0, colon));
+  if (host.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("store `", url, "`: expected redis://HOST:PORT"));
+  }
+  auto store = std::make_unique<RedisSessionStore>(host, port, db);
+  if (absl::Status s = store->Connect(); !s.ok()) return s;
+  return store;
+}
+
+}  // namespace opportune::server

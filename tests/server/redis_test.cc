@@ -1,0 +1,234 @@
+// The shared Redis store: the store contract against a real redis-server, and two
+// server replicas sharing it — a session created on one is adopted by the other, a
+// robot's updates alternate between replicas, racing writers on two replicas never
+// both apply an update, and a replica killed mid-run is replaced by the other.
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <random>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "core/planning/executor.h"
+#include "gtest/gtest.h"
+#include "proto/status_details.h"
+#include "server/decision_proto.h"
+#include "server/session_store.h"
+#include "tests/server/server_process.h"
+
+namespace opportune::testing {
+namespace {
+
+int FreePort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
+  socklen_t n = sizeof(a);
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+// redis-server on a free loopback port, nothing persisted, stopped with the object.
+class RedisProcess {
+ public:
+  RedisProcess() : port_(FreePort()) {
+    const std::string port = absl::StrCat(port_);
+    pid_ = fork();
+    if (pid_ == 0) {
+      prctl(PR_SET_PDEATHSIG, SIGKILL);
+      const int null = open("/dev/null", O_WRONLY);
+      dup2(null, STDOUT_FILENO);
+      dup2(null, STDERR_FILENO);
+      execlp("redis-server", "redis-server", "--port", port.c_str(), "--bind",
+             "127.0.0.1", "--save", "", "--appendonly", "no", "--loglevel", "warning",
+             static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    for (int i = 0; i < 200 && !ready(); ++i) {  // bounded: 10 s
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  }
+  ~RedisProcess() {
+    kill(pid_, SIGTERM);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+  }
+  bool ready() const { return server::OpenRedisSessionStore(url()).ok(); }
+  std::string url() const { return absl::StrCat("redis://127.0.0.1:", port_); }
+
+ private:
+  int port_;
+  pid_t pid_ = -1;
+};
+
+server::StoredRobot Robot(const std::string& session, const std::string& id,
+                          uint64_t seq) {
+  server::StoredRobot r;
+  r.session_id = session;
+  r.robot_id = id;
+  r.seq = seq;
+  r.aim = -1;
+  r.last_response = absl::StrCat("answer ", seq, std::string("\0\xff", 2));
+  return r;
+}
+
+TEST(RedisStoreTest, KeepsTheStoreContract) {
+  RedisProcess redis;
+  ASSERT_TRUE(redis.ready());
+  auto store = server::OpenSessionStore(redis.url()).value();
+  EXPECT_TRUE(store->shared());
+  const std::string data("blob\0bytes", 10);
+  ASSERT_TRUE(store->PutBlob("ab", data).ok());
+  ASSERT_TRUE(store->PutBlob("ab", data).ok());
+  EXPECT_EQ(store->GetBlob("ab").value(), data);
+  EXPECT_EQ(store->CountBlobs().value(), 1u);
+  EXPECT_EQ(store->GetBlob("cd").status().code(), absl::StatusCode::kNotFound);
+  ASSERT_TRUE(store->PutSession({"s1", "alpha", 7, std::string("req\0", 4)}).ok());
+  ASSERT_TRUE(store->PutSession({"s2", "beta", 8, "r2"}).ok());
+  EXPECT_EQ(store->LoadSession("s1")->request, std::string("req\0", 4));
+  EXPECT_EQ(store->LoadSession("nope").status().code(), absl::StatusCode::kNotFound);
+  ASSERT_TRUE(store->CreateRobot(Robot("s1", "r", 0)).ok());
+  EXPECT_EQ(store->CreateRobot(Robot("s1", "r", 0)).code(),
+            absl::StatusCode::kAlreadyExists);
+  EXPECT_EQ(store->CreateRobot(Robot("gone", "r", 0)).code(),
+            absl::StatusCode::kNotFound);
+  ASSERT_TRUE(store->UpdateRobot(Robot("s1", "r", 1), 0).ok());
+  EXPECT_EQ(store->UpdateRobot(Robot("s1", "r", 1), 0).code(),
+            absl::StatusCode::kAborted);
+  EXPECT_EQ(store->LoadRobot("s1", "r")->last_response,
+            Robot("s1", "r", 1).last_response);
+  EXPECT_EQ(store->LoadRobot("s1", "r")->aim, -1);
+  ASSERT_TRUE(store->CreateRobot(Robot("s2", "q", 0)).ok());
+  EXPECT_EQ(store->LoadRobots()->size(), 2u);
+  ASSERT_TRUE(store->DeleteSession("s1").ok());
+  EXPECT_EQ(store->LoadSessions()->size(), 1u);
+  EXPECT_EQ(store->LoadRobotsOf("s1")->size(), 0u);
+  EXPECT_EQ(store->UpdateRobot(Robot("s1", "r", 2), 1).code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ(server::OpenSessionStore("redis://127.0.0.1:1").status().code(),
+            absl::StatusCode::kUnavailable);
+}
+
+TEST(RedisStoreTest, TwoReplicasShareSessionsAndRobots) {
+  RedisProcess redis;
+  ASSERT_TRUE(redis.ready());
+  const std::string dir = MakeTempDir("replicas");
+  auto a = ServerProcess::Start(dir + "", {"--store=" + redis.url()});
+  ASSERT_TRUE(a.ok()) << a.status();
+  const std::string dir_b = MakeTempDir("replica-b");
+  auto b = ServerProcess::Start(dir_b, {"--store=" + redis.url()});
+  ASSERT_TRUE(b.ok()) << b.status();
+  auto on_a = (*a)->Connect().value();
+  auto on_b = (*b)->Connect().value();
+
+  absl::StatusOr<v1::Session> session =
+      on_a->CreateSession(RunningExampleRequest("po2.pref"));
+  ASSERT_TRUE(session.ok()) << session.status();
+  // B never saw the creation: it adopts the session from Redis.
+  absl::StatusOr<v1::Session> seen = on_b->GetSession(session->id());
+  ASSERT_TRUE(seen.ok()) << seen.status();
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_robot_id("shared");
+  create.set_state("x=2,y=1,battery=4");
+  ASSERT_TRUE(on_b->CreateRobot(create).ok());
+  EXPECT_EQ(rpc::ReasonOf(on_a->CreateRobot(create).status()), "ROBOT_EXISTS");
+
+  // Updates alternate between the replicas; every answer equals the local executor's.
+  const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po2.pref");
+  const mdp::Mdp& m = plan->model();
+  planning::Executor local(plan, planning::Mode::kAlmostSureOnly);
+  planning::Decision d =
+      local.Start(mdp::ParseState(m, "x=2,y=1,battery=4").value()).value();
+  std::mt19937_64 rng(5);
+  for (uint64_t seq = 1; seq <= 12; ++seq) {
+    const mdp::ChoiceIndex c = d.choices[rng() % d.choices.size()];
+    const mdp::StateIndex next = m.successor(
+        m.transition_begin(c) + rng() % (m.transition_end(c) - m.transition_begin(c)));
+    d = local.Observe(next, m.action(c)).value();
+    v1::GetActionRequest u;
+    u.set_session_id(session->id());
+    u.set_robot_id("shared");
+    u.set_seq(seq);
+    u.set_state(m.StateName(next));
+    u.set_action(m.action(c));
+    client::Client& replica = seq % 2 == 0 ? *on_a : *on_b;
+    absl::StatusOr<v1::ActionResponse> r = replica.GetAction(u);
+    ASSERT_TRUE(r.ok()) << "seq " << seq << ": " << r.status();
+    const v1::Decision want = server::DecisionToProto(*plan, d);
+    EXPECT_EQ(r->decision().state(), want.state()) << seq;
+    EXPECT_EQ(r->decision().rule(), want.rule()) << seq;
+    EXPECT_EQ(r->decision().action(), want.action()) << seq;
+    EXPECT_EQ(r->decision().aim(), want.aim()) << seq;
+    // Both replicas agree on where the robot is.
+    EXPECT_EQ(on_a->GetRobot(session->id(), "shared")->seq(), seq);
+    EXPECT_EQ(on_b->GetRobot(session->id(), "shared")->seq(), seq);
+  }
+
+  // Racing writers on both replicas: each update is applied exactly once.
+  create.set_robot_id("contested");
+  ASSERT_TRUE(on_a->CreateRobot(create).ok());
+  const std::vector<std::string> path = {"x=1,y=1,battery=3", "x=0,y=1,battery=2",
+                                         "x=0,y=0,battery=1"};
+  std::atomic<int> applied{0};
+  std::vector<std::thread> racers;
+  for (int t = 0; t < 4; ++t) {
+    racers.emplace_back([&, t] {
+      client::Client& replica = t % 2 == 0 ? *on_a : *on_b;
+      for (size_t i = 0; i < path.size(); ++i) {
+        v1::GetActionRequest u;
+        u.set_session_id(session->id());
+        u.set_robot_id("contested");
+        u.set_seq(i + 1);
+        u.set_state(path[i]);
+        for (int attempt = 0; attempt < 500; ++attempt) {
+          absl::StatusOr<v1::ActionResponse> r = replica.GetAction(u);
+          if (r.ok()) {
+            if (!r->replayed()) ++applied;
+            break;
+          }
+          const std::string reason = rpc::ReasonOf(r.status());
+          if (reason == "STALE_SEQUENCE") break;
+          if (reason != "SKIPPED_SEQUENCE") {
+            ADD_FAILURE() << r.status();
+            break;
+          }
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
+      }
+    });
+  }
+  for (std::thread& t : racers) t.join();
+  EXPECT_EQ(applied.load(), 3);
+  EXPECT_EQ(on_b->GetRobot(session->id(), "contested")->seq(), 3u);
+
+  // Replica A dies; the robot goes on through B from where A left it.
+  (*a)->Signal(SIGKILL);
+  ASSERT_TRUE((*a)->Wait().ok());
+  v1::GetActionRequest u;
+  u.set_session_id(session->id());
+  u.set_robot_id("contested");
+  u.set_seq(4);
+  u.set_state("x=0,y=1,battery=0");
+  absl::StatusOr<v1::ActionResponse> after = on_b->GetAction(u);
+  ASSERT_TRUE(after.ok()) << after.status();
+  EXPECT_EQ(after->seq(), 4u);
+  // Deleting through B is seen by everyone sharing the store.
+  ASSERT_TRUE(on_b->DeleteSession(session->id()).ok());
+  auto store = server::OpenSessionStore(redis.url()).value();
+  EXPECT_EQ(store->LoadSession(session->id()).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace opportune::testing
