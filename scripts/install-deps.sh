@@ -15,6 +15,7 @@ packages=(
   libspdlog-dev        # the server's logs (text or JSON lines)
   libsqlite3-dev       # the server's embedded session store
   libhiredis-dev redis-server   # the shared session store of several replicas (tests run redis)
+  nginx                # the failover test routes gRPC through it, as deploy/nginx does
   libssl-dev           # SHA-256 of uploads; TLS comes with gRPC
   openssl              # the tests make their own TLS certificates
   python3-grpcio python3-protobuf python3-pytest   # the Python client and its tests

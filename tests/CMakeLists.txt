@@ -55,6 +55,8 @@ target_link_libraries(server_test PRIVATE opportune_server opportune_server_test
 opportune_test(server_parts_test server/store_test.cc)
 opportune_test(redis_store_test server/redis_test.cc)
 target_link_libraries(redis_store_test PRIVATE opportune_server opportune_server_test_support)
+opportune_test(failover_test server/failover_test.cc)
+target_link_libraries(failover_test PRIVATE opportune_server opportune_server_test_support)
 opportune_test(cli_remote_test server/cli_remote_test.cc)
 target_link_libraries(cli_remote_test PRIVATE opportune_server_test_support)
 target_compile_definitions(cli_remote_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
