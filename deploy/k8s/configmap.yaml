@@ -1,0 +1,14 @@
+# Server settings as environment overrides of its flags (docs/service.md).
+apiVersion: v1
+kind: ConfigMap
+metadata:
+  name: opportune
+data:
+  OPPORTUNE_LISTEN: "0.0.0.0:50051"
+  OPPORTUNE_METRICS_LISTEN: "0.0.0.0:9464"
+  OPPORTUNE_STORE: "redis://opportune-redis:6379"
+  OPPORTUNE_TOKENS: "/etc/opportune/tokens/tokens"
+  OPPORTUNE_MAX_MODEL_MB: "512"
+  OPPORTUNE_PLAN_CACHE_MB: "8192"
+  OPPORTUNE_DRAIN_SECONDS: "20"
+  OPPORTUNE_LOG_JSON: "true"
