@@ -135,30 +135,45 @@ absl::StatusOr<std::unique_ptr<SessionManager>> SessionManager::Create(
   if (!robots.ok()) return robots.status();
   absl::MutexLock lock(&m->mu_);
   for (StoredSession& s : *sessions) {
-    auto session = std::make_shared<Session>();
-    session->id = s.id;
-    session->tenant = s.tenant;
-    session->created_unix_ms = s.created_unix_ms;
-    if (!session->request.ParseFromString(s.request)) {
-      return absl::DataLossError(absl::StrCat("stored session ", s.id, " is unreadable"));
-    }
-    m->sessions_[s.id] = std::move(session);
+    absl::StatusOr<std::shared_ptr<Session>> session = SessionFromStore(std::move(s));
+    if (!session.ok()) return session.status();
+    m->sessions_[(*session)->id] = *std::move(session);
   }
   for (StoredRobot& r : *robots) {
     auto it = m->sessions_.find(r.session_id);
     if (it == m->sessions_.end()) continue;  // the session was deleted
-    auto robot = std::make_shared<Robot>();
-    absl::MutexLock robot_lock(&robot->mu);
-    if (!robot->last.ParseFromString(r.last_response)) {
-      return absl::DataLossError(
-          absl::StrCat("stored robot ", r.robot_id, " is unreadable"));
-    }
-    robot->stored = std::move(r);
+    absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(std::move(r));
+    if (!robot.ok()) return robot.status();
     absl::MutexLock session_lock(&it->second->mu);
-    it->second->robots[robot->stored.robot_id] = robot;
+    it->second->robots[(*robot)->stored.robot_id] = *robot;
     ++m->robots_total_;
   }
   return m;
+}
+
+absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::SessionFromStore(
+    StoredSession stored) {
+  auto session = std::make_shared<Session>();
+  session->id = std::move(stored.id);
+  session->tenant = std::move(stored.tenant);
+  session->created_unix_ms = stored.created_unix_ms;
+  if (!session->request.ParseFromString(stored.request)) {
+    return absl::DataLossError(
+        absl::StrCat("stored session ", session->id, " is unreadable"));
+  }
+  return session;
+}
+
+absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::RobotFromStore(
+    StoredRobot stored) {
+  auto robot = std::make_shared<Robot>();
+  absl::MutexLock lock(&robot->mu);
+  if (!robot->last.ParseFromString(stored.last_response)) {
+    return absl::DataLossError(
+        absl::StrCat("stored robot ", stored.robot_id, " is unreadable"));
+  }
+  robot->stored = std::move(stored);
+  return robot;
 }
 
 absl::StatusOr<bool> SessionManager::HasBlob(const std::string& sha256) {
@@ -472,23 +487,14 @@ absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::Adopt(
   if (!stored.ok()) return stored.status();
   absl::StatusOr<std::vector<StoredRobot>> robots = store_->LoadRobotsOf(id);
   if (!robots.ok()) return robots.status();
-  auto session = std::make_shared<Session>();
-  session->id = stored->id;
-  session->tenant = stored->tenant;
-  session->created_unix_ms = stored->created_unix_ms;
-  if (!session->request.ParseFromString(stored->request)) {
-    return absl::DataLossError(absl::StrCat("stored session ", id, " is unreadable"));
-  }
+  absl::StatusOr<std::shared_ptr<Session>> adopted = SessionFromStore(*std::move(stored));
+  if (!adopted.ok()) return adopted.status();
+  std::shared_ptr<Session> session = *std::move(adopted);
   for (StoredRobot& r : *robots) {
-    auto robot = std::make_shared<Robot>();
-    absl::MutexLock robot_lock(&robot->mu);
-    if (!robot->last.ParseFromString(r.last_response)) {
-      return absl::DataLossError(
-          absl::StrCat("stored robot ", r.robot_id, " is unreadable"));
-    }
-    robot->stored = std::move(r);
+    absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(std::move(r));
+    if (!robot.ok()) return robot.status();
     absl::MutexLock session_lock(&session->mu);
-    session->robots[robot->stored.robot_id] = robot;
+    session->robots[(*robot)->stored.robot_id] = *robot;
   }
   absl::MutexLock lock(&mu_);
   auto [it, inserted] = sessions_.try_emplace(id, session);
@@ -585,15 +591,10 @@ absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::FindRobot
   if (store_->shared()) {  // created through another replica?
     absl::StatusOr<StoredRobot> stored = store_->LoadRobot(session.id, robot_id);
     if (stored.ok()) {
-      auto robot = std::make_shared<Robot>();
-      absl::MutexLock robot_lock(&robot->mu);
-      if (!robot->last.ParseFromString(stored->last_response)) {
-        return absl::DataLossError(
-            absl::StrCat("stored robot ", robot_id, " is unreadable"));
-      }
-      robot->stored = *std::move(stored);
+      absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(*std::move(stored));
+      if (!robot.ok()) return robot.status();
       absl::MutexLock lock(&session.mu);
-      auto [it, inserted] = session.robots.try_emplace(robot_id, robot);
+      auto [it, inserted] = session.robots.try_emplace(robot_id, *robot);
       if (inserted) ++robots_total_;
       return it->second;
     }

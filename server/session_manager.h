@@ -143,6 +143,9 @@ class SessionManager {
                                                        const std::string& id);
   absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
                                                    const std::string& robot_id);
+  // In-memory sessions and robots of stored ones (without plans or executors yet).
+  static absl::StatusOr<std::shared_ptr<Session>> SessionFromStore(StoredSession stored);
+  static absl::StatusOr<std::shared_ptr<Robot>> RobotFromStore(StoredRobot stored);
   // A session another replica created, loaded from the (shared) store.
   absl::StatusOr<std::shared_ptr<Session>> Adopt(const std::string& id);
   // One robot update under the robot's lock; Act retries it after a lost

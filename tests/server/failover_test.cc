@@ -30,61 +30,6 @@
 namespace opportune::testing {
 namespace {
 
-int FreePort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t n = sizeof(a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  close(fd);
-  return ntohs(a.sin_port);
-}
-
-// Waits (bounded: 10 s) until something accepts TCP connections on the port.
-bool WaitForPort(int port) {
-  for (int i = 0; i < 200; ++i) {
-    const int fd = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(port));
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    const bool up = connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0;
-    close(fd);
-    if (up) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return false;
-}
-
-// A child process (redis-server, nginx) that dies with the test.
-class Child {
- public:
-  explicit Child(std::vector<std::string> argv) {
-    std::vector<char*> c;
-    for (std::string& a : argv) c.push_back(a.data());
-    c.push_back(nullptr);
-    pid_ = fork();
-    if (pid_ == 0) {
-      prctl(PR_SET_PDEATHSIG, SIGKILL);
-      const int null = open("/dev/null", O_WRONLY);
-      dup2(null, STDOUT_FILENO);
-      dup2(null, STDERR_FILENO);
-      execvp(c[0], c.data());
-      _exit(127);
-    }
-  }
-  ~Child() {
-    kill(pid_, SIGTERM);
-    int status = 0;
-    waitpid(pid_, &status, 0);
-  }
-
- private:
-  pid_t pid_ = -1;
-};
-
 constexpr int kSessions = 3;
 constexpr int kRobotsPerSession = 4;
 constexpr uint64_t kSteps = 40;
@@ -99,8 +44,8 @@ struct FleetRun {
 TEST(FailoverTest, AReplicaKilledMidStreamLosesNothing) {
   const std::string dir = MakeTempDir("failover");
   const int redis_port = FreePort();
-  Child redis({"redis-server", "--port", absl::StrCat(redis_port), "--bind", "127.0.0.1",
-               "--save", "", "--appendonly", "no"});
+  ChildProcess redis({"redis-server", "--port", absl::StrCat(redis_port), "--bind",
+                      "127.0.0.1", "--save", "", "--appendonly", "no"});
   ASSERT_TRUE(WaitForPort(redis_port)) << "redis-server did not listen";
   const std::string store = absl::StrCat("--store=redis://127.0.0.1:", redis_port);
   std::vector<std::unique_ptr<ServerProcess>> replicas;
@@ -129,7 +74,7 @@ TEST(FailoverTest, AReplicaKilledMidStreamLosesNothing) {
                                     {"@LISTEN@", absl::StrCat("127.0.0.1:", proxy_port)},
                                     {"@UPSTREAMS@", upstreams}});
   std::ofstream(dir + "/nginx.conf") << conf;
-  Child nginx(
+  ChildProcess nginx(
       {"nginx", "-p", dir, "-c", dir + "/nginx.conf", "-e", dir + "/nginx-stderr.log"});
   // Connect only once nginx listens: a channel that met a refused connection waits
   // out gRPC's reconnect backoff.

@@ -26,49 +26,21 @@
 namespace opportune::testing {
 namespace {
 
-int FreePort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t n = sizeof(a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  close(fd);
-  return ntohs(a.sin_port);
-}
-
 // redis-server on a free loopback port, nothing persisted, stopped with the object.
 class RedisProcess {
  public:
-  RedisProcess() : port_(FreePort()) {
-    const std::string port = absl::StrCat(port_);
-    pid_ = fork();
-    if (pid_ == 0) {
-      prctl(PR_SET_PDEATHSIG, SIGKILL);
-      const int null = open("/dev/null", O_WRONLY);
-      dup2(null, STDOUT_FILENO);
-      dup2(null, STDERR_FILENO);
-      execlp("redis-server", "redis-server", "--port", port.c_str(), "--bind",
-             "127.0.0.1", "--save", "", "--appendonly", "no", "--loglevel", "warning",
-             static_cast<char*>(nullptr));
-      _exit(127);
-    }
-    for (int i = 0; i < 200 && !ready(); ++i) {  // bounded: 10 s
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-  }
-  ~RedisProcess() {
-    kill(pid_, SIGTERM);
-    int status = 0;
-    waitpid(pid_, &status, 0);
+  RedisProcess()
+      : port_(FreePort()),
+        process_({"redis-server", "--port", absl::StrCat(port_), "--bind", "127.0.0.1",
+                  "--save", "", "--appendonly", "no"}) {
+    WaitForPort(port_);
   }
   bool ready() const { return server::OpenRedisSessionStore(url()).ok(); }
   std::string url() const { return absl::StrCat("redis://127.0.0.1:", port_); }
 
  private:
   int port_;
-  pid_t pid_ = -1;
+  ChildProcess process_;
 };
 
 server::StoredRobot Robot(const std::string& session, const std::string& id,

@@ -18,6 +18,24 @@ namespace opportune::testing {
 // A fresh directory under the test's temporary directory.
 std::string MakeTempDir(const std::string& name);
 
+// A loopback port nothing listens on now.
+int FreePort();
+// Waits (bounded: 10 s) until something accepts TCP connections on the loopback port.
+bool WaitForPort(int port);
+
+// A helper program (redis-server, nginx) run for a test, output discarded; it dies
+// with the test and is stopped (SIGTERM) with the object.
+class ChildProcess {
+ public:
+  explicit ChildProcess(std::vector<std::string> argv);
+  ~ChildProcess();
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+
+ private:
+  pid_t pid_ = -1;
+};
+
 class ServerProcess {
  public:
   // `args` come after the test's own --listen, --port-file and --metrics-listen.
