@@ -12,6 +12,7 @@
 #include <hiredis/hiredis.h>
 
 #include <algorithm>
+#include <array>
 #include <memory>
 #include <utility>
 
@@ -30,7 +31,7 @@ constexpr absl::string_view kPrefix = "opportune:";
 
 // KEYS[1] robot hash, KEYS[2] the session's robot set, KEYS[3] the session hash;
 // ARGV[1] robot id, then field/value pairs.
-constexpr char kCreateRobot[] = R"lua(
+constexpr absl::string_view kCreateRobot = R"lua(
 if redis.call('EXISTS', KEYS[3]) == 0 then return 'NOSESSION' end
 if redis.call('EXISTS', KEYS[1]) == 1 then return 'EXISTS' end
 redis.call('HSET', KEYS[1], unpack(ARGV, 2))
@@ -39,7 +40,7 @@ return 'OK'
 )lua";
 
 // KEYS[1] robot hash; ARGV[1] the expected seq, then field/value pairs.
-constexpr char kUpdateRobot[] = R"lua(
+constexpr absl::string_view kUpdateRobot = R"lua(
 local seq = redis.call('HGET', KEYS[1], 'seq')
 if not seq then return 'GONE' end
 if seq ~= ARGV[1] then return 'SEQ ' .. seq end
@@ -49,7 +50,7 @@ return 'OK'
 
 // KEYS[1] session hash, KEYS[2] the robot set, KEYS[3] the session set;
 // ARGV[1] session id, ARGV[2] the robot key prefix.
-constexpr char kDeleteSession[] = R"lua(
+constexpr absl::string_view kDeleteSession = R"lua(
 for _, robot in ipairs(redis.call('SMEMBERS', KEYS[2])) do
   redis.call('DEL', ARGV[2] .. robot)
 end
@@ -228,9 +229,9 @@ class RedisSessionStore : public SessionStore {
     StoredRobot out;
     out.session_id = std::string(session_id);
     out.robot_id = std::string(robot_id);
-    int64_t v[7] = {};
+    std::array<int64_t, 7> v{};
     for (int i = 0; i < 7; ++i) {
-      if (!absl::SimpleAtoi(Str((*r)->element[i]), &v[i])) {
+      if (!absl::SimpleAtoi(Str((*r)->element[i]), &v[size_t(i)])) {
         return absl::DataLossError(
             absl::StrCat("robot ", robot_id, ": unreadable field"));
       }
@@ -319,9 +320,11 @@ class RedisSessionStore : public SessionStore {
                      context_ != nullptr ? context_->errstr : "not connected"));
   }
 
-  absl::StatusOr<Reply> Script(const char* script, const std::vector<std::string>& keys,
+  absl::StatusOr<Reply> Script(absl::string_view script,
+                               const std::vector<std::string>& keys,
                                const std::vector<std::string>& argv) {
-    std::vector<std::string> args = {"EVAL", script, absl::StrCat(keys.size())};
+    std::vector<std::string> args = {"EVAL", std::string(script),
+                                     absl::StrCat(keys.size())};
     args.insert(args.end(), keys.begin(), keys.end());
     args.insert(args.end(), argv.begin(), argv.end());
     return CommandOf(args);

@@ -137,7 +137,8 @@ absl::StatusOr<std::unique_ptr<SessionManager>> SessionManager::Create(
   for (StoredSession& s : *sessions) {
     absl::StatusOr<std::shared_ptr<Session>> session = SessionFromStore(std::move(s));
     if (!session.ok()) return session.status();
-    m->sessions_[(*session)->id] = *std::move(session);
+    const std::string id = (*session)->id;
+    m->sessions_[id] = *std::move(session);
   }
   for (StoredRobot& r : *robots) {
     auto it = m->sessions_.find(r.session_id);
