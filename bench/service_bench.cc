@@ -5,14 +5,19 @@
 // of robots that follow the server's advice, each persisted before it is answered),
 // and stream throughput (updates per second, robots pipelined on one or two streams).
 // Not a test: nothing is asserted.
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "bench/gridworld_families.h"
@@ -52,6 +57,20 @@ struct Walker {
   std::string action;
   uint64_t seq = 0;
 };
+
+// CPU seconds (user + system) a process has used so far, from /proc/PID/stat.
+double CpuSeconds(pid_t pid) {
+  std::ifstream in(absl::StrCat("/proc/", pid, "/stat"));
+  std::string stat((std::istreambuf_iterator<char>(in)),
+                   std::istreambuf_iterator<char>());
+  const size_t end = stat.rfind(')');  // the command name may hold spaces
+  if (end == std::string::npos) return 0;
+  std::vector<std::string> fields = absl::StrSplit(stat.substr(end + 2), ' ');
+  if (fields.size() < 13) return 0;
+  // After the name: state is field 3 of the file, utime 14 and stime 15.
+  const double ticks = double(sysconf(_SC_CLK_TCK));
+  return (std::stod(fields[11]) + std::stod(fields[12])) / ticks;
+}
 
 double Percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
@@ -156,6 +175,7 @@ void Run(const Model& model) {
     std::atomic<bool> failed{false};
     const absl::Duration window = absl::Seconds(3);
     std::vector<std::thread> threads;
+    const double cpu_before = CpuSeconds((*server)->pid());
     const absl::Time begin = absl::Now();
     for (int k = 0; k < streams; ++k) {
       threads.emplace_back([&, k] {
@@ -194,8 +214,15 @@ void Run(const Model& model) {
     }
     for (std::thread& t : threads) t.join();
     const double seconds = absl::ToDoubleSeconds(absl::Now() - begin);
-    std::printf("  stream throughput: %8.0f updates/s with %d stream(s) of 64 robots%s\n",
-                double(done.load()) / seconds, streams, failed ? " (errors)" : "");
+    // The server's own cost, apart from the client sharing the machine: updates per
+    // second of server CPU (what a core given to the server alone would sustain).
+    const double server_cpu = CpuSeconds((*server)->pid()) - cpu_before;
+    std::printf(
+        "  stream throughput: %8.0f updates/s with %d stream(s) of 64 robots%s; "
+        "server CPU %.2f s for %llu updates = %.0f updates per server core-second\n",
+        double(done.load()) / seconds, streams, failed ? " (errors)" : "", server_cpu,
+        static_cast<unsigned long long>(done.load()),
+        server_cpu > 0 ? double(done.load()) / server_cpu : 0.0);
   }
 }
 
