@@ -16,6 +16,7 @@ if(OPPORTUNE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(OPPORTUNE_SANITIZE=1)
 endif()
 
 find_package(absl REQUIRED)

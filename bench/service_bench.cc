@@ -79,8 +79,12 @@ double Percentile(std::vector<double> v, double p) {
 
 void Run(const Model& model) {
   const std::string dir = testing::MakeTempDir("bench");
+  // OPPORTUNE_BENCH_STORE=memory measures the service without persistence.
+  const char* store = std::getenv("OPPORTUNE_BENCH_STORE");
   auto server = ServerProcess::Start(
-      dir, {"--store=sqlite:" + dir + "/store.db", "--log-level=warn"});
+      dir, {"--store=" +
+                (store != nullptr ? std::string(store) : "sqlite:" + dir + "/store.db"),
+            "--log-level=warn"});
   if (!server.ok()) {
     std::printf("%s: %s\n", model.name.c_str(), server.status().ToString().c_str());
     return;
@@ -223,6 +227,59 @@ void Run(const Model& model) {
         double(done.load()) / seconds, streams, failed ? " (errors)" : "", server_cpu,
         static_cast<unsigned long long>(done.load()),
         server_cpu > 0 ? double(done.load()) / server_cpu : 0.0);
+  }
+
+  // Batched stream throughput: a fleet reporting in ticks, one message per tick of
+  // kBatch robots, kInFlight ticks pipelined.
+  {
+    constexpr int kBatch = 64;
+    constexpr int kInFlight = 4;
+    std::vector<Walker> fleet = make_walkers("batch-", kBatch * kInFlight);
+    std::mt19937_64 local_rng(7);
+    auto stream = client->OpenActionBatchStream(session->id());
+    auto send = [&](int tick) {
+      v1::RobotUpdateBatch batch;
+      for (int i = 0; i < kBatch; ++i) {
+        Walker& w = fleet[size_t(tick * kBatch + i)];
+        const v1::GetActionRequest u = next_update(w, local_rng, session->id());
+        v1::RobotUpdate* ru = batch.add_updates();
+        ru->set_session_id(u.session_id());
+        ru->set_robot_id(u.robot_id());
+        ru->set_seq(u.seq());
+        ru->set_state(u.state());
+        ru->set_action(u.action());
+      }
+      return stream->Send(batch);
+    };
+    for (int tick = 0; tick < kInFlight; ++tick) send(tick);
+    uint64_t done = 0;
+    bool failed = false;
+    const double cpu_before = CpuSeconds((*server)->pid());
+    const absl::Time begin = absl::Now();
+    v1::ActionBatch answer;
+    for (int tick = 0; absl::Now() - begin < absl::Seconds(3) && stream->Read(answer);
+         tick = (tick + 1) % kInFlight) {
+      for (int i = 0; i < answer.results_size(); ++i) {
+        if (!answer.results(i).has_action()) {
+          failed = true;
+          continue;
+        }
+        fleet[size_t(tick * kBatch + i)].action =
+            answer.results(i).action().decision().action();
+        ++done;
+      }
+      if (failed || !send(tick)) break;
+    }
+    const double seconds = absl::ToDoubleSeconds(absl::Now() - begin);
+    const double server_cpu = CpuSeconds((*server)->pid()) - cpu_before;
+    stream->Cancel();
+    stream->Finish().IgnoreError();
+    std::printf(
+        "  batched stream:    %8.0f updates/s, %d robots per message, %d in flight%s; "
+        "server CPU %.2f s for %llu updates = %.0f updates per server core-second\n",
+        double(done) / seconds, kBatch, kInFlight, failed ? " (errors)" : "", server_cpu,
+        static_cast<unsigned long long>(done),
+        server_cpu > 0 ? double(done) / server_cpu : 0.0);
   }
 }
 

@@ -295,6 +295,37 @@ grpc::Status PlannerService::GetAction(grpc::ServerContext* context,
   return Finish("GetAction", start, status, request->session_id(), request->robot_id());
 }
 
+void PlannerService::AnswerUpdate(const std::string& tenant,
+                                  const v1::RobotUpdate& update, const StopFn& stop,
+                                  v1::StreamActionsResponse& out) {
+  v1::GetActionRequest request;
+  request.set_session_id(update.session_id());
+  request.set_robot_id(update.robot_id());
+  request.set_seq(update.seq());
+  request.set_state(update.state());
+  request.set_action(update.action());
+  request.set_resync(update.resync());
+  out.set_robot_id(update.robot_id());
+  out.set_seq(update.seq());
+  absl::StatusOr<v1::ActionResponse> a =
+      update.robot_id().empty()
+          ? absl::StatusOr<v1::ActionResponse>(WithReason(
+                WithField(absl::InvalidArgumentError("a stream update needs a robot_id"),
+                          "robot_id"),
+                "ROBOT_NOT_FOUND"))
+          : manager_->Act(tenant, request, stop);
+  metrics_->CountStreamUpdate(CodeName(a.status().code()));
+  if (a.ok()) {
+    *out.mutable_action() = *std::move(a);
+    return;
+  }
+  *out.mutable_error() = ToRpcStatus(a.status());
+  spdlog::info("stream update session={} robot={} seq={} -> {} [{}] {}",
+               update.session_id(), update.robot_id(), update.seq(),
+               CodeName(a.status().code()), ReasonOf(a.status()),
+               std::string(a.status().message()));
+}
+
 grpc::Status PlannerService::StreamActions(
     grpc::ServerContext* context,
     grpc::ServerReaderWriter<v1::StreamActionsResponse, v1::RobotUpdate>* stream) {
@@ -303,37 +334,11 @@ grpc::Status PlannerService::StreamActions(
   if (!tenant.ok()) return Finish("StreamActions", start, tenant.status());
   const StopFn stop = StopFor(context);
   v1::RobotUpdate update;
-  v1::GetActionRequest request;
   v1::StreamActionsResponse response;
   while (stream->Read(&update)) {
     if (absl::Status s = stop(); !s.ok()) return Finish("StreamActions", start, s);
-    request.set_session_id(update.session_id());
-    request.set_robot_id(update.robot_id());
-    request.set_seq(update.seq());
-    request.set_state(update.state());
-    request.set_action(update.action());
-    request.set_resync(update.resync());
     response.Clear();
-    response.set_robot_id(update.robot_id());
-    response.set_seq(update.seq());
-    absl::StatusOr<v1::ActionResponse> a =
-        update.robot_id().empty()
-            ? absl::StatusOr<v1::ActionResponse>(WithReason(
-                  WithField(
-                      absl::InvalidArgumentError("a stream update needs a robot_id"),
-                      "robot_id"),
-                  "ROBOT_NOT_FOUND"))
-            : manager_->Act(*tenant, request, stop);
-    metrics_->CountStreamUpdate(CodeName(a.status().code()));
-    if (a.ok()) {
-      *response.mutable_action() = *std::move(a);
-    } else {
-      *response.mutable_error() = ToRpcStatus(a.status());
-      spdlog::info("StreamActions session={} robot={} seq={} -> {} [{}] {}",
-                   update.session_id(), update.robot_id(), update.seq(),
-                   CodeName(a.status().code()), ReasonOf(a.status()),
-                   std::string(a.status().message()));
-    }
+    AnswerUpdate(*tenant, update, stop, response);
     if (!stream->Write(response)) break;  // the client is gone
   }
   if (context->IsCancelled()) {
@@ -341,6 +346,42 @@ grpc::Status PlannerService::StreamActions(
                   absl::CancelledError("the stream was cancelled"));
   }
   return Finish("StreamActions", start, absl::OkStatus());
+}
+
+grpc::Status PlannerService::StreamActionBatches(
+    grpc::ServerContext* context,
+    grpc::ServerReaderWriter<v1::ActionBatch, v1::RobotUpdateBatch>* stream) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<std::string> tenant = Admit(context);
+  if (!tenant.ok()) return Finish("StreamActionBatches", start, tenant.status());
+  const StopFn stop = StopFor(context);
+  const uint64_t limit = manager_->limits().max_batch_updates;
+  v1::RobotUpdateBatch batch;
+  v1::ActionBatch answer;
+  while (stream->Read(&batch)) {
+    if (absl::Status s = stop(); !s.ok()) return Finish("StreamActionBatches", start, s);
+    answer.Clear();
+    if (uint64_t(batch.updates_size()) > limit) {
+      *answer.mutable_error() = ToRpcStatus(WithReason(
+          WithField(
+              absl::ResourceExhaustedError(absl::StrCat(
+                  "a batch of ", batch.updates_size(), " updates exceeds the limit of ",
+                  limit, " (--max-batch-updates); nothing was applied")),
+              "updates"),
+          "BATCH_TOO_LARGE"));
+    } else {
+      answer.mutable_results()->Reserve(batch.updates_size());
+      for (const v1::RobotUpdate& update : batch.updates()) {
+        AnswerUpdate(*tenant, update, stop, *answer.add_results());
+      }
+    }
+    if (!stream->Write(answer)) break;  // the client is gone
+  }
+  if (context->IsCancelled()) {
+    return Finish("StreamActionBatches", start,
+                  absl::CancelledError("the stream was cancelled"));
+  }
+  return Finish("StreamActionBatches", start, absl::OkStatus());
 }
 
 grpc::Status PlannerService::ExportAutomaton(grpc::ServerContext* context,

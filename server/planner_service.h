@@ -58,6 +58,9 @@ class PlannerService final : public v1::Planner::Service {
   grpc::Status StreamActions(grpc::ServerContext* context,
                              grpc::ServerReaderWriter<v1::StreamActionsResponse,
                                                       v1::RobotUpdate>* stream) override;
+  grpc::Status StreamActionBatches(
+      grpc::ServerContext* context,
+      grpc::ServerReaderWriter<v1::ActionBatch, v1::RobotUpdateBatch>* stream) override;
   grpc::Status ExportAutomaton(grpc::ServerContext* context,
                                const v1::ExportAutomatonRequest* request,
                                v1::ExportAutomatonResponse* response) override;
@@ -73,6 +76,9 @@ class PlannerService final : public v1::Planner::Service {
   absl::StatusOr<std::string> Admit(grpc::ServerContext* context) const;
   // CANCELLED, DEADLINE_EXCEEDED or UNAVAILABLE (draining) once the call must stop.
   StopFn StopFor(grpc::ServerContext* context) const;
+  // Applies one streamed update; its result (action or error) goes to `out`.
+  void AnswerUpdate(const std::string& tenant, const v1::RobotUpdate& update,
+                    const StopFn& stop, v1::StreamActionsResponse& out);
   // Counts, logs and maps the result of a call.
   grpc::Status Finish(const char* method, absl::Time start, const absl::Status& status,
                       const std::string& session = "",

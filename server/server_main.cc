@@ -15,6 +15,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "absl/synchronization/mutex.h"
 #include "core/util/text_file.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
@@ -50,6 +51,7 @@ struct Flags {
   uint64_t max_product_states = uint64_t{1} << 27;
   uint64_t max_sessions = 1000;
   uint64_t max_robots = 100000;
+  uint64_t max_batch_updates = 1024;
   uint64_t automaton_cache_mb = 256;
   uint64_t plan_cache_mb = 8192;
   int max_message_mb = 64;
@@ -159,6 +161,10 @@ void AddFlags(CLI::App& app, Flags& f) {
   env(app.add_option("--max-robots", f.max_robots, "Robots per session at most")
           ->capture_default_str(),
       "OPPORTUNE_MAX_ROBOTS");
+  env(app.add_option("--max-batch-updates", f.max_batch_updates,
+                     "Updates per StreamActionBatches message at most")
+          ->capture_default_str(),
+      "OPPORTUNE_MAX_BATCH_UPDATES");
   env(app.add_option("--automaton-cache-mb", f.automaton_cache_mb,
                      "Preference automata cache (shared by sessions)")
           ->capture_default_str(),
@@ -255,6 +261,7 @@ int Main(int argc, char** argv) {
   limits.max_product_states = flags.max_product_states;
   limits.max_sessions = flags.max_sessions;
   limits.max_robots_per_session = flags.max_robots;
+  limits.max_batch_updates = flags.max_batch_updates;
   limits.automaton_cache_bytes = flags.automaton_cache_mb << 20;
   limits.plan_cache_bytes = flags.plan_cache_mb << 20;
   absl::StatusOr<std::unique_ptr<SessionManager>> manager =
@@ -342,6 +349,11 @@ int Main(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+#ifndef OPPORTUNE_SANITIZE
+  // Abseil's lock-order graph costs a hash lookup per lock and unlock, on every
+  // streamed update; the sanitizer builds that run the tests keep it.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
+#endif
   // Errors are statuses; an exception here is an allocation failure or a bug, and gets
   // a message instead of an abort.
   try {

@@ -37,6 +37,7 @@ struct ServerLimits {
   uint64_t max_product_states = uint64_t{1} << 27;
   uint64_t max_sessions = 1000;
   uint64_t max_robots_per_session = 100000;
+  uint64_t max_batch_updates = 1024;  // per StreamActionBatches message
   uint64_t automaton_cache_bytes = uint64_t{256} << 20;
   uint64_t plan_cache_bytes = uint64_t{8} << 30;
 };

@@ -1,7 +1,10 @@
 // The default store: one SQLite file in WAL mode with synchronous=NORMAL, which makes
 // every committed write survive the process being killed (kill -9); an operating
 // system crash may lose the last transactions. One connection, serialized by a mutex:
-// the writes are small, and SQLite serializes writers anyway.
+// the writes are small, and SQLite serializes writers anyway. The connection holds the
+// file's lock for its lifetime (locking_mode=EXCLUSIVE): a second server on the same
+// file is refused at start-up instead of interleaving writes, and a commit costs no
+// lock system calls (half of a small update's cost on a virtual machine).
 #include <sqlite3.h>
 
 #include <utility>
@@ -98,10 +101,17 @@ class SqliteSessionStore : public SessionStore {
 
   absl::Status Init() {
     for (const char* sql :
-         {"PRAGMA journal_mode=WAL;", "PRAGMA synchronous=NORMAL;",
-          "PRAGMA foreign_keys=ON;", "PRAGMA busy_timeout=10000;", kSchema}) {
+         {"PRAGMA busy_timeout=200;", "PRAGMA locking_mode=EXCLUSIVE;",
+          "PRAGMA journal_mode=WAL;", "PRAGMA synchronous=NORMAL;",
+          "PRAGMA foreign_keys=ON;", kSchema, "BEGIN IMMEDIATE; COMMIT;"}) {
       char* message = nullptr;
-      if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) != SQLITE_OK) {
+      const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &message);
+      if (rc == SQLITE_BUSY) {
+        sqlite3_free(message);
+        return absl::FailedPreconditionError(
+            "the session store is in use by another process (one server per file)");
+      }
+      if (rc != SQLITE_OK) {
         absl::Status s = absl::InternalError(absl::StrCat("session store: ", message));
         sqlite3_free(message);
         return s;
@@ -311,7 +321,7 @@ absl::StatusOr<std::unique_ptr<SessionStore>> OpenSqliteSessionStore(
     const std::string& path) {
   sqlite3* db = nullptr;
   if (sqlite3_open_v2(path.c_str(), &db,
-                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX,
                       nullptr) != SQLITE_OK) {
     absl::Status s = absl::FailedPreconditionError(
         absl::StrCat("cannot open the session store `", path,

@@ -38,23 +38,6 @@ absl::StatusOr<std::string> ReadModelFile(const std::string& path) {
 
 }  // namespace
 
-bool ActionStream::Send(const v1::RobotUpdate& update) { return rw_->Write(update); }
-
-bool ActionStream::Read(v1::StreamActionsResponse& response) {
-  return rw_->Read(&response);
-}
-
-absl::Status ActionStream::Finish() {
-  if (!closed_) {
-    rw_->WritesDone();
-    closed_ = true;
-  }
-  v1::StreamActionsResponse ignored;
-  while (rw_->Read(&ignored)) {
-  }
-  return FromGrpcStatus(rw_->Finish());
-}
-
 Client::Client(ClientOptions options, std::shared_ptr<grpc::Channel> channel)
     : options_(std::move(options)),
       channel_(std::move(channel)),
@@ -279,6 +262,14 @@ std::unique_ptr<ActionStream> Client::OpenActionStream(const std::string& sessio
   auto stream = std::make_unique<ActionStream>();
   Prepare(stream->context_, session_id, options_.session_deadline);
   stream->rw_ = stub_->StreamActions(&stream->context_);
+  return stream;
+}
+
+std::unique_ptr<ActionBatchStream> Client::OpenActionBatchStream(
+    const std::string& session_id) {
+  auto stream = std::make_unique<ActionBatchStream>();
+  Prepare(stream->context_, session_id, options_.session_deadline);
+  stream->rw_ = stub_->StreamActionBatches(&stream->context_);
   return stream;
 }
 

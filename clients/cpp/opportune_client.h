@@ -15,6 +15,7 @@
 #include "absl/status/statusor.h"
 #include "grpcpp/grpcpp.h"
 #include "opportune/v1/opportune.grpc.pb.h"
+#include "proto/status_details.h"
 
 namespace opportune::client {
 
@@ -40,22 +41,36 @@ struct ModelFileNames {
 
 class Client;
 
-// A bidirectional action stream: Send updates, Read responses in order.
-class ActionStream {
+// A bidirectional stream: Send messages, Read the answers in order.
+template <typename Out, typename In>
+class BidiStream {
  public:
-  bool Send(const v1::RobotUpdate& update);
-  bool Read(v1::StreamActionsResponse& response);
+  bool Send(const Out& message) { return rw_->Write(message); }
+  bool Read(In& answer) { return rw_->Read(&answer); }
   // Half-closes, drains nothing further and returns the stream's final status.
-  absl::Status Finish();
+  absl::Status Finish() {
+    if (!closed_) {
+      rw_->WritesDone();
+      closed_ = true;
+    }
+    In ignored;
+    while (rw_->Read(&ignored)) {
+    }
+    return rpc::FromGrpcStatus(rw_->Finish());
+  }
   void Cancel() { context_.TryCancel(); }
 
  private:
   friend class Client;
   grpc::ClientContext context_;
-  std::unique_ptr<grpc::ClientReaderWriter<v1::RobotUpdate, v1::StreamActionsResponse>>
-      rw_;
+  std::unique_ptr<grpc::ClientReaderWriter<Out, In>> rw_;
   bool closed_ = false;
 };
+
+// StreamActions: one robot update per message.
+using ActionStream = BidiStream<v1::RobotUpdate, v1::StreamActionsResponse>;
+// StreamActionBatches: many robots' updates per message (a fleet's tick).
+using ActionBatchStream = BidiStream<v1::RobotUpdateBatch, v1::ActionBatch>;
 
 class Client {
  public:
@@ -85,6 +100,8 @@ class Client {
   // `session_id` only sets the routing header (one session per stream keeps a proxy's
   // hashing simple; the server accepts any of the caller's sessions).
   std::unique_ptr<ActionStream> OpenActionStream(const std::string& session_id = "");
+  std::unique_ptr<ActionBatchStream> OpenActionBatchStream(
+      const std::string& session_id = "");
 
   absl::StatusOr<v1::ExportAutomatonResponse> ExportAutomaton(
       const std::string& session_id, v1::ExportFormat format);

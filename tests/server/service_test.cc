@@ -5,6 +5,7 @@
 
 #include <fstream>
 #include <map>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -40,7 +41,7 @@ class ServiceTest : public ::testing::Test {
                                      << kBeta << " beta\n";
     absl::StatusOr<std::unique_ptr<ServerProcess>> s = ServerProcess::Start(
         *dir_, {"--store=sqlite:" + *dir_ + "/store.db", "--tokens=" + *dir_ + "/tokens",
-                "--max-message-mb=4"});
+                "--max-message-mb=4", "--max-batch-updates=16"});
     ASSERT_TRUE(s.ok()) << s.status();
     server_ = s->release();
   }
@@ -281,6 +282,122 @@ TEST_F(ServiceTest, DroppedStreamResumesWithoutRepeatingOrSkipping) {
   }
   EXPECT_TRUE(stream->Finish().ok());
   EXPECT_EQ(alpha_->GetRobot(session.id(), "resumer")->seq(), 30u);
+}
+
+TEST_F(ServiceTest, BatchedUpdatesAnswerLikeSingleOnesInOrder) {
+  const v1::Session session = Create(RunningExampleRequest("po2.pref"));
+  const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po2.pref");
+  const mdp::Mdp& m = plan->model();
+  struct Walker {
+    std::string id;
+    planning::Executor local;
+    planning::Decision d;
+    uint64_t seq = 0;
+  };
+  std::vector<Walker> fleet;
+  for (int i = 0; i < 6; ++i) {
+    planning::Executor local(plan, i % 2 == 0 ? planning::Mode::kAllowPositive
+                                              : planning::Mode::kAlmostSureOnly);
+    const mdp::StateIndex start = m.initial_states().front();
+    planning::Decision d = local.Start(start).value();
+    v1::CreateRobotRequest create;
+    create.set_session_id(session.id());
+    create.set_robot_id(absl::StrCat("batch-", i));
+    create.set_state(m.StateName(start));
+    create.set_mode(i % 2 == 0 ? v1::MODE_ALLOW_POSITIVE : v1::MODE_ALMOST_SURE_ONLY);
+    ASSERT_TRUE(alpha_->CreateRobot(create).ok());
+    fleet.push_back({create.robot_id(), std::move(local), std::move(d), 0});
+  }
+  std::mt19937_64 rng(11);
+  // The next update of a walker (its local executor steps along), and its answer.
+  auto step = [&](Walker& w, v1::RobotUpdateBatch& batch,
+                  std::vector<std::optional<v1::Decision>>& expected) {
+    const mdp::ChoiceIndex c = w.d.choices[rng() % w.d.choices.size()];
+    const size_t t =
+        m.transition_begin(c) + rng() % (m.transition_end(c) - m.transition_begin(c));
+    w.d = w.local.Observe(m.successor(t), m.action(c)).value();
+    v1::RobotUpdate* u = batch.add_updates();
+    u->set_session_id(session.id());
+    u->set_robot_id(w.id);
+    u->set_seq(++w.seq);
+    u->set_state(m.StateName(m.successor(t)));
+    u->set_action(m.action(c));
+    expected.push_back(server::DecisionToProto(*plan, w.d));
+  };
+  std::unique_ptr<client::ActionBatchStream> stream =
+      alpha_->OpenActionBatchStream(session.id());
+  for (int tick = 0; tick < 10; ++tick) {
+    v1::RobotUpdateBatch batch;
+    std::vector<std::optional<v1::Decision>> expected;
+    for (size_t i = 0; i < fleet.size(); ++i) {
+      if (i == 2) {  // a failing update in the middle gets its error; the rest apply
+        v1::RobotUpdate* bad = batch.add_updates();
+        bad->set_session_id(session.id());
+        bad->set_robot_id("no-such-robot");
+        bad->set_seq(1);
+        bad->set_state(m.StateName(m.initial_states().front()));
+        expected.push_back(std::nullopt);
+      }
+      step(fleet[i], batch, expected);
+    }
+    step(fleet[size_t(tick) % fleet.size()], batch, expected);  // twice in one batch
+    ASSERT_TRUE(stream->Send(batch));
+    v1::ActionBatch answer;
+    ASSERT_TRUE(stream->Read(answer));
+    EXPECT_FALSE(answer.has_error());
+    ASSERT_EQ(answer.results_size(), batch.updates_size());
+    for (int i = 0; i < answer.results_size(); ++i) {
+      const v1::StreamActionsResponse& r = answer.results(i);
+      const std::string where = absl::StrCat("tick ", tick, " update ", i);
+      EXPECT_EQ(r.robot_id(), batch.updates(i).robot_id()) << where;
+      EXPECT_EQ(r.seq(), batch.updates(i).seq()) << where;
+      if (!expected[size_t(i)].has_value()) {
+        ASSERT_TRUE(r.has_error()) << where;
+        EXPECT_EQ(r.error().code(), int(absl::StatusCode::kNotFound)) << where;
+        EXPECT_EQ(rpc::ReasonOf(rpc::FromRpcStatus(r.error())), "ROBOT_NOT_FOUND");
+        continue;
+      }
+      ASSERT_TRUE(r.has_action()) << where << ": " << r.error().message();
+      ExpectSameDecision(r.action().decision(), *expected[size_t(i)], where);
+    }
+  }
+  // More updates than --max-batch-updates (16): refused whole, nothing applied, and
+  // the stream goes on.
+  v1::RobotUpdateBatch big;
+  std::vector<std::optional<v1::Decision>> ignored;
+  std::vector<uint64_t> seq_before;
+  for (const Walker& w : fleet) seq_before.push_back(w.seq);
+  for (int i = 0; i < 3; ++i) {
+    for (Walker& w : fleet) step(w, big, ignored);
+  }
+  ASSERT_GT(big.updates_size(), 16);
+  ASSERT_TRUE(stream->Send(big));
+  v1::ActionBatch refused;
+  ASSERT_TRUE(stream->Read(refused));
+  ASSERT_TRUE(refused.has_error());
+  EXPECT_EQ(refused.error().code(), int(absl::StatusCode::kResourceExhausted));
+  EXPECT_EQ(rpc::ReasonOf(rpc::FromRpcStatus(refused.error())), "BATCH_TOO_LARGE");
+  EXPECT_EQ(refused.results_size(), 0);
+  for (size_t i = 0; i < fleet.size(); ++i) {
+    EXPECT_EQ(alpha_->GetRobot(session.id(), fleet[i].id)->seq(), seq_before[i]);
+  }
+  ASSERT_TRUE(stream->Send(v1::RobotUpdateBatch()));  // empty: an empty answer
+  v1::ActionBatch empty;
+  ASSERT_TRUE(stream->Read(empty));
+  EXPECT_FALSE(empty.has_error());
+  EXPECT_EQ(empty.results_size(), 0);
+  EXPECT_TRUE(stream->Finish().ok());
+  // Another tenant's batch cannot touch these robots.
+  std::unique_ptr<client::ActionBatchStream> foreign =
+      beta_->OpenActionBatchStream(session.id());
+  v1::RobotUpdateBatch theirs;
+  *theirs.add_updates() = big.updates(0);
+  ASSERT_TRUE(foreign->Send(theirs));
+  v1::ActionBatch denied;
+  ASSERT_TRUE(foreign->Read(denied));
+  ASSERT_EQ(denied.results_size(), 1);
+  EXPECT_EQ(denied.results(0).error().code(), int(absl::StatusCode::kNotFound));
+  EXPECT_TRUE(foreign->Finish().ok());
 }
 
 TEST_F(ServiceTest, TenantsSeeOnlyTheirOwnSessions) {

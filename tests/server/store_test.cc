@@ -112,6 +112,23 @@ TEST_P(StoreTest, SqliteKeepsEverythingAcrossReopening) {
   EXPECT_EQ(store_->LoadRobots().value().at(0).seq, 1u);
 }
 
+TEST_P(StoreTest, SqliteRefusesASecondOpenerOfTheSameFile) {
+  if (GetParam() != "sqlite") GTEST_SKIP() << "the memory store has no file";
+  ASSERT_TRUE(store_->PutSession({"s1", "alpha", 1, "a"}).ok());
+  absl::StatusOr<std::unique_ptr<SessionStore>> second =
+      OpenSessionStore("sqlite:" + dir_ + "/s.db");
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(second.status().message()),
+              ::testing::HasSubstr("in use by another process"));
+  // The first keeps working, and once it is closed the file opens again.
+  ASSERT_TRUE(store_->PutSession({"s2", "alpha", 2, "b"}).ok());
+  store_.reset();
+  store_ = Open();
+  ASSERT_NE(store_, nullptr);
+  EXPECT_EQ(store_->LoadSessions().value().size(), 2u);
+}
+
 INSTANTIATE_TEST_SUITE_P(Stores, StoreTest, ::testing::Values("sqlite", "memory"));
 
 TEST(StoreUrlTest, UnknownStoresAndUnopenableFilesAreErrors) {
