@@ -1,31 +1,22 @@
-// Scale-out on loopback, as the test suite runs it: redis-server, three replicas on the
-// shared Redis store, nginx routing gRPC by the session header with consistent hashing
-// (deploy/nginx/opportune.conf, the shipped config). A fleet streams updates through
-// the proxy; one replica is killed with kill -9 mid-stream; clients reconnect through
-// the proxy, resume from GetRobot's seq and go on. At the end every session and robot
-// exists, every robot is at its last update, every answer matched the local executor
-// (so none was lost or applied twice), and the errors clients saw are counted.
-#include <arpa/inet.h>
-#include <fcntl.h>
-#include <netinet/in.h>
+// Scale-out on loopback, as the test suite runs it (tests/server/local_cluster.h):
+// redis-server, three replicas on the shared Redis store, nginx routing gRPC by the
+// session header with consistent hashing (deploy/nginx/opportune.conf). A fleet
+// streams updates through the proxy; one replica is killed with kill -9 mid-stream;
+// clients reconnect through the proxy, resume from GetRobot's seq and go on. At the end
+// every session and robot exists, every robot is at its last update, every answer matched
+// the local executor (so none was lost or applied twice), and the errors clients saw are
+// counted.
 #include <signal.h>
-#include <sys/prctl.h>
-#include <sys/socket.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <atomic>
-#include <fstream>
 #include <random>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_replace.h"
 #include "core/planning/executor.h"
-#include "core/util/text_file.h"
 #include "gtest/gtest.h"
 #include "server/decision_proto.h"
-#include "tests/server/server_process.h"
+#include "tests/server/local_cluster.h"
 
 namespace opportune::testing {
 namespace {
@@ -42,54 +33,11 @@ struct FleetRun {
 };
 
 TEST(FailoverTest, AReplicaKilledMidStreamLosesNothing) {
-  const std::string dir = MakeTempDir("failover");
-  const int redis_port = FreePort();
-  ChildProcess redis({"redis-server", "--port", absl::StrCat(redis_port), "--bind",
-                      "127.0.0.1", "--save", "", "--appendonly", "no"});
-  ASSERT_TRUE(WaitForPort(redis_port)) << "redis-server did not listen";
-  const std::string store = absl::StrCat("--store=redis://127.0.0.1:", redis_port);
-  std::vector<std::unique_ptr<ServerProcess>> replicas;
-  for (int i = 0; i < 3; ++i) {
-    absl::StatusOr<std::unique_ptr<ServerProcess>> r;
-    for (int attempt = 0; attempt < 50; ++attempt) {  // redis may still be starting
-      r = ServerProcess::Start(MakeTempDir(absl::StrCat("replica", i)), {store});
-      if (r.ok()) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    }
-    ASSERT_TRUE(r.ok()) << r.status();
-    replicas.push_back(*std::move(r));
-  }
-  std::string upstreams;
-  for (const auto& r : replicas) {
-    absl::StrAppend(&upstreams, "server ", r->target(),
-                    " max_fails=1 fail_timeout=2s;\n    ");
-  }
-  std::string conf;
-  ASSERT_TRUE(
-      ReadTextFile(absl::StrCat(OPPORTUNE_SOURCE_DIR, "/deploy/nginx/opportune.conf"),
-                   conf)
-          .ok());
-  const int proxy_port = FreePort();
-  conf = absl::StrReplaceAll(conf, {{"@DIR@", dir},
-                                    {"@LISTEN@", absl::StrCat("127.0.0.1:", proxy_port)},
-                                    {"@UPSTREAMS@", upstreams}});
-  std::ofstream(dir + "/nginx.conf") << conf;
-  ChildProcess nginx(
-      {"nginx", "-p", dir, "-c", dir + "/nginx.conf", "-e", dir + "/nginx-stderr.log"});
-  // Connect only once nginx listens: a channel that met a refused connection waits
-  // out gRPC's reconnect backoff.
-  ASSERT_TRUE(WaitForPort(proxy_port)) << "nginx did not listen";
-
-  client::ClientOptions options;
-  options.target = absl::StrCat("127.0.0.1:", proxy_port);
-  options.deadline = std::chrono::milliseconds(10000);
-  options.session_deadline = std::chrono::milliseconds(60000);
+  absl::StatusOr<std::unique_ptr<LocalCluster>> cluster = LocalCluster::Start(3);
+  ASSERT_TRUE(cluster.ok()) << cluster.status();
+  std::vector<std::unique_ptr<ServerProcess>>& replicas = (*cluster)->replicas();
+  const client::ClientOptions options = (*cluster)->ProxyOptions();
   auto client = client::Client::Connect(options).value();
-  absl::StatusOr<v1::ServerStatus> up;
-  for (int i = 0; i < 100 && !(up = client->GetServerStatus()).ok(); ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  ASSERT_TRUE(up.ok()) << "the proxy did not come up: " << up.status();
 
   // Sessions and robots, with the trajectories a local executor decides.
   const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po2.pref");
@@ -192,13 +140,8 @@ TEST(FailoverTest, AReplicaKilledMidStreamLosesNothing) {
   while (progress.load() < kSessions * kRobotsPerSession * 5) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  int victim = 0;
-  for (int i = 0; i < 3; ++i) {
-    absl::StatusOr<std::string> metrics = replicas[size_t(i)]->ScrapeMetrics();
-    if (metrics.ok() &&
-        metrics->find("opportune_stream_updates_total{code=\"OK\"}") != std::string::npos)
-      victim = i;
-  }
+  const int victim = (*cluster)->ReplicaServingStreams();
+  ASSERT_GE(victim, 0);
   replicas[size_t(victim)]->Signal(SIGKILL);
   ASSERT_TRUE(replicas[size_t(victim)]->Wait().ok());
   for (std::thread& t : fleet) t.join();
