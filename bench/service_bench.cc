@@ -5,22 +5,18 @@
 // of robots that follow the server's advice, each persisted before it is answered),
 // and stream throughput (updates per second, robots pipelined on one or two streams).
 // Not a test: nothing is asserted.
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <iterator>
 #include <random>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_split.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "bench/gridworld_families.h"
+#include "bench/service_load.h"
 #include "core/mdp/gridworld.h"
 #include "tests/server/server_process.h"
 
@@ -35,42 +31,6 @@ struct Model {
   std::string spec;
   bool from_initial;
 };
-
-// The robot's next observed state after taking the advised action (sampled).
-mdp::StateIndex Sample(const mdp::Mdp& m, mdp::StateIndex s, const std::string& action,
-                       std::mt19937_64& rng) {
-  mdp::ChoiceIndex choice = m.choice_begin(s);
-  for (mdp::ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
-    if (m.action(c) == action) choice = c;
-  }
-  double u = std::uniform_real_distribution<double>(0, 1)(rng);
-  for (size_t t = m.transition_begin(choice); t < m.transition_end(choice); ++t) {
-    if (u < m.probability(t)) return m.successor(t);
-    u -= m.probability(t);
-  }
-  return m.successor(m.transition_end(choice) - 1);
-}
-
-struct Walker {
-  std::string id;
-  mdp::StateIndex state;
-  std::string action;
-  uint64_t seq = 0;
-};
-
-// CPU seconds (user + system) a process has used so far, from /proc/PID/stat.
-double CpuSeconds(pid_t pid) {
-  std::ifstream in(absl::StrCat("/proc/", pid, "/stat"));
-  std::string stat((std::istreambuf_iterator<char>(in)),
-                   std::istreambuf_iterator<char>());
-  const size_t end = stat.rfind(')');  // the command name may hold spaces
-  if (end == std::string::npos) return 0;
-  std::vector<std::string> fields = absl::StrSplit(stat.substr(end + 2), ' ');
-  if (fields.size() < 13) return 0;
-  // After the name: state is field 3 of the file, utime 14 and stime 15.
-  const double ticks = double(sysconf(_SC_CLK_TCK));
-  return (std::stod(fields[11]) + std::stod(fields[12])) / ticks;
-}
 
 double Percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
@@ -137,15 +97,13 @@ void Run(const Model& model) {
     return walkers;
   };
   auto next_update = [&](Walker& w, std::mt19937_64& rng, const std::string& session_id) {
+    const v1::RobotUpdate ru = w.Step(m, session_id, rng);
     v1::GetActionRequest u;
-    u.set_session_id(session_id);
-    u.set_robot_id(w.id);
-    u.set_seq(++w.seq);
-    // Robots whose battery is spent keep reporting (idle): the same work per update.
-    const mdp::StateIndex next = Sample(m, w.state, w.action, rng);
-    u.set_state(m.StateName(next));
-    u.set_action(w.action);
-    w.state = next;
+    u.set_session_id(ru.session_id());
+    u.set_robot_id(ru.robot_id());
+    u.set_seq(ru.seq());
+    u.set_state(ru.state());
+    u.set_action(ru.action());
     return u;
   };
 
@@ -188,14 +146,7 @@ void Run(const Model& model) {
         std::mt19937_64 local_rng(uint64_t(100 + k));
         auto stream = client->OpenActionStream(session->id());
         auto send = [&](Walker& w) {
-          const v1::GetActionRequest u = next_update(w, local_rng, session->id());
-          v1::RobotUpdate ru;
-          ru.set_session_id(u.session_id());
-          ru.set_robot_id(u.robot_id());
-          ru.set_seq(u.seq());
-          ru.set_state(u.state());
-          ru.set_action(u.action());
-          return stream->Send(ru);
+          return stream->Send(w.Step(m, session->id(), local_rng));
         };
         for (Walker& w : fleet) send(w);
         size_t index = 0;
@@ -240,14 +191,8 @@ void Run(const Model& model) {
     auto send = [&](int tick) {
       v1::RobotUpdateBatch batch;
       for (int i = 0; i < kBatch; ++i) {
-        Walker& w = fleet[size_t(tick * kBatch + i)];
-        const v1::GetActionRequest u = next_update(w, local_rng, session->id());
-        v1::RobotUpdate* ru = batch.add_updates();
-        ru->set_session_id(u.session_id());
-        ru->set_robot_id(u.robot_id());
-        ru->set_seq(u.seq());
-        ru->set_state(u.state());
-        ru->set_action(u.action());
+        *batch.add_updates() =
+            fleet[size_t(tick * kBatch + i)].Step(m, session->id(), local_rng);
       }
       return stream->Send(batch);
     };

@@ -22,3 +22,6 @@ echo "== The whole planning pipeline on the battery family, 5 outcomes (bench/pi
 echo
 echo "== The planning service on loopback: sessions, action latency, stream throughput (bench/service_bench)"
 "$build/bench/service_bench"
+echo
+echo "== Scale-out: nginx, replicas on one Redis; throughput with 1 and 3 replicas, failover time (bench/cluster_bench)"
+"$build/bench/cluster_bench"
