@@ -608,6 +608,30 @@ absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::FindRobot
       "ROBOT_NOT_FOUND");
 }
 
+absl::StatusOr<SessionManager::FreshStart> SessionManager::StartAt(
+    Session& session, const std::string& state, int mode, const StopFn& stop) {
+  if (mode < 0 || mode > v1::MODE_ALLOW_POSITIVE) {
+    return BadField(absl::InvalidArgumentError(absl::StrCat("unknown mode ", mode)),
+                    "mode", "BAD_OPTIONS");
+  }
+  absl::StatusOr<std::shared_ptr<const Plan>> plan = EnsurePlan(session, stop);
+  if (!plan.ok()) return plan.status();
+  absl::StatusOr<mdp::StateIndex> s = mdp::ParseState((*plan)->model(), state);
+  if (!s.ok()) {
+    return BadField(absl::InvalidArgumentError(s.status().message()), "state",
+                    "BAD_STATE");
+  }
+  planning::Executor executor(*plan, ModeOf(session, mode));
+  absl::StatusOr<planning::Decision> d = executor.Start(*s);
+  if (!d.ok()) {
+    return BadField(absl::FailedPreconditionError(absl::StrCat(
+                        "state ", (*plan)->model().StateName(*s),
+                        " is not among the session's starts: ", d.status().message())),
+                    "state", "STATE_NOT_PLANNED");
+  }
+  return FreshStart{*std::move(plan), std::move(executor), *std::move(d)};
+}
+
 absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
     const std::string& tenant, const v1::CreateRobotRequest& request,
     const StopFn& stop) {
@@ -622,26 +646,11 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
                         "robot ids are 1 to 128 letters, digits, '-', '_' or '.'"),
                     "robot_id", "BAD_ROBOT_ID");
   }
-  if (request.mode() < 0 || request.mode() > v1::MODE_ALLOW_POSITIVE) {
-    return BadField(
-        absl::InvalidArgumentError(absl::StrCat("unknown mode ", request.mode())), "mode",
-        "BAD_OPTIONS");
-  }
-  absl::StatusOr<std::shared_ptr<const Plan>> plan = EnsurePlan(session, stop);
-  if (!plan.ok()) return plan.status();
-  absl::StatusOr<mdp::StateIndex> s = mdp::ParseState((*plan)->model(), request.state());
-  if (!s.ok()) {
-    return BadField(absl::InvalidArgumentError(s.status().message()), "state",
-                    "BAD_STATE");
-  }
-  planning::Executor executor(*plan, ModeOf(session, request.mode()));
-  absl::StatusOr<planning::Decision> d = executor.Start(*s);
-  if (!d.ok()) {
-    return BadField(absl::FailedPreconditionError(absl::StrCat(
-                        "state ", (*plan)->model().StateName(*s),
-                        " is not among the session's starts: ", d.status().message())),
-                    "state", "STATE_NOT_PLANNED");
-  }
+  absl::StatusOr<FreshStart> start =
+      StartAt(session, request.state(), request.mode(), stop);
+  if (!start.ok()) return start.status();
+  const std::shared_ptr<const Plan>& plan = start->plan;
+  const planning::Decision& d = start->decision;
   auto robot = std::make_shared<Robot>();
   absl::MutexLock robot_lock(&robot->mu);
   StoredRobot& r = robot->stored;
@@ -649,17 +658,17 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
   r.robot_id = robot_id;
   r.seq = 0;
   r.mode = request.mode();
-  r.model_state = d->model_state;
-  r.automaton_state = d->automaton_state;
-  r.rule = static_cast<int>(d->rule);
-  r.aim = d->aim;
-  r.improved = d->improved;
+  r.model_state = d.model_state;
+  r.automaton_state = d.automaton_state;
+  r.rule = static_cast<int>(d.rule);
+  r.aim = d.aim;
+  r.improved = d.improved;
   robot->last.set_session_id(session.id);
   robot->last.set_robot_id(robot_id);
   robot->last.set_seq(0);
-  *robot->last.mutable_decision() = DecisionToProto(**plan, *d);
+  *robot->last.mutable_decision() = DecisionToProto(*plan, d);
   r.last_response = robot->last.SerializeAsString();
-  robot->executor = std::make_unique<planning::Executor>(std::move(executor));
+  robot->executor = std::make_unique<planning::Executor>(std::move(start->executor));
   {
     absl::MutexLock lock(&session.mu);
     if (session.deleted) return NotFoundSession(session.id);
@@ -774,30 +783,19 @@ absl::StatusOr<v1::ActionResponse> SessionManager::Act(
       FindSession(tenant, request.session_id());
   if (!found.ok()) return found.status();
   Session& session = **found;
+  if (request.robot_id().empty()) {  // stateless: a fresh start at the state
+    absl::StatusOr<FreshStart> start =
+        StartAt(session, request.state(), request.mode(), stop);
+    if (!start.ok()) return start.status();
+    v1::ActionResponse out;
+    out.set_session_id(session.id);
+    *out.mutable_decision() = DecisionToProto(*start->plan, start->decision);
+    return out;
+  }
   if (request.mode() < 0 || request.mode() > v1::MODE_ALLOW_POSITIVE) {
     return BadField(
         absl::InvalidArgumentError(absl::StrCat("unknown mode ", request.mode())), "mode",
         "BAD_OPTIONS");
-  }
-  if (request.robot_id().empty()) {  // stateless: a fresh start at the state
-    absl::StatusOr<std::shared_ptr<const Plan>> plan = EnsurePlan(session, stop);
-    if (!plan.ok()) return plan.status();
-    absl::StatusOr<mdp::StateIndex> s =
-        mdp::ParseState((*plan)->model(), request.state());
-    if (!s.ok()) {
-      return BadField(absl::InvalidArgumentError(s.status().message()), "state",
-                      "BAD_STATE");
-    }
-    planning::Executor executor(*plan, ModeOf(session, request.mode()));
-    absl::StatusOr<planning::Decision> d = executor.Start(*s);
-    if (!d.ok()) {
-      return BadField(absl::FailedPreconditionError(d.status().message()), "state",
-                      "STATE_NOT_PLANNED");
-    }
-    v1::ActionResponse out;
-    out.set_session_id(session.id);
-    *out.mutable_decision() = DecisionToProto(**plan, *d);
-    return out;
   }
 
   absl::StatusOr<std::shared_ptr<Robot>> found_robot =

@@ -142,6 +142,15 @@ class SessionManager {
                                                                    const StopFn& stop);
   absl::StatusOr<std::shared_ptr<Session>> FindSession(const std::string& tenant,
                                                        const std::string& id);
+  // A fresh run at `state` (nothing satisfied yet) in the requested mode: the plan,
+  // an executor and its first decision (new robots, stateless actions).
+  struct FreshStart {
+    std::shared_ptr<const planning::Plan> plan;
+    planning::Executor executor;
+    planning::Decision decision;
+  };
+  absl::StatusOr<FreshStart> StartAt(Session& session, const std::string& state, int mode,
+                                     const StopFn& stop);
   absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
                                                    const std::string& robot_id);
   // In-memory sessions and robots of stored ones (without plans or executors yet).
