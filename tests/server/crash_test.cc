@@ -69,7 +69,12 @@ void ExpectSame(const v1::Decision& got, const v1::Decision& want,
   EXPECT_EQ(got.explanation(), want.explanation()) << where;
 }
 
-TEST(CrashTest, KillDuringAStreamLosesNoAcknowledgedUpdate) {
+// The same on both action streams: one update per message, or one batch per step of
+// the whole fleet (StreamActionBatches).
+class CrashTest : public ::testing::TestWithParam<bool> {};
+
+TEST_P(CrashTest, KillDuringAStreamLosesNoAcknowledgedUpdate) {
+  const bool batched = GetParam();
   const std::string dir = MakeTempDir("crash");
   const std::vector<std::string> args = {"--store=sqlite:" + dir + "/store.db"};
   absl::StatusOr<std::unique_ptr<ServerProcess>> server = ServerProcess::Start(dir, args);
@@ -91,7 +96,33 @@ TEST(CrashTest, KillDuringAStreamLosesNoAcknowledgedUpdate) {
   // Stream every robot's updates round-robin; acknowledge as answers come back; kill
   // the server after 10 acknowledgements (robots still moving), updates in flight.
   std::map<std::string, uint64_t> acked, sent;
-  {
+  if (batched) {
+    std::unique_ptr<client::ActionBatchStream> stream =
+        client->OpenActionBatchStream(session->id());
+    absl::Mutex mu;
+    std::thread writer([&] {
+      for (uint64_t i = 0; i < kSteps; ++i) {
+        v1::RobotUpdateBatch batch;
+        for (const Trajectory& t : runs) *batch.add_updates() = t.updates[i];
+        if (!stream->Send(batch)) return;
+        absl::MutexLock lock(&mu);
+        for (const Trajectory& t : runs) sent[t.robot] = i + 1;
+      }
+    });
+    v1::ActionBatch answer;
+    int acknowledged = 0;
+    while (stream->Read(answer)) {
+      ASSERT_FALSE(answer.has_error()) << answer.error().message();
+      for (const v1::StreamActionsResponse& r : answer.results()) {
+        ASSERT_TRUE(r.has_action()) << r.error().message();
+        acked[r.robot_id()] = r.seq();
+        if (++acknowledged == 10) (*server)->Signal(SIGKILL);
+      }
+    }
+    writer.join();
+    EXPECT_FALSE(stream->Finish().ok());
+    EXPECT_GE(acknowledged, 10);
+  } else {
     std::unique_ptr<client::ActionStream> stream =
         client->OpenActionStream(session->id());
     absl::Mutex mu;
@@ -160,6 +191,11 @@ TEST(CrashTest, KillDuringAStreamLosesNoAcknowledgedUpdate) {
   }
   EXPECT_TRUE(client->GetSession(session->id())->solved());
 }
+
+INSTANTIATE_TEST_SUITE_P(Streams, CrashTest, ::testing::Bool(),
+                         [](const ::testing::TestParamInfo<bool>& info) {
+                           return info.param ? "Batched" : "OneUpdatePerMessage";
+                         });
 
 }  // namespace
 }  // namespace opportune::testing
