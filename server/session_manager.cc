@@ -847,9 +847,11 @@ absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
     Session& session, Robot& robot, const v1::GetActionRequest& request,
     const StopFn& stop) {
   const uint64_t current = robot.stored.seq;
-  const std::vector<std::pair<std::string, std::string>> expected = {
-      {"expected_seq", absl::StrCat(current + 1)},
-      {"current_seq", absl::StrCat(current)}};
+  auto expected = [current] {  // the metadata of sequence errors (built only for them)
+    return std::vector<std::pair<std::string, std::string>>{
+        {"expected_seq", absl::StrCat(current + 1)},
+        {"current_seq", absl::StrCat(current)}};
+  };
   if (request.seq() == current) {  // a retry of the last update: the same answer
     v1::ActionResponse replay = robot.last;
     replay.set_replayed(true);
@@ -861,14 +863,14 @@ absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
                       "stale update: robot ", robot.stored.robot_id,
                       " has applied update ", current, "; send seq ", current + 1)),
                   "seq"),
-        "STALE_SEQUENCE", expected);
+        "STALE_SEQUENCE", expected());
   }
   if (request.seq() > current + 1) {
     return WithReason(WithField(absl::FailedPreconditionError(absl::StrCat(
                                     "update ", request.seq(), " skips ahead: robot ",
                                     robot.stored.robot_id, " expects seq ", current + 1)),
                                 "seq"),
-                      "SKIPPED_SEQUENCE", expected);
+                      "SKIPPED_SEQUENCE", expected());
   }
   if (absl::Status s = EnsureExecutor(session, robot, stop); !s.ok()) return s;
   const Plan& plan = robot.executor->plan();
