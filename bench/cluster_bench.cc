@@ -141,7 +141,7 @@ double FailoverSeconds(int trial) {
   std::atomic<bool> killed{false};
   absl::Time kill_time;
   absl::Time first_after_kill = absl::InfinitePast();
-  int reconnects = 0;
+  int reconnects = 0;  // only after the kill: nothing else breaks the stream
   std::thread robots([&] {
     auto stream = client->OpenActionStream(session);
     std::vector<v1::RobotUpdate> pending;
@@ -164,7 +164,9 @@ double FailoverSeconds(int trial) {
         }
         fleet[i].action = r.action().decision().action();
         ++acknowledged;
-        if (killed && first_after_kill == absl::InfinitePast()) {
+        // Answers already on their way when the replica died do not count: the
+        // first answer on a stream opened after the kill does.
+        if (killed && reconnects > 0) {
           first_after_kill = absl::Now();
           return;
         }

@@ -183,6 +183,12 @@ class StreamResult:
     error: Optional[OpportuneError]
 
 
+def _stream_result(r: pb.StreamActionsResponse) -> StreamResult:
+    if r.HasField("error"):
+        return StreamResult(r.robot_id, r.seq, None, OpportuneError.from_rpc_status(r.error))
+    return StreamResult(r.robot_id, r.seq, ActionResult.of(r.action), None)
+
+
 class Client:
     """A connection to an opportune-server; use it as a context manager."""
 
@@ -357,11 +363,35 @@ class Client:
         try:
             for r in self._stub.StreamActions(requests, timeout=self._session_timeout,
                                               metadata=self._metadata(session_id)):
-                if r.HasField("error"):
-                    yield StreamResult(r.robot_id, r.seq, None,
-                                       OpportuneError.from_rpc_status(r.error))
+                yield _stream_result(r)
+        except grpc.RpcError as e:
+            raise OpportuneError.from_grpc(e) from None
+
+    def stream_batches(self, session_id: str,
+                       batches: Iterable[Sequence[Update]]) -> Iterator[List[StreamResult]]:
+        """Sends each batch (a fleet's tick) as one message of StreamActionBatches and
+        yields, per batch, one result per update in order, as `stream` would. A batch
+        the server refuses whole (BATCH_TOO_LARGE) yields that error for each of its
+        updates, none applied; the stream goes on."""
+        sent: List[List[Update]] = []
+
+        def requests():
+            for b in batches:
+                b = list(b)
+                sent.append(b)
+                yield pb.RobotUpdateBatch(updates=[
+                    pb.RobotUpdate(session_id=session_id, robot_id=u.robot_id, seq=u.seq,
+                                   state=u.state, action=u.action, resync=u.resync)
+                    for u in b])
+        try:
+            for i, answer in enumerate(self._stub.StreamActionBatches(
+                    requests(), timeout=self._session_timeout,
+                    metadata=self._metadata(session_id))):
+                if answer.HasField("error"):
+                    error = OpportuneError.from_rpc_status(answer.error)
+                    yield [StreamResult(u.robot_id, u.seq, None, error) for u in sent[i]]
                 else:
-                    yield StreamResult(r.robot_id, r.seq, ActionResult.of(r.action), None)
+                    yield [_stream_result(r) for r in answer.results]
         except grpc.RpcError as e:
             raise OpportuneError.from_grpc(e) from None
 

@@ -98,6 +98,30 @@ def test_stream_yields_results_and_errors_in_order(server):
         assert results[2].result.seq == 2
 
 
+def test_stream_batches_answer_per_update_and_refuse_oversized_batches(server):
+    with Client(server.target) as client:
+        session = running_example(client)
+        for r in ("b1", "b2"):
+            client.create_robot(session.id, "2,1,4", robot_id=r)
+        too_many = [Update("b1", 2, "x=0,y=1,battery=2", "west")] * 1025
+        answers = list(client.stream_batches(session.id, [
+            [Update("b1", 1, "x=1,y=1,battery=3", "west"),
+             Update("nobody", 1, "x=1,y=1,battery=3", "west"),  # an error in the middle
+             Update("b2", 1, "x=1,y=1,battery=3", "west")],
+            too_many,                                           # refused whole
+            [Update("b1", 2, "x=0,y=1,battery=2", "west")],
+        ]))
+        assert [len(a) for a in answers] == [3, 1025, 1]
+        first, refused, last = answers
+        assert [r.robot_id for r in first] == ["b1", "nobody", "b2"]
+        assert first[0].result.decision.state == "(x=1,y=1,battery=3)"
+        assert first[1].error.reason == "ROBOT_NOT_FOUND"
+        assert first[2].result.seq == 1
+        assert all(r.error.reason == "BATCH_TOO_LARGE" for r in refused)
+        assert last[0].result.seq == 2 and not last[0].result.replayed
+        assert client.get_robot(session.id, "b1").seq == 2
+
+
 def test_robot_stream_resumes_after_a_server_restart(persistent_server):
     server = persistent_server
     with Client(server.target) as client:
