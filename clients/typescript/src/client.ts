@@ -416,21 +416,44 @@ export class Client {
     call.on("error", (e: grpc.ServiceError) => {
       failure = OpportuneError.fromGrpc(e);
     });
-    for (const u of updates) {
-      call.write({
-        sessionId,
-        robotId: u.robotId,
-        seq: u.seq,
-        state: u.state,
-        action: u.action ?? "",
-        resync: u.resync ?? false,
-      });
+    for (const u of updates) call.write(robotUpdate(sessionId, u));
+    call.end();
+    try {
+      for await (const r of call) yield streamResult(r);
+    } catch (e) {
+      throw failure ?? OpportuneError.fromGrpc(e as grpc.ServiceError);
+    }
+    if (failure) throw failure;
+  }
+
+  // Sends each batch (a fleet's tick) as one message of StreamActionBatches; yields,
+  // per batch, one result per update in order, as `stream` would. A batch the server
+  // refuses whole (BATCH_TOO_LARGE) yields that error for each of its updates, none
+  // applied; the stream goes on.
+  async *streamBatches(sessionId: string, batches: Iterable<Update[]>): AsyncGenerator<StreamResult[]> {
+    const call = this.stub.StreamActionBatches(this.metadata(sessionId), {
+      deadline: this.deadline(this.sessionTimeoutMs),
+    });
+    let failure: OpportuneError | null = null;
+    call.on("error", (e: grpc.ServiceError) => {
+      failure = OpportuneError.fromGrpc(e);
+    });
+    const sent: Update[][] = [];
+    for (const b of batches) {
+      sent.push(b);
+      call.write({ updates: b.map((u) => robotUpdate(sessionId, u)) });
     }
     call.end();
     try {
-      for await (const r of call) {
-        if (r.error) yield { robotId: r.robotId, seq: r.seq, error: OpportuneError.fromRpcStatus(r.error) };
-        else yield { robotId: r.robotId, seq: r.seq, result: actionResult(r.action) };
+      let i = 0;
+      for await (const answer of call) {
+        const batch = sent[i++];
+        if (answer.error) {
+          const error = OpportuneError.fromRpcStatus(answer.error);
+          yield batch.map((u) => ({ robotId: u.robotId, seq: u.seq, error }));
+        } else {
+          yield (answer.results ?? []).map(streamResult);
+        }
       }
     } catch (e) {
       throw failure ?? OpportuneError.fromGrpc(e as grpc.ServiceError);
@@ -463,6 +486,24 @@ export class Client {
 }
 
 const RETRYABLE = new Set([grpc.status.UNAVAILABLE, grpc.status.CANCELLED, grpc.status.DEADLINE_EXCEEDED, grpc.status.ABORTED, grpc.status.INTERNAL]);
+
+// eslint-disable-next-line @typescript-eslint/no-explicit-any
+function robotUpdate(sessionId: string, u: Update): any {
+  return {
+    sessionId,
+    robotId: u.robotId,
+    seq: u.seq,
+    state: u.state,
+    action: u.action ?? "",
+    resync: u.resync ?? false,
+  };
+}
+
+// eslint-disable-next-line @typescript-eslint/no-explicit-any
+function streamResult(r: any): StreamResult {
+  if (r.error) return { robotId: r.robotId, seq: Number(r.seq), error: OpportuneError.fromRpcStatus(r.error) };
+  return { robotId: r.robotId, seq: Number(r.seq), result: actionResult(r.action) };
+}
 
 // Updates over a stream that survives reconnections: one update per robot per send
 // (robots are pipelined; a robot's next step needs the answer to its previous one).

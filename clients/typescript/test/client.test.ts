@@ -7,7 +7,7 @@ import * as os from "os";
 import * as path from "path";
 import { spawn, ChildProcess } from "child_process";
 import * as grpc from "@grpc/grpc-js";
-import { Client, OpportuneError } from "../src";
+import { Client, OpportuneError, StreamResult } from "../src";
 
 const EXAMPLES = process.env.OPPORTUNE_EXAMPLES_DIR ?? path.resolve(__dirname, "../../../../examples");
 const example = (name: string) => fs.readFileSync(path.join(EXAMPLES, name), "utf8");
@@ -139,6 +139,35 @@ test("the stream yields results and errors in order", () =>
     assert.equal(results[0].result!.decision.state, "(x=1,y=1,battery=3)");
     assert.equal(results[1].error!.reason, "SKIPPED_SEQUENCE");
     assert.equal(results[2].result!.seq, 2);
+    client.close();
+  }));
+
+test("batched streams answer per update and refuse oversized batches", () =>
+  withServer(["--store=memory", "--max-batch-updates=4"], async (server) => {
+    const client = new Client(server.target);
+    const session = await runningExample(client);
+    await client.createRobot(session.id, "2,1,4", "b1");
+    await client.createRobot(session.id, "2,1,4", "b2");
+    const tooMany = Array(5).fill({ robotId: "b1", seq: 2, state: "x=0,y=1,battery=2", action: "west" });
+    const answers: StreamResult[][] = [];
+    for await (const a of client.streamBatches(session.id, [
+      [
+        { robotId: "b1", seq: 1, state: "x=1,y=1,battery=3", action: "west" },
+        { robotId: "nobody", seq: 1, state: "x=1,y=1,battery=3", action: "west" },
+        { robotId: "b2", seq: 1, state: "x=1,y=1,battery=3", action: "west" },
+      ],
+      tooMany,
+      [{ robotId: "b1", seq: 2, state: "x=0,y=1,battery=2", action: "west" }],
+    ])) {
+      answers.push(a);
+    }
+    assert.deepEqual(answers.map((a) => a.length), [3, 5, 1]);
+    assert.deepEqual(answers[0].map((r) => r.robotId), ["b1", "nobody", "b2"]);
+    assert.equal(answers[0][0].result!.decision.state, "(x=1,y=1,battery=3)");
+    assert.equal(answers[0][1].error!.reason, "ROBOT_NOT_FOUND");
+    assert.ok(answers[1].every((r) => r.error!.reason === "BATCH_TOO_LARGE"));
+    assert.equal(answers[2][0].result!.seq, 2);
+    assert.equal((await client.getRobot(session.id, "b1")).seq, 2);
     client.close();
   }));
 
