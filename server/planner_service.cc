@@ -209,12 +209,13 @@ grpc::Status PlannerService::ListSessions(grpc::ServerContext* context,
                                           v1::ListSessionsResponse* response) {
   const absl::Time start = absl::Now();
   absl::StatusOr<std::string> tenant = Admit(context);
-  if (tenant.ok()) {
-    for (v1::Session& s : manager_->ListSessions(*tenant)) {
-      *response->add_sessions() = std::move(s);
-    }
+  absl::StatusOr<std::vector<v1::Session>> sessions =
+      tenant.ok() ? manager_->ListSessions(*tenant)
+                  : absl::StatusOr<std::vector<v1::Session>>(tenant.status());
+  if (sessions.ok()) {
+    for (v1::Session& s : *sessions) *response->add_sessions() = std::move(s);
   }
-  return Finish("ListSessions", start, tenant.status());
+  return Finish("ListSessions", start, sessions.status());
 }
 
 grpc::Status PlannerService::DeleteSession(grpc::ServerContext* context,

@@ -463,12 +463,20 @@ absl::StatusOr<v1::Session> SessionManager::CreateSession(
 }
 
 absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::FindSession(
-    const std::string& tenant, const std::string& id) {
+    const std::string& tenant, const std::string& id, bool confirm) {
   std::shared_ptr<Session> found;
   {
     absl::ReaderMutexLock lock(&mu_);
     auto it = sessions_.find(id);
     if (it != sessions_.end()) found = it->second;
+  }
+  if (found != nullptr && confirm && store_->shared() && found->tenant == tenant) {
+    absl::StatusOr<StoredSession> stored = store_->LoadSession(id);
+    if (!stored.ok()) {
+      if (stored.status().code() != absl::StatusCode::kNotFound) return stored.status();
+      Forget(*found);  // deleted through another replica
+      return NotFoundSession(id);
+    }
   }
   if (found == nullptr && store_->shared()) {
     absl::StatusOr<std::shared_ptr<Session>> adopted = Adopt(id);
@@ -542,13 +550,44 @@ absl::StatusOr<v1::Session> SessionManager::GetSession(const std::string& tenant
   return Describe(**s);
 }
 
-std::vector<v1::Session> SessionManager::ListSessions(const std::string& tenant) {
+absl::StatusOr<std::vector<v1::Session>> SessionManager::ListSessions(
+    const std::string& tenant) {
   std::vector<std::shared_ptr<Session>> mine;
   {
     absl::ReaderMutexLock lock(&mu_);
     for (const auto& [id, s] : sessions_) {
       if (s->tenant == tenant) mine.push_back(s);
     }
+  }
+  if (store_->shared()) {
+    // The store is the truth: sessions created through other replicas are listed
+    // (as stored: not solved here), those deleted elsewhere are forgotten.
+    absl::StatusOr<std::vector<StoredSession>> stored = store_->LoadSessions();
+    if (!stored.ok()) return stored.status();
+    absl::flat_hash_map<std::string, std::shared_ptr<Session>> held;
+    for (std::shared_ptr<Session>& s : mine) held[s->id] = std::move(s);
+    mine.clear();
+    for (StoredSession& st : *stored) {
+      if (st.tenant != tenant) continue;
+      auto it = held.find(st.id);
+      if (it != held.end()) {
+        mine.push_back(std::move(it->second));
+        held.erase(it);
+        continue;
+      }
+      absl::StatusOr<std::vector<StoredRobot>> robots = store_->LoadRobotsOf(st.id);
+      if (!robots.ok()) return robots.status();
+      absl::StatusOr<std::shared_ptr<Session>> other = SessionFromStore(std::move(st));
+      if (!other.ok()) return other.status();
+      for (StoredRobot& r : *robots) {
+        absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(std::move(r));
+        if (!robot.ok()) return robot.status();
+        absl::MutexLock lock(&(*other)->mu);
+        (*other)->robots[(*robot)->stored.robot_id] = *robot;
+      }
+      mine.push_back(*std::move(other));  // described, not adopted
+    }
+    for (auto& [id, gone] : held) Forget(*gone);
   }
   std::sort(mine.begin(), mine.end(),
             [](const auto& a, const auto& b) { return a->id < b->id; });
@@ -558,20 +597,25 @@ std::vector<v1::Session> SessionManager::ListSessions(const std::string& tenant)
   return out;
 }
 
+void SessionManager::Forget(Session& session) {
+  size_t robots = 0;
+  {
+    absl::MutexLock lock(&session.mu);
+    if (session.deleted) return;
+    session.deleted = true;
+    robots = session.robots.size();
+  }
+  robots_total_ -= robots;
+  absl::MutexLock lock(&mu_);
+  sessions_.erase(session.id);
+}
+
 absl::Status SessionManager::DeleteSession(const std::string& tenant,
                                            const std::string& id) {
   absl::StatusOr<std::shared_ptr<Session>> s = FindSession(tenant, id);
   if (!s.ok()) return s.status();
   if (absl::Status st = store_->DeleteSession(id); !st.ok()) return st;
-  size_t robots = 0;
-  {
-    absl::MutexLock lock(&(*s)->mu);
-    (*s)->deleted = true;
-    robots = (*s)->robots.size();
-  }
-  robots_total_ -= robots;
-  absl::MutexLock lock(&mu_);
-  sessions_.erase(id);
+  Forget(**s);
   return absl::OkStatus();
 }
 
@@ -706,14 +750,19 @@ absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
                                                    const std::string& robot_id) {
   absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
   if (!session.ok()) return session.status();
-  absl::StatusOr<std::shared_ptr<Robot>> robot = FindRobot(**session, robot_id);
+  return RobotView(**session, robot_id);
+}
+
+absl::StatusOr<v1::Robot> SessionManager::RobotView(Session& session,
+                                                    const std::string& robot_id) {
+  absl::StatusOr<std::shared_ptr<Robot>> robot = FindRobot(session, robot_id);
   if (!robot.ok()) return robot.status();
   absl::MutexLock lock(&(*robot)->mu);
   if (store_->shared()) {  // another replica may have moved it: the store knows
-    if (absl::Status s = RefreshRobot(**session, **robot); !s.ok()) return s;
+    if (absl::Status s = RefreshRobot(session, **robot); !s.ok()) return s;
   }
   v1::Robot out;
-  out.set_session_id(session_id);
+  out.set_session_id(session.id);
   out.set_robot_id(robot_id);
   out.set_seq((*robot)->stored.seq);
   out.set_mode(static_cast<v1::Mode>((*robot)->stored.mode));
@@ -726,14 +775,18 @@ absl::StatusOr<std::vector<v1::Robot>> SessionManager::ListRobots(
   absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
   if (!session.ok()) return session.status();
   std::vector<std::string> ids;
-  {
+  if (store_->shared()) {  // robots added through other replicas too
+    absl::StatusOr<std::vector<StoredRobot>> stored = store_->LoadRobotsOf(session_id);
+    if (!stored.ok()) return stored.status();
+    for (const StoredRobot& r : *stored) ids.push_back(r.robot_id);
+  } else {
     absl::MutexLock lock(&(*session)->mu);
     for (const auto& [id, r] : (*session)->robots) ids.push_back(id);
   }
   std::sort(ids.begin(), ids.end());
   std::vector<v1::Robot> out;
   for (const std::string& id : ids) {
-    absl::StatusOr<v1::Robot> r = GetRobot(tenant, session_id, id);
+    absl::StatusOr<v1::Robot> r = RobotView(**session, id);
     if (r.ok()) out.push_back(*std::move(r));  // skips robots deleted meanwhile
   }
   return out;
@@ -780,7 +833,7 @@ absl::Status SessionManager::EnsureExecutor(Session& session, Robot& robot,
 absl::StatusOr<v1::ActionResponse> SessionManager::Act(
     const std::string& tenant, const v1::GetActionRequest& request, const StopFn& stop) {
   absl::StatusOr<std::shared_ptr<Session>> found =
-      FindSession(tenant, request.session_id());
+      FindSession(tenant, request.session_id(), /*confirm=*/request.robot_id().empty());
   if (!found.ok()) return found.status();
   Session& session = **found;
   if (request.robot_id().empty()) {  // stateless: a fresh start at the state

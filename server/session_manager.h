@@ -67,7 +67,7 @@ class SessionManager {
                                             const StopFn& stop);
   absl::StatusOr<v1::Session> GetSession(const std::string& tenant,
                                          const std::string& id);
-  std::vector<v1::Session> ListSessions(const std::string& tenant);
+  absl::StatusOr<std::vector<v1::Session>> ListSessions(const std::string& tenant);
   absl::Status DeleteSession(const std::string& tenant, const std::string& id);
 
   absl::StatusOr<v1::Robot> CreateRobot(const std::string& tenant,
@@ -140,8 +140,16 @@ class SessionManager {
   // The session's plan, solving it again if needed (after a restart).
   absl::StatusOr<std::shared_ptr<const planning::Plan>> EnsurePlan(Session& session,
                                                                    const StopFn& stop);
+  // With a shared store, `confirm` also asks the store whether the session still
+  // exists (another replica may have deleted it) and forgets it here if not. Robot
+  // updates skip that round trip: their compare-and-set finds deleted robots anyway.
   absl::StatusOr<std::shared_ptr<Session>> FindSession(const std::string& tenant,
-                                                       const std::string& id);
+                                                       const std::string& id,
+                                                       bool confirm = true);
+  // A robot as GetRobot answers it (read again from a shared store).
+  absl::StatusOr<v1::Robot> RobotView(Session& session, const std::string& robot_id);
+  // Drops a session from memory (deleted here or, with a shared store, elsewhere).
+  void Forget(Session& session) ABSL_LOCKS_EXCLUDED(mu_, session.mu);
   // A fresh run at `state` (nothing satisfied yet) in the requested mode: the plan,
   // an executor and its first decision (new robots, stateless actions).
   struct FreshStart {

@@ -202,5 +202,57 @@ TEST(RedisStoreTest, TwoReplicasShareSessionsAndRobots) {
             absl::StatusCode::kNotFound);
 }
 
+// What one replica does is what every replica answers: lists come from the store,
+// and a session deleted through one replica is gone on the others, even on one that
+// holds it in memory.
+TEST(RedisReplicasTest, EveryReplicaAnswersWhatTheStoreHolds) {
+  RedisProcess redis;
+  ASSERT_TRUE(redis.ready());
+  auto a = ServerProcess::Start(MakeTempDir("truth-a"), {"--store=" + redis.url()});
+  ASSERT_TRUE(a.ok()) << a.status();
+  auto b = ServerProcess::Start(MakeTempDir("truth-b"), {"--store=" + redis.url()});
+  ASSERT_TRUE(b.ok()) << b.status();
+  auto on_a = (*a)->Connect().value();
+  auto on_b = (*b)->Connect().value();
+  absl::StatusOr<v1::Session> session =
+      on_a->CreateSession(RunningExampleRequest("po1.pref"));
+  ASSERT_TRUE(session.ok()) << session.status();
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_robot_id("r1");
+  create.set_state("x=2,y=1,battery=4");
+  ASSERT_TRUE(on_a->CreateRobot(create).ok());
+
+  // B never touched the session: its list still shows it, with its robot.
+  absl::StatusOr<std::vector<v1::Session>> listed = on_b->ListSessions();
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  ASSERT_EQ(listed->size(), 1u);
+  EXPECT_EQ((*listed)[0].id(), session->id());
+  EXPECT_EQ((*listed)[0].robots(), 1);
+  // B adopts it; a robot added through A afterwards is listed by B too.
+  ASSERT_TRUE(on_b->GetSession(session->id()).ok());
+  create.set_robot_id("r2");
+  ASSERT_TRUE(on_a->CreateRobot(create).ok());
+  absl::StatusOr<std::vector<v1::Robot>> robots = on_b->ListRobots(session->id());
+  ASSERT_TRUE(robots.ok()) << robots.status();
+  ASSERT_EQ(robots->size(), 2u);
+  EXPECT_EQ((*robots)[0].robot_id(), "r1");
+  EXPECT_EQ((*robots)[1].robot_id(), "r2");
+  ASSERT_EQ(on_b->GetServerStatus()->sessions(), 1u);
+
+  // Deleted through A: gone on B, which held it in memory.
+  ASSERT_TRUE(on_a->DeleteSession(session->id()).ok());
+  EXPECT_EQ(on_b->GetSession(session->id()).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(on_b->GetServerStatus()->sessions(), 0u);
+  listed = on_b->ListSessions();
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  EXPECT_TRUE(listed->empty());
+  v1::GetActionRequest stateless;
+  stateless.set_session_id(session->id());
+  stateless.set_state("x=2,y=1,battery=4");
+  EXPECT_EQ(on_b->GetAction(stateless).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(on_b->ListRobots(session->id()).status().code(), absl::StatusCode::kNotFound);
+}
+
 }  // namespace
 }  // namespace opportune::testing
