@@ -253,7 +253,8 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
     const v1::CreateSessionRequest& request, const ProgressFn& progress,
     const StopFn& stop) {
   const absl::Time start = absl::Now();
-  auto report = [&](absl::string_view phase, double fraction, std::string detail = "") {
+  const ReportFn report = [&](absl::string_view phase, double fraction,
+                              std::string detail) {
     if (!progress) return;
     v1::Progress p;
     p.set_phase(std::string(phase));
@@ -285,12 +286,12 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
         absl::InvalidArgumentError(absl::StrCat("unknown mode ", options.mode())),
         "options.mode", "BAD_OPTIONS");
   }
-  report("loading model", 0.0);
+  report("loading model", 0.0, "");
   absl::StatusOr<ResolvedModel> resolved =
       ResolveModel(request.model(), *store_, limits_.max_model_bytes);
   if (!resolved.ok()) return resolved.status();
   if (absl::Status s = stop(); !s.ok()) return s;
-  report("compiling specification", 0.05);
+  report("compiling specification", 0.05, "");
   absl::StatusOr<Compiled> compiled = Compile(request.specification(), "specification");
   if (!compiled.ok()) return compiled.status();
 
@@ -305,22 +306,55 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
   const uint64_t max_states = options.max_product_states() != 0
                                   ? options.max_product_states()
                                   : limits_.max_product_states;
-  // A cached solution obeys the same limit as a fresh one would.
-  if (out.plan != nullptr && out.plan->product().mdp.num_states() > max_states) {
+  // A cached or shared solution obeys the same limit as a fresh one would.
+  auto within_limit = [&](const Plan& plan) -> absl::Status {
+    if (plan.product().mdp.num_states() <= max_states) return absl::OkStatus();
     return WithReason(
         WithField(absl::ResourceExhaustedError(absl::StrCat(
-                      "the product has ", out.plan->product().mdp.num_states(),
+                      "the product has ", plan.product().mdp.num_states(),
                       " states, more than max_product_states = ", max_states)),
                   "options.max_product_states"),
         "PRODUCT_TOO_LARGE");
-  }
+  };
   if (out.plan != nullptr) {
+    if (absl::Status s = within_limit(*out.plan); !s.ok()) return s;
     out.plan_cache_hit = true;
     report("done", 1.0, "from the plan cache");
     if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
     return out;
   }
-  absl::StatusOr<mdp::Mdp> parsed = ParseModel(*resolved);
+  bool shared = false;
+  absl::StatusOr<std::shared_ptr<const Plan>> plan = solving_.Do(
+      key,
+      [&] {
+        return SolvePlan(*std::move(resolved), *compiled, options, max_states, report,
+                         stop);
+      },
+      [&, waiting = false]() mutable {
+        if (!waiting) report("waiting for an identical solve", 0.1, "");
+        waiting = true;
+        return stop();
+      },
+      &shared);
+  if (!plan.ok()) return plan.status();
+  out.plan = *std::move(plan);
+  out.seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  if (shared) {  // solved once for all concurrent identical requests
+    if (absl::Status s = within_limit(*out.plan); !s.ok()) return s;
+    out.plan_cache_hit = true;
+    report("done", 1.0, "shared with an identical solve");
+    if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
+    return out;
+  }
+  plans_.Insert(key, out.plan, PlanBytes(*out.plan));
+  if (metrics_ != nullptr) metrics_->ObserveSolve(out.seconds, false);
+  return out;
+}
+
+absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::SolvePlan(
+    ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
+    uint64_t max_states, const ReportFn& report, const StopFn& stop) {
+  absl::StatusOr<mdp::Mdp> parsed = ParseModel(resolved);
   if (!parsed.ok()) return parsed.status();
   auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
   resolved = ResolvedModel();  // the text is parsed: free it before the product grows
@@ -349,23 +383,16 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
     return !stopped.ok();
   };
   solve.progress = [&](absl::string_view phase, double fraction) {
-    report(phase, 0.1 + 0.9 * fraction);
+    report(phase, 0.1 + 0.9 * fraction, "");
   };
   absl::StatusOr<std::shared_ptr<const Plan>> plan =
-      Plan::Solve(model, compiled->automaton, solve);
+      Plan::Solve(model, compiled.automaton, solve);
   if (!stopped.ok()) return stopped;
-  if (!plan.ok()) {
-    if (plan.status().code() == absl::StatusCode::kResourceExhausted) {
-      return WithReason(WithField(plan.status(), "options.max_product_states"),
-                        "PRODUCT_TOO_LARGE");
-    }
-    return plan.status();
+  if (!plan.ok() && plan.status().code() == absl::StatusCode::kResourceExhausted) {
+    return WithReason(WithField(plan.status(), "options.max_product_states"),
+                      "PRODUCT_TOO_LARGE");
   }
-  out.plan = *plan;
-  out.seconds = absl::ToDoubleSeconds(absl::Now() - start);
-  plans_.Insert(key, out.plan, PlanBytes(*out.plan));
-  if (metrics_ != nullptr) metrics_->ObserveSolve(out.seconds, false);
-  return out;
+  return plan;
 }
 
 v1::Session SessionManager::Summarize(const Solved& solved, planning::Mode mode) {

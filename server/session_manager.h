@@ -28,7 +28,9 @@
 #include "opportune/v1/opportune.pb.h"
 #include "server/lru_cache.h"
 #include "server/metrics.h"
+#include "server/model_source.h"
 #include "server/session_store.h"
+#include "server/single_flight.h"
 
 namespace opportune::server {
 
@@ -137,6 +139,12 @@ class SessionManager {
   SessionAutomaton(const std::string& tenant, const std::string& session_id);
   absl::StatusOr<Solved> Solve(const v1::CreateSessionRequest& request,
                                const ProgressFn& progress, const StopFn& stop);
+  using ReportFn =
+      std::function<void(absl::string_view phase, double fraction, std::string detail)>;
+  // Parses the model and solves the product (Solve's cache miss).
+  absl::StatusOr<std::shared_ptr<const planning::Plan>> SolvePlan(
+      ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
+      uint64_t max_states, const ReportFn& report, const StopFn& stop);
   // The session's plan, solving it again if needed (after a restart).
   absl::StatusOr<std::shared_ptr<const planning::Plan>> EnsurePlan(Session& session,
                                                                    const StopFn& stop);
@@ -188,6 +196,7 @@ class SessionManager {
   Metrics* metrics_;
   LruCache<preferences::PreferenceAutomaton> automata_;
   LruCache<planning::Plan> plans_;
+  SingleFlight<std::shared_ptr<const planning::Plan>> solving_;  // by plan key
 
   mutable absl::Mutex mu_;
   absl::flat_hash_map<std::string, std::shared_ptr<Session>> sessions_

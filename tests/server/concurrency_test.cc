@@ -1,6 +1,6 @@
-// Several clients at once: sessions created concurrently (sharing automata), robots
-// walked by unary calls and by streams, racing duplicates of the same update, lists,
-// status and deletes, all against one server. Every answer is checked against a local
+// Several clients at once: sessions created concurrently (sharing automata, identical
+// ones solved once), robots walked by unary calls and by streams, racing duplicates of
+// the same update, lists, status and deletes, all against one server. Every answer is checked against a local
 // executor; racing writers never both apply an update. Run under ASan in `make test`
 // (the server binary of that build is instrumented too).
 #include <atomic>
@@ -110,6 +110,13 @@ TEST(ConcurrencyTest, ClientsSessionsAndStreamsAtOnce) {
   for (std::thread& th : threads) th.join();
   EXPECT_EQ(failures.load(), 0);
   EXPECT_EQ(updates.load(), kClients * 3 * 25);
+  // Six creations of two distinct sessions at once: solved once each, however they
+  // interleaved (the others waited for the running solve or found it cached).
+  absl::StatusOr<std::string> metrics = (*server)->ScrapeMetrics();
+  ASSERT_TRUE(metrics.ok()) << metrics.status();
+  EXPECT_NE(metrics->find("opportune_solve_seconds_count 2\n"), std::string::npos)
+      << *metrics;
+  EXPECT_NE(metrics->find("opportune_solves_from_cache_total 4\n"), std::string::npos);
 
   // Racing duplicates: four clients send the same updates of one robot at once.
   auto client = (*server)->Connect().value();
