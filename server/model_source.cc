@@ -101,20 +101,34 @@ absl::StatusOr<ResolvedModel> ResolveModel(const v1::ModelSource& source,
 }
 
 absl::StatusOr<mdp::Mdp> ParseModel(const ResolvedModel& model,
+                                    const std::function<absl::Status()>& stop,
                                     const std::string& field) {
+  absl::Status stopped;
+  std::function<bool()> should_stop;
+  if (stop) {
+    should_stop = [&] {
+      stopped = stop();
+      return !stopped.ok();
+    };
+  }
   absl::StatusOr<mdp::Mdp> m;
   std::string where = field;
   if (model.format == "json") {
     where += ".json";
-    m = mdp::ParseMdpJson(model.tra_or_text, "model.json");
+    m = mdp::ParseMdpJson(model.tra_or_text, "model.json", should_stop);
   } else if (model.format == "gridworld") {
     where += ".gridworld";
     absl::StatusOr<mdp::GridworldSpec> spec =
         mdp::ParseGridworld(model.tra_or_text, "model.grid");
-    m = spec.ok() ? mdp::BuildGridworld(*spec) : absl::StatusOr<mdp::Mdp>(spec.status());
+    m = spec.ok() ? mdp::BuildGridworld(*spec, should_stop)
+                  : absl::StatusOr<mdp::Mdp>(spec.status());
   } else {
     where += ".prism";
-    m = mdp::ParsePrismExplicit(model.tra_or_text, model.lab, model.sta);
+    m = mdp::ParsePrismExplicit(model.tra_or_text, model.lab, model.sta, should_stop);
+  }
+  if (!stopped.ok()) {
+    return absl::Status(stopped.code(),
+                        absl::StrCat(stopped.message(), " (while building the model)"));
   }
   if (!m.ok()) {
     absl::Status s = m.status().code() == absl::StatusCode::kResourceExhausted

@@ -6,6 +6,7 @@
 #define OPPORTUNE_SERVER_MODEL_SOURCE_H_
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -29,7 +30,10 @@ absl::StatusOr<ResolvedModel> ResolveModel(const v1::ModelSource& source,
                                            SessionStore& store, uint64_t max_bytes,
                                            const std::string& field = "model");
 
+// `stop` is polled while parsing and building; its status ends the parse, marked
+// "(while building the model)".
 absl::StatusOr<mdp::Mdp> ParseModel(const ResolvedModel& model,
+                                    const std::function<absl::Status()>& stop = nullptr,
                                     const std::string& field = "model");
 
 }  // namespace opportune::server

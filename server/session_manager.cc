@@ -354,7 +354,7 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
 absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::SolvePlan(
     ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
     uint64_t max_states, const ReportFn& report, const StopFn& stop) {
-  absl::StatusOr<mdp::Mdp> parsed = ParseModel(resolved);
+  absl::StatusOr<mdp::Mdp> parsed = ParseModel(resolved, stop);
   if (!parsed.ok()) return parsed.status();
   auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
   resolved = ResolvedModel();  // the text is parsed: free it before the product grows

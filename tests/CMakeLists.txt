@@ -26,7 +26,7 @@ opportune_test(preferences_test preferences/preference_order_test.cc
   preferences/preference_automaton_test.cc preferences/preference_export_test.cc)
 target_link_libraries(preferences_test PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-opportune_test(mdp_test mdp/prism_explicit_test.cc mdp/json_format_test.cc
+opportune_test(mdp_test mdp/prism_explicit_test.cc mdp/json_format_test.cc mdp/build_stop_test.cc
   mdp/gridworld_test.cc)
 opportune_test(planning_test planning/qualitative_oracle_test.cc planning/qvbs_test.cc
   planning/product_test.cc planning/improvement_oracle_test.cc

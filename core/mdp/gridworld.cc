@@ -406,7 +406,8 @@ std::string GridworldToText(const GridworldSpec& spec) {
   return out;
 }
 
-absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec) {
+absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec,
+                                   std::function<bool()> should_stop) {
   absl::StatusOr<Grid> grid = Validate(spec);
   if (!grid.ok()) return grid.status();
   const Grid& g = *grid;
@@ -417,7 +418,9 @@ absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec) {
   };
   std::vector<std::string> props;
   for (const Region& r : spec.regions) props.push_back(r.name);
-  MdpBuilder builder(std::move(props));
+  MdpBuilder::Options options;
+  options.should_stop = std::move(should_stop);
+  MdpBuilder builder(std::move(props), options);
   std::vector<std::string> variables = {"x", "y"};
   if (has_battery) variables.emplace_back("battery");
   builder.SetVariables(std::move(variables));
@@ -426,6 +429,7 @@ absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec) {
 
   std::array<std::pair<StateIndex, double>, 5> outcomes{};
   for (Cell c : g.free_cells) {
+    if (builder.stopped()) break;  // Build reports it
     const Label label = g.label[g.Index(c)];
     for (int32_t level = 0; level < levels; ++level) {
       const StateIndex self = state_of(c, level);

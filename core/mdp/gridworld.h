@@ -22,6 +22,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -86,7 +87,9 @@ std::string GridworldToText(const GridworldSpec& spec);
 // are x, y and battery. Errors: cells outside the grid, obstacles that are also
 // stochastic, regions or starts, probabilities outside (0, 1] or summing above 1,
 // repeated directions, cells or region names, and models too large to index.
-absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec);
+// `should_stop` is polled while building (CANCELLED once it answers true).
+absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec,
+                                   std::function<bool()> should_stop = nullptr);
 
 }  // namespace opportune::mdp
 

@@ -17,7 +17,8 @@ absl::Status Bad(absl::string_view name, absl::string_view path, absl::string_vi
 
 }  // namespace
 
-absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name) {
+absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name,
+                                 std::function<bool()> should_stop) {
   json doc;
   try {
     doc = json::parse(text.begin(), text.end());
@@ -48,7 +49,9 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name)
     return Bad(name, "states", "expected an array of states");
   }
   const json& states = doc["states"];
-  MdpBuilder builder(props);
+  MdpBuilder::Options options;
+  options.should_stop = std::move(should_stop);
+  MdpBuilder builder(props, options);
   size_t num_variables = 0;
   if (doc.contains("variables")) {
     const json& v = doc["variables"];
@@ -64,7 +67,7 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name)
     builder.SetVariables(std::move(names));
   }
   std::vector<int32_t> values;
-  for (size_t s = 0; s < states.size(); ++s) {
+  for (size_t s = 0; s < states.size() && !builder.stopped(); ++s) {
     const std::string path = absl::StrCat("states[", s, "]");
     const json& state = states[s];
     if (!state.is_object()) return Bad(name, path, "expected an object");
@@ -141,6 +144,7 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name)
       }
     }
   }
+  if (builder.stopped()) return std::move(builder).Build();  // CANCELLED
   if (!doc.contains("initial") || !doc["initial"].is_array()) {
     return Bad(name, "initial", "expected an array of initial state indices");
   }

@@ -12,6 +12,7 @@
 #ifndef OPPORTUNE_CORE_MDP_JSON_FORMAT_H_
 #define OPPORTUNE_CORE_MDP_JSON_FORMAT_H_
 
+#include <functional>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -22,8 +23,10 @@ namespace opportune::mdp {
 
 // Errors name the JSON path (states[3].choices[1].transitions[0]) or the byte offset of
 // a syntax error, and what is wrong.
+// `should_stop` is polled while building (CANCELLED once it answers true).
 absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text,
-                                 absl::string_view name = "model.json");
+                                 absl::string_view name = "model.json",
+                                 std::function<bool()> should_stop = nullptr);
 
 // Choices whose action names clash at a state (possible in PRISM models) are written
 // as "name#k", k their position at the state, so the output reads back.

@@ -92,6 +92,9 @@ absl::Status LineReader::Fill() {
 }
 
 absl::StatusOr<bool> LineReader::Next(absl::string_view& line) {
+  if ((line_number_ & 0xFFFF) == 0xFFFF && should_stop_ && should_stop_()) {
+    return absl::CancelledError(absl::StrCat("stopped while reading ", name_));
+  }
   while (true) {
     const size_t nl = buffer_.find('\n', pos_);
     if (nl != std::string::npos) {

@@ -4,6 +4,7 @@
 #define OPPORTUNE_CORE_MDP_LINE_READER_H_
 
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -23,6 +24,10 @@ class LineReader {
   // The next line without its newline; false at the end. Fails on I/O or xz errors.
   absl::StatusOr<bool> Next(absl::string_view& line);
   int line_number() const { return line_number_; }
+  // Polled every 64k lines; once it answers true, Next fails with CANCELLED.
+  void set_should_stop(std::function<bool()> should_stop) {
+    should_stop_ = std::move(should_stop);
+  }
   const std::string& name() const { return name_; }
 
  private:
@@ -38,6 +43,7 @@ class LineReader {
   size_t pos_ = 0;
   bool eof_ = false;
   int line_number_ = 0;
+  std::function<bool()> should_stop_;
 };
 
 }  // namespace opportune::mdp

@@ -119,6 +119,9 @@ void MdpBuilder::Reserve(size_t states, size_t choices, size_t transitions) {
 }
 
 void MdpBuilder::AddState(Label label) {
+  if ((m_.label_.size() & 0xFFF) == 0 && options_.should_stop && !stopped_) {
+    stopped_ = options_.should_stop();
+  }
   if (!m_.label_.empty())
     m_.choice_begin_.push_back(static_cast<ChoiceIndex>(m_.action_.size()));
   m_.label_.push_back(label);
@@ -173,6 +176,7 @@ void MdpBuilder::SetValuation(StateIndex s, absl::Span<const int32_t> values) {
 }
 
 absl::StatusOr<Mdp> MdpBuilder::Build() && {
+  if (stopped_) return absl::CancelledError("stopped while building the model");
   Mdp& m = m_;
   if (m.label_.empty()) return absl::InvalidArgumentError("the model has no states");
   // Close the row groups.

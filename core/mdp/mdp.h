@@ -8,6 +8,7 @@
 #define OPPORTUNE_CORE_MDP_MDP_H_
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -94,6 +95,10 @@ class MdpBuilder {
     // PRISM allows several unnamed (or equally named) choices at a state; JSON models
     // must name their actions uniquely.
     bool allow_duplicate_actions = false;
+    // Polled every few thousand states; once it answers true, adding states stops
+    // counting (`stopped()`), and Build fails with CANCELLED. For long builds whose
+    // caller has a deadline.
+    std::function<bool()> should_stop;
   };
   explicit MdpBuilder(std::vector<std::string> propositions, Options options);
   explicit MdpBuilder(std::vector<std::string> propositions)
@@ -126,12 +131,15 @@ class MdpBuilder {
   // least one state and one initial state; with variables, every state has a
   // valuation and no two states share one.
   absl::StatusOr<Mdp> Build() &&;
+  // True once `should_stop` answered true: callers may skip the rest of their input.
+  bool stopped() const { return stopped_; }
 
  private:
   absl::Status ValidateValuations();
 
   Mdp m_;
   Options options_;
+  bool stopped_ = false;
   absl::flat_hash_map<std::string, uint32_t>
       action_ids_;  // name -> index in action_names_
   std::vector<bool> has_valuation_;

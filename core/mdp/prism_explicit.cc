@@ -294,11 +294,15 @@ absl::StatusOr<Mdp> ReadPrismExplicit(const std::string& tra_path,
 
 absl::StatusOr<Mdp> ParsePrismExplicit(const std::string& tra_text,
                                        const std::string& lab_text,
-                                       const std::string& sta_text) {
+                                       const std::string& sta_text,
+                                       const std::function<bool()>& should_stop) {
   std::unique_ptr<LineReader> tra = LineReader::FromString(tra_text, "model.tra");
   std::unique_ptr<LineReader> lab = LineReader::FromString(lab_text, "model.lab");
   std::unique_ptr<LineReader> sta;
   if (!sta_text.empty()) sta = LineReader::FromString(sta_text, "model.sta");
+  tra->set_should_stop(should_stop);
+  lab->set_should_stop(should_stop);
+  if (sta != nullptr) sta->set_should_stop(should_stop);
   return Read(*tra, *lab, sta.get());
 }
 

@@ -8,6 +8,7 @@
 #ifndef OPPORTUNE_CORE_MDP_PRISM_EXPLICIT_H_
 #define OPPORTUNE_CORE_MDP_PRISM_EXPLICIT_H_
 
+#include <functional>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -22,9 +23,10 @@ absl::StatusOr<Mdp> ReadPrismExplicit(const std::string& tra_path,
 
 // The same from the files' contents (plain text), for tests and uploads; an empty
 // sta_text means no state file.
-absl::StatusOr<Mdp> ParsePrismExplicit(const std::string& tra_text,
-                                       const std::string& lab_text,
-                                       const std::string& sta_text = "");
+// `should_stop` is polled while reading (CANCELLED once it answers true).
+absl::StatusOr<Mdp> ParsePrismExplicit(
+    const std::string& tra_text, const std::string& lab_text,
+    const std::string& sta_text = "", const std::function<bool()>& should_stop = nullptr);
 
 // The model in PRISM's explicit format. Label 0 is "init" (the initial states; a
 // proposition named init is folded into it); .sta is empty without state variables.

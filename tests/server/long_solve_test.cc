@@ -1,9 +1,11 @@
-// Deadlines and cancellation reach inside a long solve: the server stops working on a
-// session nobody waits for, and says so in its metrics, instead of finishing it.
+// Deadlines and cancellation reach inside a long solve, the model's parsing and
+// building included: the server stops working on a session nobody waits for, and says
+// so in its metrics and log, instead of finishing it.
 #include <chrono>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/text_file.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/server/server_process.h"
@@ -11,12 +13,21 @@
 namespace opportune::testing {
 namespace {
 
+using ::testing::HasSubstr;
+
 // A gridworld whose solve takes seconds (about 1.9 M states).
 v1::CreateSessionRequest LongSolve() {
   v1::CreateSessionRequest r = RunningExampleRequest();
   r.mutable_model()->mutable_gridworld()->set_inline_(
       "size 300 300\nbattery 20\nregion a 1,1\nregion b 250,250\nregion e 0,0\n");
   return r;
+}
+
+// The server's log so far.
+std::string LogOf(const ServerProcess& server) {
+  std::string log;
+  ReadTextFile(server.log_file(), log).IgnoreError();
+  return log;
 }
 
 // Waits (bounded) until the metrics show `sample`.
@@ -34,13 +45,18 @@ TEST(LongSolveTest, DeadlineStopsTheSolveOnTheServer) {
   auto server = ServerProcess::Start(dir, {"--store=memory"});
   ASSERT_TRUE(server.ok()) << server.status();
   client::ClientOptions o = (*server)->ClientOptionsFor();
-  o.session_deadline = std::chrono::milliseconds(500);
+  o.session_deadline = std::chrono::milliseconds(300);
   auto client = client::Client::Connect(o).value();
   EXPECT_EQ(client->CreateSession(LongSolve()).status().code(),
             absl::StatusCode::kDeadlineExceeded);
   EXPECT_TRUE(MetricsShow(
       **server,
       "opportune_requests_total{method=\"CreateSession\",code=\"DEADLINE_EXCEEDED\"}"));
+  // Stopped while the model was still being built (1.9 M states take seconds), not
+  // only once the product's search began.
+  EXPECT_THAT(LogOf(**server), HasSubstr("DEADLINE_EXCEEDED [] the call's deadline "
+                                         "passed while solving (while building the "
+                                         "model)"));
   EXPECT_EQ(client->GetServerStatus()->sessions(), 0u);
 }
 
@@ -61,6 +77,7 @@ TEST(LongSolveTest, CancellationStopsTheSolveOnTheServer) {
   EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
   EXPECT_TRUE(MetricsShow(
       **server, "opportune_requests_total{method=\"CreateSession\",code=\"CANCELLED\"}"));
+  EXPECT_THAT(LogOf(**server), HasSubstr("(while building the model)"));
   EXPECT_EQ(client->GetServerStatus()->sessions(), 0u);
 }
 
