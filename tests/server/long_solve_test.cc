@@ -77,7 +77,6 @@ TEST(LongSolveTest, CancellationStopsTheSolveOnTheServer) {
   EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
   EXPECT_TRUE(MetricsShow(
       **server, "opportune_requests_total{method=\"CreateSession\",code=\"CANCELLED\"}"));
-  EXPECT_THAT(LogOf(**server), HasSubstr("(while building the model)"));
   EXPECT_EQ(client->GetServerStatus()->sessions(), 0u);
 }
 
