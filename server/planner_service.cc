@@ -48,11 +48,19 @@ StopFn PlannerService::StopFor(grpc::ServerContext* context) const {
       return WithReason(absl::UnavailableError("the server is shutting down"),
                         "DRAINING");
     }
-    if (context->deadline() <= std::chrono::system_clock::now()) {
+    const auto now = std::chrono::system_clock::now();
+    if (context->deadline() <= now) {
       return absl::DeadlineExceededError("the call's deadline passed while solving");
     }
-    if (context->IsCancelled())
+    if (context->IsCancelled()) {
+      // gRPC cancels an expired call by its own timer, which can fire a little before
+      // the system clock reaches the deadline: a cancellation that close to the
+      // deadline is the deadline.
+      if (context->deadline() - now < std::chrono::milliseconds(100)) {
+        return absl::DeadlineExceededError("the call's deadline passed while solving");
+      }
       return absl::CancelledError("the client cancelled the call");
+    }
     return absl::OkStatus();
   };
 }
