@@ -304,9 +304,9 @@ grpc::Status PlannerService::GetAction(grpc::ServerContext* context,
   return Finish("GetAction", start, status, request->session_id(), request->robot_id());
 }
 
-void PlannerService::AnswerUpdate(const std::string& tenant,
-                                  const v1::RobotUpdate& update, const StopFn& stop,
-                                  v1::StreamActionsResponse& out) {
+namespace {
+
+v1::GetActionRequest RequestOf(const v1::RobotUpdate& update) {
   v1::GetActionRequest request;
   request.set_session_id(update.session_id());
   request.set_robot_id(update.robot_id());
@@ -314,25 +314,33 @@ void PlannerService::AnswerUpdate(const std::string& tenant,
   request.set_state(update.state());
   request.set_action(update.action());
   request.set_resync(update.resync());
+  return request;
+}
+
+absl::Status MissingRobotId() {
+  return WithReason(
+      WithField(absl::InvalidArgumentError("a stream update needs a robot_id"),
+                "robot_id"),
+      "ROBOT_NOT_FOUND");
+}
+
+}  // namespace
+
+void PlannerService::Report(const v1::RobotUpdate& update,
+                            absl::StatusOr<v1::ActionResponse> result,
+                            v1::StreamActionsResponse& out) const {
   out.set_robot_id(update.robot_id());
   out.set_seq(update.seq());
-  absl::StatusOr<v1::ActionResponse> a =
-      update.robot_id().empty()
-          ? absl::StatusOr<v1::ActionResponse>(WithReason(
-                WithField(absl::InvalidArgumentError("a stream update needs a robot_id"),
-                          "robot_id"),
-                "ROBOT_NOT_FOUND"))
-          : manager_->Act(tenant, request, stop);
-  metrics_->CountStreamUpdate(CodeName(a.status().code()));
-  if (a.ok()) {
-    *out.mutable_action() = *std::move(a);
+  metrics_->CountStreamUpdate(CodeName(result.status().code()));
+  if (result.ok()) {
+    *out.mutable_action() = *std::move(result);
     return;
   }
-  *out.mutable_error() = ToRpcStatus(a.status());
+  *out.mutable_error() = ToRpcStatus(result.status());
   spdlog::info("stream update session={} robot={} seq={} -> {} [{}] {}",
                update.session_id(), update.robot_id(), update.seq(),
-               CodeName(a.status().code()), ReasonOf(a.status()),
-               std::string(a.status().message()));
+               CodeName(result.status().code()), ReasonOf(result.status()),
+               std::string(result.status().message()));
 }
 
 grpc::Status PlannerService::StreamActions(
@@ -347,7 +355,11 @@ grpc::Status PlannerService::StreamActions(
   while (stream->Read(&update)) {
     if (absl::Status s = stop(); !s.ok()) return Finish("StreamActions", start, s);
     response.Clear();
-    AnswerUpdate(*tenant, update, stop, response);
+    Report(update,
+           update.robot_id().empty()
+               ? absl::StatusOr<v1::ActionResponse>(MissingRobotId())
+               : manager_->Act(*tenant, RequestOf(update), stop),
+           response);
     if (!stream->Write(response)) break;  // the client is gone
   }
   if (context->IsCancelled()) {
@@ -379,9 +391,23 @@ grpc::Status PlannerService::StreamActionBatches(
               "updates"),
           "BATCH_TOO_LARGE"));
     } else {
-      answer.mutable_results()->Reserve(batch.updates_size());
+      // Updates without a robot fail on their own; the others are applied together,
+      // stored in one commit before the answer goes out.
+      std::vector<v1::GetActionRequest> requests;
+      requests.reserve(size_t(batch.updates_size()));
       for (const v1::RobotUpdate& update : batch.updates()) {
-        AnswerUpdate(*tenant, update, stop, *answer.add_results());
+        if (!update.robot_id().empty()) requests.push_back(RequestOf(update));
+      }
+      std::vector<absl::StatusOr<v1::ActionResponse>> results =
+          manager_->ActBatch(*tenant, requests, stop);
+      answer.mutable_results()->Reserve(batch.updates_size());
+      size_t next = 0;
+      for (const v1::RobotUpdate& update : batch.updates()) {
+        Report(update,
+               update.robot_id().empty()
+                   ? absl::StatusOr<v1::ActionResponse>(MissingRobotId())
+                   : std::move(results[next++]),
+               *answer.add_results());
       }
     }
     if (!stream->Write(answer)) break;  // the client is gone

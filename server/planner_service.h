@@ -76,9 +76,9 @@ class PlannerService final : public v1::Planner::Service {
   absl::StatusOr<std::string> Admit(grpc::ServerContext* context) const;
   // CANCELLED, DEADLINE_EXCEEDED or UNAVAILABLE (draining) once the call must stop.
   StopFn StopFor(grpc::ServerContext* context) const;
-  // Applies one streamed update; its result (action or error) goes to `out`.
-  void AnswerUpdate(const std::string& tenant, const v1::RobotUpdate& update,
-                    const StopFn& stop, v1::StreamActionsResponse& out);
+  // One streamed update's result (action or error) into `out`, counted and logged.
+  void Report(const v1::RobotUpdate& update, absl::StatusOr<v1::ActionResponse> result,
+              v1::StreamActionsResponse& out) const;
   // Counts, logs and maps the result of a call.
   grpc::Status Finish(const char* method, absl::Time start, const absl::Status& status,
                       const std::string& session = "",

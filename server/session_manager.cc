@@ -896,6 +896,32 @@ absl::StatusOr<v1::ActionResponse> SessionManager::Act(
   }
 }
 
+std::vector<absl::StatusOr<v1::ActionResponse>> SessionManager::ActBatch(
+    const std::string& tenant, const std::vector<v1::GetActionRequest>& requests,
+    const StopFn& stop) {
+  std::vector<absl::StatusOr<v1::ActionResponse>> out;
+  out.reserve(requests.size());
+  const absl::Status committed = store_->WriteGroup([&] {
+    for (const v1::GetActionRequest& r : requests) out.push_back(Act(tenant, r, stop));
+  });
+  if (committed.ok()) return out;
+  // Nothing of the group is stored: its applied updates fail, and their robots go
+  // back to what the store holds.
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (!out[i].ok() || out[i]->replayed()) continue;
+    out[i] = committed;
+    absl::StatusOr<std::shared_ptr<Session>> session =
+        FindSession(tenant, requests[i].session_id(), /*confirm=*/false);
+    if (!session.ok()) continue;
+    absl::StatusOr<std::shared_ptr<Robot>> robot =
+        FindRobot(**session, requests[i].robot_id());
+    if (!robot.ok()) continue;
+    absl::MutexLock lock(&(*robot)->mu);
+    RefreshRobot(**session, **robot).IgnoreError();
+  }
+  return out;
+}
+
 absl::Status SessionManager::RefreshRobot(Session& session, Robot& robot) {
   absl::StatusOr<StoredRobot> fresh =
       store_->LoadRobot(robot.stored.session_id, robot.stored.robot_id);

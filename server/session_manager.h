@@ -88,6 +88,13 @@ class SessionManager {
   absl::StatusOr<v1::ActionResponse> Act(const std::string& tenant,
                                          const v1::GetActionRequest& request,
                                          const StopFn& stop);
+  // Act for each request in order, their writes made durable in one commit
+  // (SessionStore::WriteGroup) before any answer is returned. If that commit fails,
+  // every update it carried answers with its error and the robots are read back from
+  // the store, as if none had been applied.
+  std::vector<absl::StatusOr<v1::ActionResponse>> ActBatch(
+      const std::string& tenant, const std::vector<v1::GetActionRequest>& requests,
+      const StopFn& stop);
 
   absl::StatusOr<v1::ExportAutomatonResponse> ExportAutomaton(
       const std::string& tenant, const v1::ExportAutomatonRequest& request);

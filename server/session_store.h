@@ -10,6 +10,7 @@
 #define OPPORTUNE_SERVER_SESSION_STORE_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -74,6 +75,16 @@ class SessionStore {
   // Whether other processes may write this store too (sessions can appear, change and
   // vanish behind this process's back).
   virtual bool shared() const { return false; }
+
+  // Runs `writes` (on this thread) with their writes made durable together, in one
+  // commit where the store can (SQLite: one transaction, other threads' calls waiting
+  // meanwhile). The writes see their own effects and report their own errors; the
+  // result is the commit's: if it fails, none of them is stored. The default runs
+  // them as they come (each durable on its own).
+  virtual absl::Status WriteGroup(const std::function<void()>& writes) {
+    writes();
+    return absl::OkStatus();
+  }
 };
 
 std::unique_ptr<SessionStore> NewMemorySessionStore();

@@ -7,7 +7,9 @@
 // lock system calls (half of a small update's cost on a virtual machine).
 #include <sqlite3.h>
 
+#include <functional>
 #include <utility>
+#include <vector>
 
 #include "absl/base/thread_annotations.h"
 #include "absl/container/flat_hash_map.h"
@@ -195,8 +197,39 @@ class SqliteSessionStore : public SessionStore {
     }
     return rc == SQLITE_DONE ? absl::OkStatus() : st.Error("storing a robot");
   }
-  absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
+  // The group's robot updates are kept until the group ends and then written in one
+  // transaction: the group holds no lock while its caller works (which takes robot
+  // and session locks of its own), so no lock order can invert.
+  absl::Status WriteGroup(const std::function<void()>& writes) override {
+    Group group{this, {}};
+    Group* const outer = group_;
+    group_ = &group;
+    writes();
+    group_ = outer;
+    if (group.updates.empty()) return absl::OkStatus();
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = Exec("BEGIN IMMEDIATE"); !s.ok()) return s;
+    for (const PendingUpdate& u : group.updates) {
+      if (absl::Status s = UpdateRobotLocked(u.robot, u.expected_seq); !s.ok()) {
+        Exec("ROLLBACK").IgnoreError();  // none of the group is stored
+        return s;
+      }
+    }
+    absl::Status s = Exec("COMMIT");
+    if (!s.ok()) Exec("ROLLBACK").IgnoreError();
+    return s;
+  }
+
+  absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
+    if (group_ != nullptr && group_->store == this) {
+      group_->updates.push_back({r, expected_seq});
+      return absl::OkStatus();  // checked and written when the group ends
+    }
+    absl::MutexLock lock(&mu_);
+    return UpdateRobotLocked(r, expected_seq);
+  }
+  absl::Status UpdateRobotLocked(const StoredRobot& r, uint64_t expected_seq)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     Statement st = Prepare(
         "UPDATE robots SET seq = ?3, mode = ?4, model_state = ?5, "
         "automaton_state = ?6, rule = ?7, aim = ?8, improved = ?9, "
@@ -308,6 +341,28 @@ class SqliteSessionStore : public SessionStore {
     st.Bind(8, int64_t{r.aim});
     st.Bind(9, int64_t{r.improved ? 1 : 0});
     st.BindBlob(10, r.last_response);
+  }
+
+  struct PendingUpdate {
+    StoredRobot robot;
+    uint64_t expected_seq;
+  };
+  struct Group {
+    const SqliteSessionStore* store;
+    std::vector<PendingUpdate> updates;
+  };
+  // The write group this thread is running, if any.
+  static inline thread_local Group* group_ = nullptr;
+
+  absl::Status Exec(const char* sql) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    char* message = nullptr;
+    if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) == SQLITE_OK) {
+      return absl::OkStatus();
+    }
+    absl::Status s = absl::InternalError(absl::StrCat(
+        "session store: ", sql, ": ", message != nullptr ? message : "unknown error"));
+    sqlite3_free(message);
+    return s;
   }
 
   absl::Mutex mu_;

@@ -52,7 +52,8 @@ opportune_test(server_test server/service_test.cc server/bad_input_test.cc
   server/long_solve_test.cc)
 target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
                       nlohmann_json::nlohmann_json)
-opportune_test(server_parts_test server/store_test.cc server/single_flight_test.cc)
+opportune_test(server_parts_test server/store_test.cc server/single_flight_test.cc
+  server/batch_commit_test.cc)
 opportune_test(redis_store_test server/redis_test.cc)
 target_link_libraries(redis_store_test PRIVATE opportune_server opportune_server_test_support)
 opportune_test(failover_test server/failover_test.cc)

@@ -1,0 +1,148 @@
+// SessionManager::ActBatch against a store whose group commit fails: every update the
+// group carried answers with the commit's error, and the robots are as before the
+// batch (in memory too), so the same updates succeed once the store recovers.
+#include <atomic>
+
+#include "gtest/gtest.h"
+#include "proto/status_details.h"
+#include "server/metrics.h"
+#include "server/session_manager.h"
+#include "server/session_store.h"
+#include "tests/server/server_process.h"
+
+namespace opportune::server {
+namespace {
+
+// A memory store whose write groups keep their robot updates until the group ends
+// and then, while `fail` is set, drop them and fail as a broken commit would.
+class FlakyCommitStore : public SessionStore {
+ public:
+  std::atomic<bool> fail{false};
+
+  absl::Status PutBlob(absl::string_view sha, absl::string_view data) override {
+    return inner_->PutBlob(sha, data);
+  }
+  absl::StatusOr<bool> HasBlob(absl::string_view sha) override {
+    return inner_->HasBlob(sha);
+  }
+  absl::StatusOr<std::string> GetBlob(absl::string_view sha) override {
+    return inner_->GetBlob(sha);
+  }
+  absl::StatusOr<uint64_t> CountBlobs() override { return inner_->CountBlobs(); }
+  absl::Status PutSession(const StoredSession& s) override {
+    return inner_->PutSession(s);
+  }
+  absl::Status DeleteSession(absl::string_view id) override {
+    return inner_->DeleteSession(id);
+  }
+  absl::StatusOr<std::vector<StoredSession>> LoadSessions() override {
+    return inner_->LoadSessions();
+  }
+  absl::StatusOr<StoredSession> LoadSession(absl::string_view id) override {
+    return inner_->LoadSession(id);
+  }
+  absl::Status CreateRobot(const StoredRobot& r) override {
+    return inner_->CreateRobot(r);
+  }
+  absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected) override {
+    if (in_group_) {
+      pending_.emplace_back(r, expected);
+      return absl::OkStatus();
+    }
+    return inner_->UpdateRobot(r, expected);
+  }
+  absl::Status DeleteRobot(absl::string_view s, absl::string_view r) override {
+    return inner_->DeleteRobot(s, r);
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
+    return inner_->LoadRobots();
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(absl::string_view s) override {
+    return inner_->LoadRobotsOf(s);
+  }
+  absl::StatusOr<StoredRobot> LoadRobot(absl::string_view s,
+                                        absl::string_view r) override {
+    return inner_->LoadRobot(s, r);
+  }
+  absl::Status WriteGroup(const std::function<void()>& writes) override {
+    in_group_ = true;
+    writes();
+    in_group_ = false;
+    std::vector<std::pair<StoredRobot, uint64_t>> pending = std::move(pending_);
+    pending_.clear();
+    if (fail) return absl::InternalError("session store: disk I/O error (injected)");
+    for (const auto& [r, expected] : pending) {
+      if (absl::Status s = inner_->UpdateRobot(r, expected); !s.ok()) return s;
+    }
+    return absl::OkStatus();
+  }
+
+ private:
+  std::unique_ptr<SessionStore> inner_ = NewMemorySessionStore();
+  bool in_group_ = false;  // the test's one thread
+  std::vector<std::pair<StoredRobot, uint64_t>> pending_;
+};
+
+absl::Status NeverStop() { return absl::OkStatus(); }
+
+TEST(BatchCommitTest, AFailedGroupCommitUndoesTheWholeBatch) {
+  auto owned = std::make_unique<FlakyCommitStore>();
+  FlakyCommitStore* store = owned.get();
+  Metrics metrics;
+  auto manager =
+      SessionManager::Create(std::move(owned), ServerLimits(), &metrics).value();
+  const v1::Session session =
+      manager
+          ->CreateSession("t", testing::RunningExampleRequest("po2.pref"), nullptr,
+                          NeverStop)
+          .value();
+  for (const char* id : {"r1", "r2"}) {
+    v1::CreateRobotRequest create;
+    create.set_session_id(session.id());
+    create.set_robot_id(id);
+    create.set_state("x=2,y=1,battery=4");
+    ASSERT_TRUE(manager->CreateRobot("t", create, NeverStop).ok());
+  }
+  auto update = [&](const std::string& robot, uint64_t seq, const std::string& state) {
+    v1::GetActionRequest r;
+    r.set_session_id(session.id());
+    r.set_robot_id(robot);
+    r.set_seq(seq);
+    r.set_state(state);
+    r.set_action("west");
+    return r;
+  };
+  const std::vector<v1::GetActionRequest> batch = {
+      update("r1", 1, "x=1,y=1,battery=3"), update("r2", 1, "x=1,y=1,battery=3"),
+      update("r1", 2, "x=0,y=1,battery=2"), update("r2", 5, "x=0,y=1,battery=2")};
+
+  store->fail = true;
+  std::vector<absl::StatusOr<v1::ActionResponse>> failed =
+      manager->ActBatch("t", batch, NeverStop);
+  ASSERT_EQ(failed.size(), 4u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(failed[size_t(i)].status().code(), absl::StatusCode::kInternal) << i;
+  }
+  EXPECT_EQ(rpc::ReasonOf(failed[3].status()), "SKIPPED_SEQUENCE");  // its own error
+  for (const char* id : {"r1", "r2"}) {
+    EXPECT_EQ(manager->GetRobot("t", session.id(), id)->seq(), 0u) << id;
+    EXPECT_EQ(manager->GetRobot("t", session.id(), id)->decision().state(),
+              "(x=2,y=1,battery=4)");
+  }
+
+  store->fail = false;
+  std::vector<absl::StatusOr<v1::ActionResponse>> retried =
+      manager->ActBatch("t", batch, NeverStop);
+  ASSERT_EQ(retried.size(), 4u);
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(retried[size_t(i)].ok()) << i << ": " << retried[size_t(i)].status();
+    EXPECT_FALSE(retried[size_t(i)]->replayed());
+  }
+  EXPECT_EQ(retried[2]->decision().state(), "(x=0,y=1,battery=2)");
+  EXPECT_EQ(manager->GetRobot("t", session.id(), "r1")->seq(), 2u);
+  EXPECT_EQ(store->LoadRobot(session.id(), "r1")->seq, 2u);
+  EXPECT_EQ(store->LoadRobot(session.id(), "r2")->seq, 1u);
+}
+
+}  // namespace
+}  // namespace opportune::server
