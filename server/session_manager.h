@@ -149,7 +149,7 @@ class SessionManager {
   using ReportFn =
       std::function<void(absl::string_view phase, double fraction, std::string detail)>;
   // Parses the model and solves the product (Solve's cache miss).
-  absl::StatusOr<std::shared_ptr<const planning::Plan>> SolvePlan(
+  static absl::StatusOr<std::shared_ptr<const planning::Plan>> SolvePlan(
       ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
       uint64_t max_states, const ReportFn& report, const StopFn& stop);
   // The session's plan, solving it again if needed (after a restart).

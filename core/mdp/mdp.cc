@@ -103,7 +103,7 @@ absl::StatusOr<StateIndex> ParseState(const Mdp& m, absl::string_view text) {
 }
 
 MdpBuilder::MdpBuilder(std::vector<std::string> propositions, Options options)
-    : options_(options) {
+    : options_(std::move(options)) {
   m_.propositions_ = std::move(propositions);
   action_ids_[""] = 0;
 }
