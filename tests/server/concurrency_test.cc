@@ -1,8 +1,8 @@
 // Several clients at once: sessions created concurrently (sharing automata, identical
 // ones solved once), robots walked by unary calls and by streams, racing duplicates of
-// the same update, lists, status and deletes, all against one server. Every answer is checked against a local
-// executor; racing writers never both apply an update. Run under ASan in `make test`
-// (the server binary of that build is instrumented too).
+// the same update, lists, status and deletes, all against one server. Every answer is
+// checked against a local executor; racing writers never both apply an update. Run under
+// ASan in `make test` (the server binary of that build is instrumented too).
 #include <atomic>
 #include <random>
 #include <thread>
