@@ -53,8 +53,9 @@ absl::StatusOr<std::pair<std::string, std::vector<Walker>>> MakeFleet(
 }
 
 // Updates per second through the proxy: one client (own connection) per session, its
-// robots pipelined on one stream, for `window`.
-double Throughput(int replicas) {
+// robots pipelined on one stream, for `window`; `batched`: the robots in two halves,
+// each half one StreamActionBatches message, both in flight.
+double Throughput(int replicas, bool batched) {
   absl::StatusOr<std::unique_ptr<LocalCluster>> cluster = LocalCluster::Start(replicas);
   if (!cluster.ok()) {
     std::printf("  %d replica(s): %s\n", replicas, cluster.status().ToString().c_str());
@@ -84,6 +85,36 @@ double Throughput(int replicas) {
     threads.emplace_back([&, k] {
       auto& [session, fleet] = fleets[size_t(k)];
       std::mt19937_64 rng(uint64_t(k) + 1);
+      if (batched) {
+        const size_t half = fleet.size() / 2;
+        auto stream = clients[size_t(k)]->OpenActionBatchStream(session);
+        auto send = [&](size_t part) {
+          v1::RobotUpdateBatch batch;
+          for (size_t i = part * half; i < (part + 1) * half; ++i) {
+            *batch.add_updates() = fleet[i].Step(m, session, rng);
+          }
+          return stream->Send(batch);
+        };
+        send(0);
+        send(1);
+        v1::ActionBatch answer;
+        for (size_t part = 0; absl::Now() - begin < window && stream->Read(answer);
+             part = 1 - part) {
+          for (int i = 0; i < answer.results_size(); ++i) {
+            if (!answer.results(i).has_action()) {
+              ++errors;
+              continue;
+            }
+            fleet[part * half + size_t(i)].action =
+                answer.results(i).action().decision().action();
+            ++done;
+          }
+          if (errors.load() > 0 || !send(part)) break;
+        }
+        stream->Cancel();
+        stream->Finish().IgnoreError();
+        return;
+      }
       auto stream = clients[size_t(k)]->OpenActionStream(session);
       for (Walker& w : fleet) stream->Send(w.Step(m, session, rng));
       v1::StreamActionsResponse r;
@@ -116,10 +147,11 @@ double Throughput(int replicas) {
   std::string spread;
   for (int h : held) absl::StrAppend(&spread, spread.empty() ? "" : "/", h);
   std::printf(
-      "  %d replica(s): %8.0f updates/s (%d sessions x %d robots, one stream each%s); "
+      "  %d replica(s), %s: %8.0f updates/s (%d sessions x %d robots, one stream "
+      "each%s); "
       "sessions held (created or adopted) per replica %s; replicas' CPU %.2f s\n",
-      replicas, rate, kSessions, kRobotsPerSession, errors.load() > 0 ? ", errors" : "",
-      spread.c_str(), cpu);
+      replicas, batched ? "batched" : "one update per message", rate, kSessions,
+      kRobotsPerSession, errors.load() > 0 ? ", errors" : "", spread.c_str(), cpu);
   return rate;
 }
 
@@ -216,9 +248,14 @@ int main() {
   using namespace opportune::bench;  // NOLINT(google-build-using-namespace): a main
   std::printf("Through nginx to replicas on one Redis (all on this machine, %u cores)\n",
               std::thread::hardware_concurrency());
-  const double one = Throughput(1);
-  const double three = Throughput(3);
-  if (one > 0) std::printf("  scaling ratio 3 : 1 replicas = %.2f\n", three / one);
+  for (bool batched : {false, true}) {
+    const double one = Throughput(1, batched);
+    const double three = Throughput(3, batched);
+    if (one > 0) {
+      std::printf("  scaling ratio 3 : 1 replicas%s = %.2f\n",
+                  batched ? " (batched)" : "", three / one);
+    }
+  }
   std::vector<double> times;
   for (int trial = 1; trial <= 5; ++trial) {
     const double t = FailoverSeconds(trial);
