@@ -75,14 +75,19 @@ class RedisSessionStore : public SessionStore {
   RedisSessionStore(std::string host, int port, int db)
       : host_(std::move(host)), port_(port), db_(db) {}
   ~RedisSessionStore() override {
-    if (context_ != nullptr) redisFree(context_);
+    for (redisContext* c : idle_) redisFree(c);
   }
 
   bool shared() const override { return true; }
 
+  // Opens the first connection (and so checks the address).
   absl::Status Connect() {
+    absl::StatusOr<redisContext*> c = NewConnection();
+    if (!c.ok()) return c.status();
     absl::MutexLock lock(&mu_);
-    return ConnectLocked();
+    ++open_;
+    idle_.push_back(*c);
+    return absl::OkStatus();
   }
 
   absl::Status PutBlob(absl::string_view sha256, absl::string_view data) override {
@@ -269,25 +274,65 @@ class RedisSessionStore : public SessionStore {
     }
   }
 
-  absl::Status ConnectLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    if (context_ != nullptr) redisFree(context_);
+  absl::StatusOr<redisContext*> NewConnection() const {
     const timeval timeout{5, 0};
-    context_ = redisConnectWithTimeout(host_.c_str(), port_, timeout);
-    if (context_ == nullptr || context_->err != 0) {
-      const std::string error = context_ != nullptr ? context_->errstr : "out of memory";
-      if (context_ != nullptr) redisFree(context_);
-      context_ = nullptr;
+    redisContext* c = redisConnectWithTimeout(host_.c_str(), port_, timeout);
+    if (c == nullptr || c->err != 0) {
+      const std::string error = c != nullptr ? c->errstr : "out of memory";
+      if (c != nullptr) redisFree(c);
       return absl::UnavailableError(
           absl::StrCat("session store redis://", host_, ":", port_, ": ", error));
     }
-    redisSetTimeout(context_, timeout);
+    redisSetTimeout(c, timeout);
     if (db_ != 0) {
-      Reply r(static_cast<redisReply*>(redisCommand(context_, "SELECT %d", db_)));
+      Reply r(static_cast<redisReply*>(redisCommand(c, "SELECT %d", db_)));
       if (r == nullptr || r->type == REDIS_REPLY_ERROR) {
+        redisFree(c);
         return absl::UnavailableError(absl::StrCat("redis: cannot select db ", db_));
       }
     }
-    return absl::OkStatus();
+    return c;
+  }
+
+  // A connection for one command: an idle one, a new one while fewer than
+  // kMaxConnections are open, else the next one returned. Concurrent calls (handler
+  // threads) then wait on Redis in parallel instead of in turn.
+  absl::StatusOr<redisContext*> Acquire() {
+    {
+      absl::MutexLock lock(&mu_);
+      auto available = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+        return !idle_.empty() || open_ < kMaxConnections;
+      };
+      mu_.Await(absl::Condition(&available));
+      if (!idle_.empty()) {
+        redisContext* c = idle_.back();
+        idle_.pop_back();
+        return c;
+      }
+      ++open_;  // reserved; opened below, outside the lock
+    }
+    absl::StatusOr<redisContext*> c = NewConnection();
+    if (!c.ok()) {
+      absl::MutexLock lock(&mu_);
+      --open_;
+    }
+    return c;
+  }
+  void DropIdle() {
+    absl::MutexLock lock(&mu_);
+    for (redisContext* c : idle_) redisFree(c);
+    open_ -= static_cast<int>(idle_.size());
+    idle_.clear();
+  }
+  // Gives a connection back; a broken one (or null) is closed instead.
+  void Release(redisContext* c) {
+    absl::MutexLock lock(&mu_);
+    if (c != nullptr && c->err == 0) {
+      idle_.push_back(c);
+      return;
+    }
+    if (c != nullptr) redisFree(c);
+    --open_;
   }
 
   // One command, binary-safe; reconnects once if the connection broke.
@@ -301,14 +346,21 @@ class RedisSessionStore : public SessionStore {
       argv.push_back(a.data());
       lengths.push_back(a.size());
     }
-    absl::MutexLock lock(&mu_);
+    std::string last_error = "not connected";
     for (int attempt = 0; attempt < 2; ++attempt) {
-      if (context_ == nullptr || context_->err != 0) {
-        if (absl::Status s = ConnectLocked(); !s.ok()) return s;
+      absl::StatusOr<redisContext*> c = Acquire();
+      if (!c.ok()) return c.status();
+      Reply r(static_cast<redisReply*>(redisCommandArgv(*c, static_cast<int>(argv.size()),
+                                                        argv.data(), lengths.data())));
+      if (r == nullptr) {
+        // I/O error (Redis restarted, network): the idle connections are most likely
+        // broken too. Drop them all and retry once on a fresh connection.
+        last_error = (*c)->errstr;
+        Release(*c);
+        DropIdle();
+        continue;
       }
-      Reply r(static_cast<redisReply*>(redisCommandArgv(
-          context_, static_cast<int>(argv.size()), argv.data(), lengths.data())));
-      if (r == nullptr) continue;  // I/O error: reconnect and retry once
+      Release(*c);
       if (r->type == REDIS_REPLY_ERROR) {
         return absl::InternalError(
             absl::StrCat("redis: ", Str(r.get()), " (", args[0], ")"));
@@ -316,8 +368,7 @@ class RedisSessionStore : public SessionStore {
       return r;
     }
     return absl::UnavailableError(
-        absl::StrCat("session store redis://", host_, ":", port_, ": ",
-                     context_ != nullptr ? context_->errstr : "not connected"));
+        absl::StrCat("session store redis://", host_, ":", port_, ": ", last_error));
   }
 
   absl::StatusOr<Reply> Script(absl::string_view script,
@@ -333,8 +384,10 @@ class RedisSessionStore : public SessionStore {
   const std::string host_;
   const int port_;
   const int db_;
+  static constexpr int kMaxConnections = 8;
   absl::Mutex mu_;
-  redisContext* context_ ABSL_GUARDED_BY(mu_) = nullptr;
+  std::vector<redisContext*> idle_ ABSL_GUARDED_BY(mu_);
+  int open_ ABSL_GUARDED_BY(mu_) = 0;  // idle, in use, or being opened
 };
 
 }  // namespace

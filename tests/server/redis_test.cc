@@ -29,8 +29,8 @@ namespace {
 // redis-server on a free loopback port, nothing persisted, stopped with the object.
 class RedisProcess {
  public:
-  RedisProcess()
-      : port_(FreePort()),
+  explicit RedisProcess(int port = FreePort())
+      : port_(port),
         process_({"redis-server", "--port", absl::StrCat(port_), "--bind", "127.0.0.1",
                   "--save", "", "--appendonly", "no"}) {
     WaitForPort(port_);
@@ -52,6 +52,28 @@ server::StoredRobot Robot(const std::string& session, const std::string& id,
   r.aim = -1;
   r.last_response = absl::StrCat("answer ", seq, std::string("\0\xff", 2));
   return r;
+}
+
+TEST(RedisStoreTest, ReconnectsWhenRedisComesBack) {
+  const int port = FreePort();
+  auto redis = std::make_unique<RedisProcess>(port);
+  ASSERT_TRUE(redis->ready());
+  auto store = server::OpenSessionStore(redis->url()).value();
+  ASSERT_TRUE(store->PutSession({"s1", "alpha", 1, "a"}).ok());
+  // Several connections in the pool, as concurrent handlers leave it.
+  std::vector<std::thread> readers;
+  for (int i = 0; i < 4; ++i) {
+    readers.emplace_back([&] { EXPECT_TRUE(store->LoadSession("s1").ok()); });
+  }
+  for (std::thread& t : readers) t.join();
+  redis.reset();  // stopped; it kept nothing (no persistence configured)
+  EXPECT_EQ(store->LoadSession("s1").status().code(), absl::StatusCode::kUnavailable);
+  redis = std::make_unique<RedisProcess>(port);
+  ASSERT_TRUE(redis->ready());
+  // The broken connections are replaced on the first call.
+  EXPECT_EQ(store->LoadSession("s1").status().code(), absl::StatusCode::kNotFound);
+  ASSERT_TRUE(store->PutSession({"s1", "alpha", 1, "a"}).ok());
+  EXPECT_TRUE(store->LoadSession("s1").ok());
 }
 
 TEST(RedisStoreTest, KeepsTheStoreContract) {
