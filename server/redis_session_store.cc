@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <array>
+#include <functional>
 #include <memory>
 #include <utility>
 
@@ -45,6 +46,29 @@ local seq = redis.call('HGET', KEYS[1], 'seq')
 if not seq then return 'GONE' end
 if seq ~= ARGV[1] then return 'SEQ ' .. seq end
 redis.call('HSET', KEYS[1], unpack(ARGV, 2))
+return 'OK'
+)lua";
+
+// A write group's robot updates, all or nothing. KEYS: the robot hashes, in order (a
+// robot may appear more than once); ARGV[1] the number of field/value pairs per
+// robot; then per robot its expected seq, its new seq and the pairs. Checks every
+// compare-and-set first (later updates of a robot against its earlier ones), then
+// writes them all; on a failed check writes nothing and names the update.
+constexpr absl::string_view kUpdateRobots = R"lua(
+local pairs_per = tonumber(ARGV[1])
+local stride = 2 + 2 * pairs_per
+local now = {}
+for i, key in ipairs(KEYS) do
+  local at = 2 + (i - 1) * stride
+  local seq = now[key] or redis.call('HGET', key, 'seq')
+  if not seq then return 'GONE ' .. i end
+  if seq ~= ARGV[at] then return 'SEQ ' .. i .. ' ' .. seq end
+  now[key] = ARGV[at + 1]
+end
+for i, key in ipairs(KEYS) do
+  local at = 2 + (i - 1) * stride
+  redis.call('HSET', key, unpack(ARGV, at + 2, at + 1 + 2 * pairs_per))
+end
 return 'OK'
 )lua";
 
@@ -175,7 +199,53 @@ class RedisSessionStore : public SessionStore {
     }
     return absl::OkStatus();
   }
+  // The group's robot updates are kept until its end and then checked and written by
+  // one script, atomically: one round trip for the batch, all or nothing.
+  absl::Status WriteGroup(const std::function<void()>& writes) override {
+    Group group{this, {}};
+    Group* const outer = group_;
+    group_ = &group;
+    writes();
+    group_ = outer;
+    if (group.updates.empty()) return absl::OkStatus();
+    std::vector<std::string> keys;
+    std::vector<std::string> argv = {""};
+    size_t pairs_per = 0;
+    for (const PendingUpdate& u : group.updates) {
+      keys.push_back(RobotKey(u.robot.session_id, u.robot.robot_id));
+      argv.push_back(absl::StrCat(u.expected_seq));
+      argv.push_back(absl::StrCat(u.robot.seq));
+      const size_t before = argv.size();
+      AppendFields(u.robot, argv);
+      pairs_per = (argv.size() - before) / 2;
+    }
+    argv[0] = absl::StrCat(pairs_per);
+    absl::StatusOr<Reply> r = Script(kUpdateRobots, keys, argv);
+    if (!r.ok()) return r.status();
+    const std::string answer = Str(r->get());
+    if (answer == "OK") return absl::OkStatus();
+    std::vector<std::string> words = absl::StrSplit(answer, ' ');
+    size_t i = 0;
+    if (words.size() < 2 || !absl::SimpleAtoi(words[1], &i) || i == 0 ||
+        i > group.updates.size()) {
+      return absl::InternalError(absl::StrCat("redis: unexpected answer `", answer, "`"));
+    }
+    const PendingUpdate& failed = group.updates[i - 1];
+    if (words[0] == "GONE") {
+      return absl::NotFoundError(absl::StrCat("robot ", failed.robot.robot_id,
+                                              " is gone; nothing of the "
+                                              "batch was stored"));
+    }
+    return absl::AbortedError(absl::StrCat(
+        "robot ", failed.robot.robot_id, " is at ", words.size() > 2 ? words[2] : "?",
+        ", not ", failed.expected_seq, "; nothing of the batch was stored"));
+  }
+
   absl::Status UpdateRobot(const StoredRobot& robot, uint64_t expected_seq) override {
+    if (group_ != nullptr && group_->store == this) {
+      group_->updates.push_back({robot, expected_seq});
+      return absl::OkStatus();  // checked and written when the group ends
+    }
     std::vector<std::string> argv = {absl::StrCat(expected_seq)};
     AppendFields(robot, argv);
     absl::StatusOr<Reply> r =
@@ -384,6 +454,17 @@ class RedisSessionStore : public SessionStore {
   const std::string host_;
   const int port_;
   const int db_;
+  struct PendingUpdate {
+    StoredRobot robot;
+    uint64_t expected_seq;
+  };
+  struct Group {
+    const RedisSessionStore* store;
+    std::vector<PendingUpdate> updates;
+  };
+  // The write group this thread is running, if any.
+  static inline thread_local Group* group_ = nullptr;
+
   static constexpr int kMaxConnections = 8;
   absl::Mutex mu_;
   std::vector<redisContext*> idle_ ABSL_GUARDED_BY(mu_);

@@ -919,6 +919,13 @@ std::vector<absl::StatusOr<v1::ActionResponse>> SessionManager::ActBatch(
     absl::MutexLock lock(&(*robot)->mu);
     RefreshRobot(**session, **robot).IgnoreError();
   }
+  // Another replica moved or deleted one of the robots: decide the batch again one
+  // update at a time, each resolving its own conflict as a single update does
+  // (replayed, stale, or applied on the fresh state).
+  if (store_->shared() && (committed.code() == absl::StatusCode::kAborted ||
+                           committed.code() == absl::StatusCode::kNotFound)) {
+    for (size_t i = 0; i < out.size(); ++i) out[i] = Act(tenant, requests[i], stop);
+  }
   return out;
 }
 

@@ -91,7 +91,8 @@ class SessionManager {
   // Act for each request in order, their writes made durable in one commit
   // (SessionStore::WriteGroup) before any answer is returned. If that commit fails,
   // every update it carried answers with its error and the robots are read back from
-  // the store, as if none had been applied.
+  // the store, as if none had been applied; on a shared store, if another replica
+  // moved one of the robots meanwhile, the batch is then applied update by update.
   std::vector<absl::StatusOr<v1::ActionResponse>> ActBatch(
       const std::string& tenant, const std::vector<v1::GetActionRequest>& requests,
       const StopFn& stop);

@@ -76,6 +76,41 @@ TEST(RedisStoreTest, ReconnectsWhenRedisComesBack) {
   EXPECT_TRUE(store->LoadSession("s1").ok());
 }
 
+TEST(RedisStoreTest, AWriteGroupIsOneAtomicAllOrNothingScript) {
+  RedisProcess redis;
+  ASSERT_TRUE(redis.ready());
+  auto store = server::OpenSessionStore(redis.url()).value();
+  ASSERT_TRUE(store->PutSession({"s1", "alpha", 1, "a"}).ok());
+  ASSERT_TRUE(store->CreateRobot(Robot("s1", "r1", 0)).ok());
+  ASSERT_TRUE(store->CreateRobot(Robot("s1", "r2", 0)).ok());
+  absl::Status group = store->WriteGroup([&] {
+    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 1), 0).ok());
+    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 2), 1).ok());  // after the first
+    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r2", 1), 0).ok());
+  });
+  ASSERT_TRUE(group.ok()) << group;
+  EXPECT_EQ(store->LoadRobot("s1", "r1")->seq, 2u);
+  EXPECT_EQ(store->LoadRobot("s1", "r1")->last_response,
+            Robot("s1", "r1", 2).last_response);
+  EXPECT_EQ(store->LoadRobot("s1", "r2")->seq, 1u);
+  // One lost compare-and-set: nothing of the group is written.
+  group = store->WriteGroup([&] {
+    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 3), 2).ok());
+    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r2", 9), 7).ok());
+  });
+  EXPECT_EQ(group.code(), absl::StatusCode::kAborted);
+  EXPECT_NE(group.message().find("r2"), absl::string_view::npos) << group;
+  EXPECT_EQ(store->LoadRobot("s1", "r1")->seq, 2u);
+  // A robot deleted meanwhile: NOT_FOUND, nothing written.
+  ASSERT_TRUE(store->DeleteRobot("s1", "r2").ok());
+  group = store->WriteGroup([&] {
+    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 3), 2).ok());
+    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r2", 2), 1).ok());
+  });
+  EXPECT_EQ(group.code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store->LoadRobot("s1", "r1")->seq, 2u);
+}
+
 TEST(RedisStoreTest, KeepsTheStoreContract) {
   RedisProcess redis;
   ASSERT_TRUE(redis.ready());
@@ -261,6 +296,51 @@ TEST(RedisReplicasTest, EveryReplicaAnswersWhatTheStoreHolds) {
   EXPECT_EQ((*robots)[0].robot_id(), "r1");
   EXPECT_EQ((*robots)[1].robot_id(), "r2");
   ASSERT_EQ(on_b->GetServerStatus()->sessions(), 1u);
+
+  // A moves r1; B, which holds r1 at its old seq, gets a batch with that same update
+  // (a client resending after a failover), the next one, and one of r2. B's batch
+  // commit loses its compare-and-set, so B decides the batch update by update: the
+  // first is a replay of A's answer, the others apply.
+  v1::GetActionRequest step1;
+  step1.set_session_id(session->id());
+  step1.set_robot_id("r1");
+  step1.set_seq(1);
+  step1.set_state("x=1,y=1,battery=3");
+  step1.set_action("west");
+  absl::StatusOr<v1::ActionResponse> on_a_step = on_a->GetAction(step1);
+  ASSERT_TRUE(on_a_step.ok()) << on_a_step.status();
+  auto batch_update = [&](const std::string& robot, uint64_t seq,
+                          const std::string& state) {
+    v1::RobotUpdate u;
+    u.set_session_id(session->id());
+    u.set_robot_id(robot);
+    u.set_seq(seq);
+    u.set_state(state);
+    u.set_action("west");
+    return u;
+  };
+  v1::RobotUpdateBatch batch;
+  *batch.add_updates() = batch_update("r1", 1, "x=1,y=1,battery=3");
+  *batch.add_updates() = batch_update("r1", 2, "x=0,y=1,battery=2");
+  *batch.add_updates() = batch_update("r2", 1, "x=1,y=1,battery=3");
+  auto stream = on_b->OpenActionBatchStream(session->id());
+  ASSERT_TRUE(stream->Send(batch));
+  v1::ActionBatch answer;
+  ASSERT_TRUE(stream->Read(answer));
+  EXPECT_TRUE(stream->Finish().ok());
+  ASSERT_EQ(answer.results_size(), 3);
+  for (const v1::StreamActionsResponse& r : answer.results()) {
+    ASSERT_TRUE(r.has_action())
+        << r.robot_id() << " " << r.seq() << ": " << r.error().message();
+  }
+  EXPECT_TRUE(answer.results(0).action().replayed());
+  EXPECT_EQ(answer.results(0).action().decision().SerializeAsString(),
+            on_a_step->decision().SerializeAsString());
+  EXPECT_FALSE(answer.results(1).action().replayed());
+  EXPECT_EQ(answer.results(1).action().decision().state(), "(x=0,y=1,battery=2)");
+  EXPECT_FALSE(answer.results(2).action().replayed());
+  EXPECT_EQ(on_a->GetRobot(session->id(), "r1")->seq(), 2u);
+  EXPECT_EQ(on_a->GetRobot(session->id(), "r2")->seq(), 1u);
 
   // Deleted through A: gone on B, which held it in memory.
   ASSERT_TRUE(on_a->DeleteSession(session->id()).ok());
