@@ -23,6 +23,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
+#include "server/deferred_updates.h"
 #include "server/session_store.h"
 
 namespace opportune::server {
@@ -202,16 +203,12 @@ class RedisSessionStore : public SessionStore {
   // The group's robot updates are kept until its end and then checked and written by
   // one script, atomically: one round trip for the batch, all or nothing.
   absl::Status WriteGroup(const std::function<void()>& writes) override {
-    Group group{this, {}};
-    Group* const outer = group_;
-    group_ = &group;
-    writes();
-    group_ = outer;
-    if (group.updates.empty()) return absl::OkStatus();
+    const std::vector<DeferredUpdate> updates = CollectUpdates(this, writes);
+    if (updates.empty()) return absl::OkStatus();
     std::vector<std::string> keys;
     std::vector<std::string> argv = {""};
     size_t pairs_per = 0;
-    for (const PendingUpdate& u : group.updates) {
+    for (const DeferredUpdate& u : updates) {
       keys.push_back(RobotKey(u.robot.session_id, u.robot.robot_id));
       argv.push_back(absl::StrCat(u.expected_seq));
       argv.push_back(absl::StrCat(u.robot.seq));
@@ -227,10 +224,10 @@ class RedisSessionStore : public SessionStore {
     std::vector<std::string> words = absl::StrSplit(answer, ' ');
     size_t i = 0;
     if (words.size() < 2 || !absl::SimpleAtoi(words[1], &i) || i == 0 ||
-        i > group.updates.size()) {
+        i > updates.size()) {
       return absl::InternalError(absl::StrCat("redis: unexpected answer `", answer, "`"));
     }
-    const PendingUpdate& failed = group.updates[i - 1];
+    const DeferredUpdate& failed = updates[i - 1];
     if (words[0] == "GONE") {
       return absl::NotFoundError(absl::StrCat("robot ", failed.robot.robot_id,
                                               " is gone; nothing of the "
@@ -242,10 +239,7 @@ class RedisSessionStore : public SessionStore {
   }
 
   absl::Status UpdateRobot(const StoredRobot& robot, uint64_t expected_seq) override {
-    if (group_ != nullptr && group_->store == this) {
-      group_->updates.push_back({robot, expected_seq});
-      return absl::OkStatus();  // checked and written when the group ends
-    }
+    if (DeferUpdate(this, robot, expected_seq)) return absl::OkStatus();  // at the end
     std::vector<std::string> argv = {absl::StrCat(expected_seq)};
     AppendFields(robot, argv);
     absl::StatusOr<Reply> r =
@@ -454,16 +448,6 @@ class RedisSessionStore : public SessionStore {
   const std::string host_;
   const int port_;
   const int db_;
-  struct PendingUpdate {
-    StoredRobot robot;
-    uint64_t expected_seq;
-  };
-  struct Group {
-    const RedisSessionStore* store;
-    std::vector<PendingUpdate> updates;
-  };
-  // The write group this thread is running, if any.
-  static inline thread_local Group* group_ = nullptr;
 
   static constexpr int kMaxConnections = 8;
   absl::Mutex mu_;

@@ -15,6 +15,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
+#include "server/deferred_updates.h"
 #include "server/session_store.h"
 
 namespace opportune::server {
@@ -201,15 +202,11 @@ class SqliteSessionStore : public SessionStore {
   // transaction: the group holds no lock while its caller works (which takes robot
   // and session locks of its own), so no lock order can invert.
   absl::Status WriteGroup(const std::function<void()>& writes) override {
-    Group group{this, {}};
-    Group* const outer = group_;
-    group_ = &group;
-    writes();
-    group_ = outer;
-    if (group.updates.empty()) return absl::OkStatus();
+    const std::vector<DeferredUpdate> updates = CollectUpdates(this, writes);
+    if (updates.empty()) return absl::OkStatus();
     absl::MutexLock lock(&mu_);
     if (absl::Status s = Exec("BEGIN IMMEDIATE"); !s.ok()) return s;
-    for (const PendingUpdate& u : group.updates) {
+    for (const DeferredUpdate& u : updates) {
       if (absl::Status s = UpdateRobotLocked(u.robot, u.expected_seq); !s.ok()) {
         Exec("ROLLBACK").IgnoreError();  // none of the group is stored
         return s;
@@ -221,10 +218,7 @@ class SqliteSessionStore : public SessionStore {
   }
 
   absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
-    if (group_ != nullptr && group_->store == this) {
-      group_->updates.push_back({r, expected_seq});
-      return absl::OkStatus();  // checked and written when the group ends
-    }
+    if (DeferUpdate(this, r, expected_seq)) return absl::OkStatus();  // at the end
     absl::MutexLock lock(&mu_);
     return UpdateRobotLocked(r, expected_seq);
   }
@@ -342,17 +336,6 @@ class SqliteSessionStore : public SessionStore {
     st.Bind(9, int64_t{r.improved ? 1 : 0});
     st.BindBlob(10, r.last_response);
   }
-
-  struct PendingUpdate {
-    StoredRobot robot;
-    uint64_t expected_seq;
-  };
-  struct Group {
-    const SqliteSessionStore* store;
-    std::vector<PendingUpdate> updates;
-  };
-  // The write group this thread is running, if any.
-  static inline thread_local Group* group_ = nullptr;
 
   absl::Status Exec(const char* sql) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     char* message = nullptr;

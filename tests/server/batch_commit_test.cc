@@ -5,6 +5,7 @@
 
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
+#include "server/deferred_updates.h"
 #include "server/metrics.h"
 #include "server/session_manager.h"
 #include "server/session_store.h"
@@ -45,10 +46,7 @@ class FlakyCommitStore : public SessionStore {
     return inner_->CreateRobot(r);
   }
   absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected) override {
-    if (in_group_) {
-      pending_.emplace_back(r, expected);
-      return absl::OkStatus();
-    }
+    if (DeferUpdate(this, r, expected)) return absl::OkStatus();
     return inner_->UpdateRobot(r, expected);
   }
   absl::Status DeleteRobot(absl::string_view s, absl::string_view r) override {
@@ -65,22 +63,18 @@ class FlakyCommitStore : public SessionStore {
     return inner_->LoadRobot(s, r);
   }
   absl::Status WriteGroup(const std::function<void()>& writes) override {
-    in_group_ = true;
-    writes();
-    in_group_ = false;
-    std::vector<std::pair<StoredRobot, uint64_t>> pending = std::move(pending_);
-    pending_.clear();
+    const std::vector<DeferredUpdate> updates = CollectUpdates(this, writes);
     if (fail) return absl::InternalError("session store: disk I/O error (injected)");
-    for (const auto& [r, expected] : pending) {
-      if (absl::Status s = inner_->UpdateRobot(r, expected); !s.ok()) return s;
+    for (const DeferredUpdate& u : updates) {
+      if (absl::Status s = inner_->UpdateRobot(u.robot, u.expected_seq); !s.ok()) {
+        return s;
+      }
     }
     return absl::OkStatus();
   }
 
  private:
   std::unique_ptr<SessionStore> inner_ = NewMemorySessionStore();
-  bool in_group_ = false;  // the test's one thread
-  std::vector<std::pair<StoredRobot, uint64_t>> pending_;
 };
 
 absl::Status NeverStop() { return absl::OkStatus(); }
