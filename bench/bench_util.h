@@ -43,7 +43,7 @@ double Seconds(F f) {
 
 // One plain backward BFS from the target over all choices: the cost floor of any
 // graph-based qualitative algorithm. Returns the number of states reached.
-inline size_t BackwardPass(const mdp::Mdp& m, const planning::Predecessors& pred,
+inline size_t BackwardPass(mdp::GraphView m, const planning::Predecessors& pred,
                            const Bitset& target) {
   Bitset seen(m.num_states());
   std::vector<mdp::StateIndex> queue;

@@ -80,17 +80,17 @@ int Run(const std::string& name, const GridworldSpec& generated,
   // Target on the product: outcome B satisfied (the automaton tracks it).
   const Bitset p_target = planning::ProductStatesWhere(
       *p, [&](uint32_t q) { return (automaton.Satisfied(q) & 0b10) != 0; });
-  const planning::Predecessors p_pred(p->mdp);
+  const planning::Predecessors p_pred(p->graph());
   const planning::ReachabilityQuery pq{&p_target, nullptr, nullptr};
-  const double p_pass = Best([&] { BackwardPass(p->mdp, p_pred, p_target); });
-  const double p_as = Best([&] { planning::AlmostSureRegion(p->mdp, p_pred, pq); });
+  const double p_pass = Best([&] { BackwardPass(p->graph(), p_pred, p_target); });
+  const double p_as = Best([&] { planning::AlmostSureRegion(p->graph(), p_pred, pq); });
 
   std::printf(
       "%-14s %9zu %10zu %5.2f %6.1fM %7.3f %7.4f %7.4f %6.2f %3zu %6.1f %6.1f | %9zu "
       "%10zu %7.3f %7.4f %6.2f\n",
       name.c_str(), m->num_states(), m->num_transitions(), tr / m->num_states(),
       text_bytes / 1e6, load, pass, as, as / pass, rounds, model_bytes / tr,
-      peak_bytes / tr, p->mdp.num_states(), p->mdp.num_transitions(), product_time, p_as,
+      peak_bytes / tr, p->num_states(), p->num_transitions(), product_time, p_as,
       p_as / p_pass);
   return 0;
 }

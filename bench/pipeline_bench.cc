@@ -35,7 +35,7 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
     return 1;
   }
   const planning::Plan& p = **plan;
-  const mdp::Mdp& pm = p.product().mdp;
+  const mdp::GraphView pm = p.product().graph();
   const planning::Predecessors pred(pm);
   Bitset final_states(pm.num_states());
   for (planning::StateIndex v = 0; v < pm.num_states(); ++v) {

@@ -62,9 +62,13 @@ std::string SpecificationKey(const preferences::PreferenceOrder& order) {
 }
 
 uint64_t PlanBytes(const Plan& plan) {
-  const mdp::Mdp& p = plan.product().mdp;
-  return p.num_transitions() * 24 + p.num_choices() * 16 + p.num_states() * 64 +
-         plan.model().num_transitions() * 24 + plan.model().num_states() * 16;
+  // The product (4 bytes per transition, 8 per choice, 12 per state), the choice bit
+  // sets, and per state and node a strategy entry and region bits; then the model.
+  const planning::Product& p = plan.product();
+  const uint64_t k = plan.regions().num_nodes();
+  return p.num_transitions() * 4 + p.num_choices() * (8 + 1 + k / 8) +
+         p.num_states() * (24 + 5 * k) + plan.model().num_transitions() * 12 +
+         plan.model().num_states() * 24;
 }
 
 // Replaces inline files by blobs (stored once, shared by every session that uses them).
@@ -308,10 +312,10 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
                                   : limits_.max_product_states;
   // A cached or shared solution obeys the same limit as a fresh one would.
   auto within_limit = [&](const Plan& plan) -> absl::Status {
-    if (plan.product().mdp.num_states() <= max_states) return absl::OkStatus();
+    if (plan.product().num_states() <= max_states) return absl::OkStatus();
     return WithReason(
         WithField(absl::ResourceExhaustedError(absl::StrCat(
-                      "the product has ", plan.product().mdp.num_states(),
+                      "the product has ", plan.product().num_states(),
                       " states, more than max_product_states = ", max_states)),
                   "options.max_product_states"),
         "PRODUCT_TOO_LARGE");
@@ -403,8 +407,8 @@ v1::Session SessionManager::Summarize(const Solved& solved, planning::Mode mode)
   v1::Sizes* sizes = summary.mutable_sizes();
   sizes->set_model_states(plan.model().num_states());
   sizes->set_model_transitions(plan.model().num_transitions());
-  sizes->set_product_states(plan.product().mdp.num_states());
-  sizes->set_product_transitions(plan.product().mdp.num_transitions());
+  sizes->set_product_states(plan.product().num_states());
+  sizes->set_product_transitions(plan.product().num_transitions());
   sizes->set_preference_nodes(plan.regions().num_nodes());
   sizes->set_automaton_states(plan.automaton().num_states());
   for (int n = 0; n < plan.regions().num_nodes(); ++n) {

@@ -3,7 +3,7 @@
 // transition_begin(c) .. transition_begin(c+1), each a (successor, probability).
 // Labels are proposition bitsets. Built once by MdpBuilder (which validates), then
 // immutable and shareable between threads. About 12 bytes per transition, 8 per
-// choice and 16 per state.
+// choice and 16 per state. Qualitative algorithms read its `graph()`.
 #ifndef OPPORTUNE_CORE_MDP_MDP_H_
 #define OPPORTUNE_CORE_MDP_MDP_H_
 
@@ -16,12 +16,11 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "absl/types/span.h"
+#include "core/mdp/graph_view.h"
 #include "core/util/huge_page_allocator.h"
 
 namespace opportune::mdp {
 
-using StateIndex = uint32_t;
-using ChoiceIndex = uint32_t;
 using Label = uint64_t;  // bit i: proposition i holds
 
 // Probabilities of one choice must sum to 1 within this tolerance (PRISM writes
@@ -42,6 +41,12 @@ class Mdp {
   double probability(size_t t) const { return probability_[t]; }
   // The state a choice belongs to.
   StateIndex state_of_choice(ChoiceIndex c) const { return state_of_choice_[c]; }
+  // The choices and successors alone, for qualitative algorithms.
+  GraphView graph() const {
+    return {num_states(),         num_choices(),
+            choice_begin_.data(), transition_begin_.data(),
+            successor_.data(),    state_of_choice_.data()};
+  }
 
   // Action name of a choice ("" when unnamed).
   const std::string& action(ChoiceIndex c) const { return action_names_[action_[c]]; }
@@ -82,6 +87,8 @@ class Mdp {
   std::vector<int32_t> values_;           // num_states x variables, row-major
   std::vector<StateIndex> by_valuation_;  // states sorted by valuation (FindState)
 };
+
+inline GraphView::GraphView(const Mdp& m) : GraphView(m.graph()) {}
 
 // A state written by people: "x=2,y=1,battery=4" (every variable, any order), "2,1,4"
 // (values in variable order) or "17" (an index). Errors say which form was expected.

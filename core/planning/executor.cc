@@ -120,7 +120,7 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
   const Plan& plan = *plan_;
   const NodeRegions& regions = plan.regions();
   const ImprovementSolution& imp = plan.improvement();
-  const mdp::Mdp& pm = plan.product().mdp;
+  const mdp::GraphView pm = plan.product().graph();
   Decision d;
   d.product_state = v;
   d.model_state = plan.product().model_state[v];

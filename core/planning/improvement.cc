@@ -4,7 +4,7 @@
 
 namespace opportune::planning {
 
-bool NonWorsening(const mdp::Mdp& product, const NodeRegions& regions, ChoiceIndex c) {
+bool NonWorsening(mdp::GraphView product, const NodeRegions& regions, ChoiceIndex c) {
   const StateIndex v = product.state_of_choice(c);
   for (size_t t = product.transition_begin(c); t < product.transition_end(c); ++t) {
     if (regions.Improves(product.successor(t), v)) return false;
@@ -16,7 +16,7 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
                                                      const NodeRegions& regions,
                                                      const Predecessors& pred,
                                                      const ImprovementOptions& options) {
-  const mdp::Mdp& m = product.mdp;
+  const mdp::GraphView m = product.graph();
   const size_t n = m.num_states();
   ImprovementSolution s;
   s.enabled = Bitset(m.num_choices());

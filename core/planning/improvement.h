@@ -41,7 +41,7 @@ struct ImprovementSolution {
 };
 
 // Whether choice c of product state v is enabled in the improvement MDP.
-bool NonWorsening(const mdp::Mdp& product, const NodeRegions& regions, ChoiceIndex c);
+bool NonWorsening(mdp::GraphView product, const NodeRegions& regions, ChoiceIndex c);
 
 absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
                                                      const NodeRegions& regions,

@@ -21,7 +21,7 @@ std::vector<int> NodeRegions::Members(const NodeSet& set) const {
 absl::StatusOr<NodeRegions> ComputeNodeRegions(
     const Product& product, const preferences::PreferenceAutomaton& automaton,
     const Predecessors& pred, const std::function<bool()>& should_stop) {
-  const mdp::Mdp& m = product.mdp;
+  const mdp::GraphView m = product.graph();
   const size_t n = m.num_states();
   NodeRegions r;
   // Local nodes, read off the explored product.

@@ -40,23 +40,10 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   absl::StatusOr<Product> product = BuildProduct(m, *plan->automaton_, product_options);
   if (!product.ok()) return product.status();
   plan->product_ = *std::move(product);
-  const mdp::Mdp& pm = plan->product_.mdp;
-
-  // Product states grouped by model state (a counting sort: two sequential passes).
   const Product& p = plan->product_;
-  plan->pair_begin_.assign(m.num_states() + 1, 0);
-  for (mdp::StateIndex s : p.model_state) ++plan->pair_begin_[s + 1];
-  for (size_t s = 0; s < m.num_states(); ++s) {
-    plan->pair_begin_[s + 1] += plan->pair_begin_[s];
-  }
-  plan->pair_states_.resize(pm.num_states());
-  std::vector<uint32_t> fill(plan->pair_begin_.begin(), plan->pair_begin_.end() - 1);
-  for (StateIndex v = 0; v < pm.num_states(); ++v) {
-    plan->pair_states_[fill[p.model_state[v]]++] = v;
-  }
 
   phase("predecessors", 0.2);
-  const Predecessors pred(pm);
+  const Predecessors pred(p.graph());
   phase("node regions", 0.3);
   absl::StatusOr<NodeRegions> regions =
       ComputeNodeRegions(p, *plan->automaton_, pred, options.should_stop);
@@ -81,10 +68,8 @@ absl::StatusOr<StateIndex> Plan::ProductState(mdp::StateIndex s, uint32_t q) con
                                                    " is out of range (the model has ",
                                                    model_->num_states(), " states)"));
   }
-  {
-    for (uint32_t i = pair_begin_[s]; i < pair_begin_[s + 1]; ++i) {
-      if (product_.automaton_state[pair_states_[i]] == q) return pair_states_[i];
-    }
+  for (uint32_t v = product_.pair_begin[s]; v < product_.pair_begin[s + 1]; ++v) {
+    if (product_.automaton_state[v] == q) return v;
   }
   return absl::NotFoundError(
       absl::StrCat("state ", model_->StateName(s), " with automaton state ", q,
@@ -124,9 +109,7 @@ std::string Plan::NodeSetName(const NodeSet& set) const {
 }
 
 mdp::ChoiceIndex Plan::ModelChoice(ChoiceIndex product_choice) const {
-  const StateIndex v = product_.mdp.state_of_choice(product_choice);
-  const mdp::StateIndex s = product_.model_state[v];
-  return model_->choice_begin(s) + (product_choice - product_.mdp.choice_begin(v));
+  return product_.ModelChoice(*model_, product_choice);
 }
 
 }  // namespace opportune::planning

@@ -71,9 +71,6 @@ class Plan {
   Product product_;
   NodeRegions regions_;
   ImprovementSolution improvement_;
-  // The product states of model state s: pair_states_[pair_begin_[s] .. [s + 1]).
-  std::vector<uint32_t> pair_begin_;
-  std::vector<StateIndex> pair_states_;
   std::vector<PhaseTime> phases_;
 };
 

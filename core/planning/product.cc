@@ -1,6 +1,7 @@
 #include "core/planning/product.h"
 
 #include <algorithm>
+#include <bit>
 #include <limits>
 #include <memory>
 #include <string>
@@ -9,7 +10,6 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
-#include "core/planning/pair_index.h"
 
 namespace opportune::planning {
 namespace {
@@ -32,13 +32,77 @@ absl::StatusOr<std::vector<int>> PropositionMap(const mdp::Mdp& model,
   return model_bit;
 }
 
+// The reachable pairs, as bits: per model state a word for the first 64 automaton
+// states (in discovery order; specifications rarely reach more), a hash set for the
+// others.
+class PairSet {
+ public:
+  explicit PairSet(size_t model_states) : low_(model_states, 0) {}
+  static uint64_t Key(mdp::StateIndex s, uint32_t q) { return (uint64_t{s} << 32) | q; }
+
+  // Whether (s, q) is new; adds it.
+  bool Insert(mdp::StateIndex s, uint32_t q) {
+    if (q < 64) {
+      const uint64_t bit = uint64_t{1} << q;
+      if ((low_[s] & bit) != 0) return false;
+      low_[s] |= bit;
+      return true;
+    }
+    return high_.insert(Key(s, q)).second;
+  }
+  // Sorts the pairs beyond the first 64 automaton states, for Rank and ForEachOf.
+  void Seal() {
+    sorted_high_.assign(high_.begin(), high_.end());
+    std::sort(sorted_high_.begin(), sorted_high_.end());
+  }
+  // The first 64 automaton states paired with s, as bits.
+  uint64_t Low(mdp::StateIndex s) const { return low_[s]; }
+  uint32_t CountOf(mdp::StateIndex s) const {
+    return static_cast<uint32_t>(std::popcount(low_[s])) +
+           static_cast<uint32_t>(HighEnd(s) - HighBegin(s));
+  }
+  // The position of (s, q) among the pairs of s, which must contain it.
+  uint32_t Rank(mdp::StateIndex s, uint32_t q) const {
+    if (q < 64) {
+      return static_cast<uint32_t>(std::popcount(low_[s] & ((uint64_t{1} << q) - 1)));
+    }
+    const auto it = std::lower_bound(HighBegin(s), HighEnd(s), Key(s, q));
+    return static_cast<uint32_t>(std::popcount(low_[s])) +
+           static_cast<uint32_t>(it - HighBegin(s));
+  }
+  // Calls f(q) for the automaton states paired with s, in rank order.
+  template <typename F>
+  void ForEachOf(mdp::StateIndex s, F f) const {
+    for (uint64_t bits = low_[s]; bits != 0; bits &= bits - 1) {
+      f(static_cast<uint32_t>(std::countr_zero(bits)));
+    }
+    for (auto it = HighBegin(s); it != HighEnd(s); ++it) {
+      f(static_cast<uint32_t>(*it & 0xFFFFFFFFu));
+    }
+  }
+
+ private:
+  std::vector<uint64_t>::const_iterator HighBegin(mdp::StateIndex s) const {
+    if (sorted_high_.empty()) return sorted_high_.end();
+    return std::lower_bound(sorted_high_.begin(), sorted_high_.end(), Key(s, 0));
+  }
+  std::vector<uint64_t>::const_iterator HighEnd(mdp::StateIndex s) const {
+    if (sorted_high_.empty()) return sorted_high_.end();
+    return std::lower_bound(sorted_high_.begin(), sorted_high_.end(), Key(s + 1, 0));
+  }
+
+  std::vector<uint64_t> low_;
+  absl::flat_hash_set<uint64_t> high_;
+  std::vector<uint64_t> sorted_high_;
+};
+
 template <typename Step>
 absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& model_bit,
-                              uint32_t initial, size_t max_automaton_states, Step step,
+                              uint32_t initial, Step step,
                               const ProductOptions& options) {
   Product p;
   p.automaton_label.resize(model.num_states());
-  // Distinct model labels get dense ids; table[label_id][q] caches the automaton step.
+  // Distinct model labels get dense ids.
   absl::flat_hash_map<mdp::Label, uint32_t> label_ids;
   std::vector<uint64_t> automaton_label;  // per label id
   std::vector<uint32_t> label_of_state(model.num_states());
@@ -55,117 +119,171 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     label_of_state[s] = it->second;
     p.automaton_label[s] = automaton_label[it->second];
   }
+  // Automaton states reached get dense local ids in discovery order;
+  // table[label id][local q] caches the automaton step, in local ids.
+  std::vector<uint32_t> global_of_local;
+  absl::flat_hash_map<uint32_t, uint32_t> local_of_global;
+  auto local = [&](uint32_t q) {
+    auto [it, inserted] =
+        local_of_global.try_emplace(q, static_cast<uint32_t>(global_of_local.size()));
+    if (inserted) global_of_local.push_back(q);
+    return it->second;
+  };
   std::vector<std::vector<uint32_t>> table(label_ids.size());
-  auto next_by_label = [&](uint32_t q, uint32_t label_id) {
+  auto next = [&](uint32_t q, uint32_t label_id) {
     std::vector<uint32_t>& column = table[label_id];
     if (column.size() <= q) column.resize(q + 1, kUnknown);
     uint32_t& slot = column[q];
-    if (slot == kUnknown) slot = step(q, automaton_label[label_id]);
+    if (slot == kUnknown)
+      slot = local(step(global_of_local[q], automaton_label[label_id]));
     return slot;
   };
-  auto next = [&](uint32_t q, mdp::StateIndex s) {
-    return next_by_label(q, label_of_state[s]);
-  };
   // The label id of every model transition's successor, read in order with the
-  // transitions: a product visits each model state many times, and this saves a
+  // transitions: a product visits each model state several times, and this saves a
   // random read per product transition.
   std::vector<uint32_t> successor_label(model.num_transitions());
   for (size_t t = 0; t < model.num_transitions(); ++t) {
     successor_label[t] = label_of_state[model.successor(t)];
   }
-
-  PairIndex index(model.num_states());
-  auto intern = [&](mdp::StateIndex s, uint32_t q) {
-    const auto [id, inserted] =
-        index.Intern(s, q, static_cast<mdp::StateIndex>(p.model_state.size()));
-    if (inserted) {
-      p.model_state.push_back(s);
-      p.automaton_state.push_back(q);
-    }
-    return id;
+  auto stopped = [&](size_t count) {
+    return (count & 0xFFFF) == 0 && options.should_stop && options.should_stop();
   };
-  mdp::MdpBuilder::Options builder_options;
-  builder_options.allow_duplicate_actions = true;  // the model was validated already
-  mdp::MdpBuilder builder(model.propositions(), builder_options);
-  builder.SetActionNames(model.action_names());
-  // Reserve for the largest product we expect (untouched capacity costs address space,
-  // not memory), so the arrays are written once instead of being copied as they grow:
-  // first-touching memory is the dominant cost on virtual machines.
-  const size_t copies = std::min<size_t>(max_automaton_states, 16);
-  const size_t cap = size_t{1} << 31;
-  builder.Reserve(std::min(cap, model.num_states() * copies),
-                  std::min(cap, model.num_choices() * copies),
-                  std::min(cap, model.num_transitions() * copies));
-  p.model_state.reserve(std::min(cap, model.num_states() * copies));
-  p.automaton_state.reserve(std::min(cap, model.num_states() * copies));
-  std::vector<mdp::StateIndex> initial_states;
-  absl::flat_hash_set<mdp::StateIndex> seen_initial;
+
+  // Sweep 1: the reachable pairs, in rounds. Each round expands the new pairs of the
+  // model states reached in the round before, in model-state order, so the model's
+  // arrays are read nearly in order: a depth-first search would read them at random,
+  // a cache miss per array and pair. Pairs beyond the first 64 automaton states of a
+  // model state (rare) are expanded one by one.
+  const size_t n = model.num_states();
+  PairSet pairs(n);
+  size_t num_pairs = 0;
+  std::vector<uint64_t> expanded(n, 0);  // per model state: its pairs expanded so far
+  Bitset queued(n);                      // model states with pairs to expand
+  std::vector<mdp::StateIndex> frontier;
+  std::vector<mdp::StateIndex> next_frontier;
+  std::vector<uint64_t> high_work;
+  auto reach = [&](mdp::StateIndex s, uint32_t q) {
+    if (!pairs.Insert(s, q)) return false;
+    ++num_pairs;
+    if (q >= 64) {
+      high_work.push_back(PairSet::Key(s, q));
+    } else if (!queued.Test(s)) {
+      queued.Set(s);
+      next_frontier.push_back(s);
+    }
+    return true;
+  };
+  auto expand = [&](mdp::StateIndex s, uint32_t q) {
+    const size_t end = model.transition_begin(model.choice_end(s));
+    for (size_t t = model.transition_begin(model.choice_begin(s)); t < end; ++t) {
+      reach(model.successor(t), next(q, successor_label[t]));
+    }
+  };
+  const uint32_t q_initial = local(initial);
+  std::vector<uint64_t> initial_pairs;
   for (mdp::StateIndex s0 :
        options.starts.empty() ? model.initial_states() : options.starts) {
-    if (s0 >= model.num_states()) {
-      return absl::InvalidArgumentError(absl::StrCat("start state ", s0,
-                                                     " is out of range (the model has ",
-                                                     model.num_states(), " states)"));
+    if (s0 >= n) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "start state ", s0, " is out of range (the model has ", n, " states)"));
     }
-    const mdp::StateIndex v = intern(s0, next(initial, s0));
-    if (seen_initial.insert(v).second) initial_states.push_back(v);
+    const uint32_t q0 = next(q_initial, label_of_state[s0]);
+    if (reach(s0, q0)) initial_pairs.push_back(PairSet::Key(s0, q0));
   }
-  // Breadth-first, one level at a time, each level processed in model-state order:
-  // consecutive product states then read nearby model states (a gridworld's battery
-  // levels and neighbouring cells), instead of jumping through the model. States are
-  // numbered in processing order; transitions are written with discovery ids and
-  // renumbered once at the end.
-  std::vector<mdp::StateIndex> final_of;  // discovery id -> product state
-  std::vector<uint64_t> level;
-  size_t processed = 0;
-  for (size_t begin = 0; begin < p.model_state.size();) {
-    const size_t end = p.model_state.size();
-    level.clear();
-    for (size_t i = begin; i < end; ++i) {
-      level.push_back((uint64_t{p.model_state[i]} << 32) | i);
+  const absl::Status too_many = absl::ResourceExhaustedError(
+      absl::StrCat("the product has more than ", options.max_states, " states"));
+  size_t visits = 0;
+  while (!next_frontier.empty() || !high_work.empty()) {
+    while (!high_work.empty()) {
+      const uint64_t key = high_work.back();
+      high_work.pop_back();
+      expand(static_cast<mdp::StateIndex>(key >> 32),
+             static_cast<uint32_t>(key & 0xFFFFFFFFu));
+      if (num_pairs > options.max_states) return too_many;
     }
-    std::sort(level.begin(), level.end());
-    final_of.resize(end);
-    for (const uint64_t key : level) {
-      const auto i = static_cast<mdp::StateIndex>(key & 0xFFFFFFFFu);
-      if (p.model_state.size() > options.max_states) {
-        return absl::ResourceExhaustedError(
-            absl::StrCat("the product has more than ", options.max_states, " states"));
-      }
-      if ((processed & 0xFFFF) == 0 && options.should_stop && options.should_stop()) {
+    frontier.swap(next_frontier);
+    next_frontier.clear();
+    if (frontier.size() * 64 > n) {  // scanning the bits beats sorting
+      frontier.clear();
+      queued.ForEach([&](size_t s) { frontier.push_back(mdp::StateIndex(s)); });
+    } else {
+      std::sort(frontier.begin(), frontier.end());
+    }
+    for (const mdp::StateIndex s : frontier) {
+      if (num_pairs > options.max_states) return too_many;
+      if (stopped(++visits)) {
         return absl::CancelledError("cancelled while building the product");
       }
-      final_of[i] = static_cast<mdp::StateIndex>(processed++);
-      const mdp::StateIndex s = p.model_state[i];
-      const uint32_t q = p.automaton_state[i];
-      builder.AddState(model.label(s));
-      for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
-        builder.AddChoiceById(model.action_id(c));
-        for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
-          const mdp::StateIndex target = model.successor(t);
-          builder.AddTransition(intern(target, next_by_label(q, successor_label[t])),
-                                model.probability(t));
-        }
+      queued.Reset(s);
+      const uint64_t fresh = pairs.Low(s) & ~expanded[s];
+      expanded[s] |= fresh;
+      for (uint64_t bits = fresh; bits != 0; bits &= bits - 1) {
+        expand(s, static_cast<uint32_t>(std::countr_zero(bits)));
       }
     }
-    begin = end;
   }
-  builder.RenumberSuccessors(final_of);
-  for (mdp::StateIndex& v : initial_states) v = final_of[v];
-  {
-    std::vector<mdp::StateIndex> model_state(p.model_state.size());
-    std::vector<uint32_t> automaton_state(p.model_state.size());
-    for (size_t i = 0; i < p.model_state.size(); ++i) {
-      model_state[final_of[i]] = p.model_state[i];
-      automaton_state[final_of[i]] = p.automaton_state[i];
-    }
-    p.model_state = std::move(model_state);
-    p.automaton_state = std::move(automaton_state);
+  if (num_pairs > options.max_states) return too_many;
+  pairs.Seal();
+
+  // Sizes, and where each model state's pairs begin.
+  p.pair_begin.assign(model.num_states() + 1, 0);
+  size_t num_choices = 0;
+  size_t num_transitions = 0;
+  for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
+    const uint32_t count = pairs.CountOf(s);
+    p.pair_begin[s + 1] = p.pair_begin[s] + count;
+    num_choices += size_t{count} * (model.choice_end(s) - model.choice_begin(s));
+    num_transitions += size_t{count} * (model.transition_begin(model.choice_end(s)) -
+                                        model.transition_begin(model.choice_begin(s)));
   }
-  for (mdp::StateIndex s : initial_states) builder.AddInitialState(s);
-  absl::StatusOr<mdp::Mdp> m = std::move(builder).Build();
-  if (!m.ok()) return m.status();
-  p.mdp = *std::move(m);
+  if (num_transitions >= std::numeric_limits<uint32_t>::max() ||
+      num_choices >= std::numeric_limits<uint32_t>::max()) {
+    return absl::ResourceExhaustedError(absl::StrCat("the product has ", num_transitions,
+                                                     " transitions and ", num_choices,
+                                                     " choices (at most 2^32 - 1 each)"));
+  }
+  // The table in one array, every entry sweep 2 reads filled by sweep 1.
+  const size_t width = global_of_local.size();
+  std::vector<uint32_t> flat(table.size() * width, kUnknown);
+  for (size_t l = 0; l < table.size(); ++l) {
+    std::copy(table[l].begin(), table[l].end(), flat.begin() + l * width);
+  }
+  auto id = [&](mdp::StateIndex s, uint32_t q) {
+    return p.pair_begin[s] + pairs.Rank(s, q);
+  };
+
+  // Sweep 2: the arrays, in product-state order (reserved, then appended: written
+  // once, never zeroed first).
+  p.choice_begin.reserve(num_pairs + 1);
+  p.transition_begin.reserve(num_choices + 1);
+  p.successor.reserve(num_transitions);
+  p.state_of_choice.reserve(num_choices);
+  p.model_state.reserve(num_pairs);
+  p.automaton_state.reserve(num_pairs);
+  for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
+    if (stopped(size_t{s} + 1))
+      return absl::CancelledError("cancelled while building the product");
+    pairs.ForEachOf(s, [&](uint32_t q) {
+      const auto v = static_cast<mdp::StateIndex>(p.model_state.size());
+      p.model_state.push_back(s);
+      p.automaton_state.push_back(global_of_local[q]);
+      p.choice_begin.push_back(static_cast<mdp::ChoiceIndex>(p.state_of_choice.size()));
+      const uint32_t* row = flat.data() + q;
+      for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
+        p.state_of_choice.push_back(v);
+        p.transition_begin.push_back(static_cast<uint32_t>(p.successor.size()));
+        for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
+          p.successor.push_back(id(model.successor(t), row[successor_label[t] * width]));
+        }
+      }
+    });
+  }
+  p.choice_begin.push_back(static_cast<mdp::ChoiceIndex>(p.state_of_choice.size()));
+  p.transition_begin.push_back(static_cast<uint32_t>(p.successor.size()));
+  for (const uint64_t key : initial_pairs) {
+    p.initial_states.push_back(id(static_cast<mdp::StateIndex>(key >> 32),
+                                  static_cast<uint32_t>(key & 0xFFFFFFFFu)));
+  }
   return p;
 }
 
@@ -176,7 +294,7 @@ absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model, const automata::Dfa&
   absl::StatusOr<std::vector<int>> map = PropositionMap(model, dfa.propositions());
   if (!map.ok()) return map.status();
   return Build(
-      model, *map, dfa.initial(), dfa.num_states(),
+      model, *map, dfa.initial(),
       [&](uint32_t q, uint64_t label) { return dfa.Successor(q, label); }, options);
 }
 
@@ -187,7 +305,6 @@ absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model,
   if (!map.ok()) return map.status();
   return Build(
       model, *map, preferences::PreferenceAutomaton::initial(),
-      std::numeric_limits<size_t>::max(),
       [&](uint32_t q, uint64_t label) { return automaton.Step(q, label); }, options);
 }
 

@@ -1,11 +1,21 @@
 // The product of a labeled MDP with a DFA or a preference automaton (paper, Def.
-// "Product"; notes, section 5): built on the fly over the pairs reachable from the
-// initial states, whose automaton part has read the initial label too:
-// (s0, delta(q0, L(s0))); a transition to s' moves the automaton on L(s').
+// "Product"; notes, section 5) over the pairs reachable from the initial states, whose
+// automaton part has read the initial label too: (s0, delta(q0, L(s0))); a transition
+// to s' moves the automaton on L(s').
 //
-// The product is itself an Mdp (same choices and action names as the model), so every
-// algorithm on MDPs applies to it. The automaton is stepped through a table per
-// distinct model label, filled on first use: one lookup per product edge.
+// Only what the qualitative algorithms read is stored: at each pair the model's
+// choices, in the model's order, each with the model's transitions in order and only
+// their successors. Probabilities, labels and action names stay with the model
+// (ModelChoice and ModelTransition map back), so a product costs 4 bytes per
+// transition, 8 per choice and 12 per state. Pairs are numbered by model state, then
+// automaton state in the order of discovery: the pairs of s are pair_begin[s] ..
+// pair_begin[s + 1], and the product keeps the model's locality (nearby cells, a
+// gridworld's battery levels).
+//
+// Built in two sweeps: the reachable pairs first (a bit per automaton state and model
+// state), then the arrays, written once in order with sizes known beforehand; a
+// successor's id is a popcount in its model state's bits. The automaton is stepped
+// through a table per distinct model label, filled on first use.
 #ifndef OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
@@ -15,19 +25,45 @@
 
 #include "absl/status/statusor.h"
 #include "core/automata/dfa.h"
+#include "core/mdp/graph_view.h"
 #include "core/mdp/mdp.h"
 #include "core/preferences/preference_automaton.h"
 #include "core/util/bitset.h"
+#include "core/util/huge_page_allocator.h"
 
 namespace opportune::planning {
 
 struct Product {
-  mdp::Mdp mdp;
+  HugeVector<mdp::ChoiceIndex> choice_begin;  // per product state, and one past the end
+  HugeVector<uint32_t> transition_begin;      // per product choice, and one past the end
+  HugeVector<mdp::StateIndex> successor;      // per product transition
+  HugeVector<mdp::StateIndex> state_of_choice;
   std::vector<mdp::StateIndex> model_state;  // per product state
   std::vector<uint32_t> automaton_state;     // per product state
+  std::vector<uint32_t> pair_begin;          // per model state, and one past the end
+  // (s0, delta(q0, L(s0))) for each start state, in order, without repeats.
+  std::vector<mdp::StateIndex> initial_states;
   // Per model state: its label over the automaton's propositions (what the automaton
   // reads on entering it; executors step with it).
   std::vector<uint64_t> automaton_label;
+
+  size_t num_states() const { return model_state.size(); }
+  size_t num_choices() const { return state_of_choice.size(); }
+  size_t num_transitions() const { return successor.size(); }
+  mdp::GraphView graph() const {
+    return {num_states(),        num_choices(),
+            choice_begin.data(), transition_begin.data(),
+            successor.data(),    state_of_choice.data()};
+  }
+  // The model choice that product choice c mirrors.
+  mdp::ChoiceIndex ModelChoice(const mdp::Mdp& model, mdp::ChoiceIndex c) const {
+    const mdp::StateIndex v = state_of_choice[c];
+    return model.choice_begin(model_state[v]) + (c - choice_begin[v]);
+  }
+  // The model transition that product transition t of product choice c mirrors.
+  size_t ModelTransition(const mdp::Mdp& model, mdp::ChoiceIndex c, size_t t) const {
+    return model.transition_begin(ModelChoice(model, c)) + (t - transition_begin[c]);
+  }
 };
 
 struct ProductOptions {
@@ -35,7 +71,7 @@ struct ProductOptions {
   // Model states to start from (each with a fresh automaton); empty: the model's
   // initial states.
   std::vector<mdp::StateIndex> starts;
-  std::function<bool()> should_stop;  // polled every 2^16 product states
+  std::function<bool()> should_stop;  // polled every 2^16 pairs
 };
 
 // Automaton propositions must be declared by the model (a proposition the model does
@@ -49,8 +85,8 @@ absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model,
 // Product states whose automaton state satisfies `pred`.
 template <typename Pred>
 Bitset ProductStatesWhere(const Product& p, Pred pred) {
-  Bitset set(p.mdp.num_states());
-  for (mdp::StateIndex s = 0; s < p.mdp.num_states(); ++s) {
+  Bitset set(p.num_states());
+  for (mdp::StateIndex s = 0; s < p.num_states(); ++s) {
     if (pred(p.automaton_state[s])) set.Set(s);
   }
   return set;

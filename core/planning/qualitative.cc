@@ -4,7 +4,7 @@
 
 namespace opportune::planning {
 
-Predecessors::Predecessors(const mdp::Mdp& m) : begin_(m.num_states() + 1, 0) {
+Predecessors::Predecessors(mdp::GraphView m) : begin_(m.num_states() + 1, 0) {
   for (size_t t = 0; t < m.num_transitions(); ++t) ++begin_[m.successor(t) + 1];
   for (size_t s = 0; s < m.num_states(); ++s) begin_[s + 1] += begin_[s];
   choices_.resize(m.num_transitions());
@@ -31,7 +31,7 @@ bool Avoided(const ReachabilityQuery& q, StateIndex s) {
 // for each reached non-target state the choice that reached it (a successor one step
 // closer to the target).
 template <typename Usable>
-void BackwardSearch(const mdp::Mdp& m, const Predecessors& pred, const Bitset& target,
+void BackwardSearch(mdp::GraphView m, const Predecessors& pred, const Bitset& target,
                     const std::vector<ChoiceIndex>& exit_choices, Usable usable,
                     Bitset& visited, std::vector<ChoiceIndex>& strategy,
                     std::vector<StateIndex>& queue) {
@@ -66,7 +66,7 @@ bool Exits(const ReachabilityQuery& q, StateIndex from, StateIndex to) {
 }
 
 // The enabled choices with an exit transition, in order.
-std::vector<ChoiceIndex> ExitChoices(const mdp::Mdp& m, const ReachabilityQuery& q) {
+std::vector<ChoiceIndex> ExitChoices(mdp::GraphView m, const ReachabilityQuery& q) {
   std::vector<ChoiceIndex> out;
   if (q.exits == nullptr) return out;
   for (StateIndex s = 0; s < m.num_states(); ++s) {
@@ -96,7 +96,7 @@ Bitset Blocked(const ReachabilityQuery& q, size_t n) {
 
 }  // namespace
 
-ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
+ReachabilityResult PositiveRegion(mdp::GraphView m, const Predecessors& pred,
                                   const ReachabilityQuery& q) {
   const size_t n = m.num_states();
   ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
@@ -124,7 +124,7 @@ ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
   return r;
 }
 
-ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
+ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
                                     const ReachabilityQuery& q) {
   const size_t n = m.num_states();
   const Bitset& target = *q.target;

@@ -18,7 +18,7 @@
 #include <limits>
 #include <vector>
 
-#include "core/mdp/mdp.h"
+#include "core/mdp/graph_view.h"
 #include "core/util/bitset.h"
 #include "core/util/huge_page_allocator.h"
 
@@ -33,7 +33,7 @@ inline constexpr ChoiceIndex kNoChoice = std::numeric_limits<ChoiceIndex>::max()
 // reaches a state twice is listed twice). Build once, reuse for every query.
 class Predecessors {
  public:
-  explicit Predecessors(const mdp::Mdp& m);
+  explicit Predecessors(mdp::GraphView m);
   const ChoiceIndex* begin(StateIndex s) const { return choices_.data() + begin_[s]; }
   const ChoiceIndex* end(StateIndex s) const { return choices_.data() + begin_[s + 1]; }
 
@@ -84,9 +84,9 @@ struct ReachabilityResult {
   Bitset positive;
 };
 
-ReachabilityResult PositiveRegion(const mdp::Mdp& m, const Predecessors& pred,
+ReachabilityResult PositiveRegion(mdp::GraphView m, const Predecessors& pred,
                                   const ReachabilityQuery& q);
-ReachabilityResult AlmostSureRegion(const mdp::Mdp& m, const Predecessors& pred,
+ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
                                     const ReachabilityQuery& q);
 
 }  // namespace opportune::planning

@@ -39,7 +39,8 @@ absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& pla
   if (!v0.ok()) return v0.status();
   const NodeRegions& regions = plan->regions();
   const mdp::Mdp& m = plan->model();
-  const mdp::Mdp& pm = plan->product().mdp;
+  const Product& product = plan->product();
+  const mdp::GraphView pm = product.graph();
   SimulationResult result;
   result.opportunistic.assign(size_t(regions.num_nodes()) + 1, 0);
   result.baseline.assign(size_t(regions.num_nodes()) + 1, 0);
@@ -85,7 +86,10 @@ absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& pla
         }
       }
       if (c == kNoChoice) c = pm.choice_begin(v);
-      v = pm.successor(Sample(pm, c, rng));
+      // The model's probabilities, at the product transition that mirrors the sample.
+      const mdp::ChoiceIndex mc = product.ModelChoice(m, c);
+      const size_t t = Sample(m, mc, rng);
+      v = pm.successor(pm.transition_begin(c) + (t - m.transition_begin(mc)));
     }
     ++result.baseline[Slot(regions, v)];
   }

@@ -122,7 +122,7 @@ absl::StatusOr<Problem> RandomProblem(std::mt19937& rng) {
 
 // The induced chain of strategy `sigma` (a choice per state) on the product.
 struct Chain {
-  const mdp::Mdp& m;
+  mdp::GraphView m;
   const std::vector<ChoiceIndex>& sigma;
   template <typename F>
   void Successors(StateIndex v, F f) const {
@@ -189,7 +189,7 @@ struct BruteForce {
 };
 
 BruteForce Solve(const Plan& plan) {
-  const mdp::Mdp& m = plan.product().mdp;
+  const mdp::GraphView m = plan.product().graph();
   const NodeRegions& r = plan.regions();
   const size_t n = m.num_states();
   const int k = r.num_nodes();
@@ -286,7 +286,7 @@ BruteForce Solve(const Plan& plan) {
 // The solver's SASI / SPI strategy (canonical choices) satisfies the definition at v.
 void CheckSolverStrategy(const Plan& plan, const ReachabilityResult& r, bool almost_sure,
                          const BruteForce& bf) {
-  const mdp::Mdp& m = plan.product().mdp;
+  const mdp::GraphView m = plan.product().graph();
   const size_t n = m.num_states();
   std::vector<ChoiceIndex> sigma(n);
   for (StateIndex v = 0; v < n; ++v) {
@@ -325,7 +325,7 @@ TEST(ImprovementOracle, SpiAndSasiAreTheDefinitionsAndTheTheoremHolds) {
     absl::StatusOr<std::shared_ptr<const Plan>> plan =
         Plan::Solve(p->model, p->automaton);
     ASSERT_TRUE(plan.ok()) << plan.status();
-    const mdp::Mdp& pm = (*plan)->product().mdp;
+    const mdp::GraphView pm = (*plan)->product().graph();
     if (pm.num_states() > kMaxStates) continue;
     ++checked;
     SCOPED_TRACE(p->spec);
@@ -409,7 +409,7 @@ TEST(ImprovementOracle, ACoinFlipBetweenTwoOutcomesIsSasi) {
   EXPECT_EQ(p.model().action(p.ModelChoice(p.improvement().sasi.strategy[v0])), "flip");
   // Waiting keeps the state winning (it is permissive: played together with flip, the
   // improvement still comes almost surely) but only flip makes progress.
-  const ChoiceIndex wait = p.product().mdp.choice_begin(v0) + 1;
+  const ChoiceIndex wait = p.product().choice_begin[v0] + 1;
   EXPECT_TRUE(p.improvement().sasi.permissive.Test(wait));
   EXPECT_NE(p.improvement().sasi.strategy[v0], wait);
   EXPECT_EQ(p.improvement().guaranteed[v0], 1);

@@ -6,13 +6,11 @@
 #include <algorithm>
 #include <bit>
 #include <deque>
-#include <map>
 #include <random>
 #include <set>
 
 #include "absl/strings/str_cat.h"
 #include "core/automata/translate.h"
-#include "core/planning/pair_index.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/support/lasso.h"
@@ -51,6 +49,75 @@ automata::Label DfaLabel(const automata::Dfa& dfa, const mdp::Mdp& m, mdp::State
   return dfa.LabelOf(props);
 }
 
+// Checks a product against the definition, independently of how it was built.
+void ExpectMatchesTheDefinition(const mdp::Mdp& m, const automata::Dfa& dfa,
+                                const Product& p) {
+  // Pairs are distinct and grouped by model state.
+  std::set<std::pair<mdp::StateIndex, uint32_t>> pairs;
+  ASSERT_EQ(p.pair_begin.size(), m.num_states() + 1);
+  for (mdp::StateIndex s = 0; s < m.num_states(); ++s) {
+    for (uint32_t x = p.pair_begin[s]; x < p.pair_begin[s + 1]; ++x) {
+      ASSERT_EQ(p.model_state[x], s);
+    }
+  }
+  ASSERT_EQ(p.pair_begin.back(), p.num_states());
+  for (mdp::StateIndex x = 0; x < p.num_states(); ++x) {
+    ASSERT_TRUE(pairs.emplace(p.model_state[x], p.automaton_state[x]).second);
+  }
+  // Initial states: (s0, delta(q0, L(s0))).
+  ASSERT_EQ(p.initial_states.size(), m.initial_states().size());
+  for (size_t k = 0; k < m.initial_states().size(); ++k) {
+    const mdp::StateIndex s0 = m.initial_states()[k];
+    const mdp::StateIndex x0 = p.initial_states[k];
+    EXPECT_EQ(p.model_state[x0], s0);
+    EXPECT_EQ(p.automaton_state[x0], dfa.Successor(dfa.initial(), DfaLabel(dfa, m, s0)));
+  }
+  // Every product choice mirrors the model's, each transition moves the DFA on the
+  // successor's label.
+  const mdp::GraphView pm = p.graph();
+  EXPECT_EQ(pm.num_transitions(), p.num_transitions());
+  for (mdp::StateIndex x = 0; x < pm.num_states(); ++x) {
+    const mdp::StateIndex s = p.model_state[x];
+    ASSERT_EQ(pm.choice_end(x) - pm.choice_begin(x), m.choice_end(s) - m.choice_begin(s));
+    EXPECT_EQ(p.automaton_label[s], DfaLabel(dfa, m, s));
+    for (uint32_t k = 0; k < m.choice_end(s) - m.choice_begin(s); ++k) {
+      const mdp::ChoiceIndex pc = pm.choice_begin(x) + k;
+      const mdp::ChoiceIndex mc = m.choice_begin(s) + k;
+      EXPECT_EQ(pm.state_of_choice(pc), x);
+      EXPECT_EQ(p.ModelChoice(m, pc), mc);
+      ASSERT_EQ(pm.transition_end(pc) - pm.transition_begin(pc),
+                m.transition_end(mc) - m.transition_begin(mc));
+      for (size_t j = 0; j < m.transition_end(mc) - m.transition_begin(mc); ++j) {
+        const size_t pt = pm.transition_begin(pc) + j;
+        const size_t mt = m.transition_begin(mc) + j;
+        const mdp::StateIndex y = pm.successor(pt);
+        EXPECT_EQ(p.ModelTransition(m, pc, pt), mt);
+        EXPECT_EQ(p.model_state[y], m.successor(mt));
+        EXPECT_EQ(p.automaton_state[y],
+                  dfa.Successor(p.automaton_state[x], DfaLabel(dfa, m, m.successor(mt))));
+      }
+    }
+  }
+  // Exactly the reachable pairs: an independent search over (s, q) finds as many.
+  std::set<std::pair<mdp::StateIndex, uint32_t>> seen;
+  std::deque<std::pair<mdp::StateIndex, uint32_t>> queue;
+  for (mdp::StateIndex s0 : m.initial_states()) {
+    auto start = std::make_pair(s0, dfa.Successor(dfa.initial(), DfaLabel(dfa, m, s0)));
+    if (seen.insert(start).second) queue.push_back(start);
+  }
+  while (!queue.empty()) {
+    const auto [s, q] = queue.front();
+    queue.pop_front();
+    for (size_t t = m.transition_begin(m.choice_begin(s));
+         t < m.transition_end(m.choice_end(s) - 1); ++t) {
+      const auto next = std::make_pair(
+          m.successor(t), dfa.Successor(q, DfaLabel(dfa, m, m.successor(t))));
+      if (seen.insert(next).second) queue.push_back(next);
+    }
+  }
+  EXPECT_EQ(seen, pairs);
+}
+
 TEST(Product, MatchesTheDefinitionOnRandomModelsAndFormulas) {
   std::mt19937_64 rng(77);
   size_t total_states = 0;
@@ -62,68 +129,35 @@ TEST(Product, MatchesTheDefinitionOnRandomModelsAndFormulas) {
     ASSERT_TRUE(dfa.ok());
     absl::StatusOr<Product> p = BuildProduct(m, *dfa);
     ASSERT_TRUE(p.ok()) << p.status();
-    const mdp::Mdp& pm = p->mdp;
-    // Pairs are distinct.
-    std::set<std::pair<mdp::StateIndex, uint32_t>> pairs;
-    for (mdp::StateIndex x = 0; x < pm.num_states(); ++x) {
-      ASSERT_TRUE(pairs.emplace(p->model_state[x], p->automaton_state[x]).second);
-    }
-    // Initial states: (s0, delta(q0, L(s0))).
-    ASSERT_EQ(pm.initial_states().size(), m.initial_states().size());
-    for (size_t k = 0; k < m.initial_states().size(); ++k) {
-      const mdp::StateIndex s0 = m.initial_states()[k];
-      const mdp::StateIndex x0 = pm.initial_states()[k];
-      EXPECT_EQ(p->model_state[x0], s0);
-      EXPECT_EQ(p->automaton_state[x0],
-                dfa->Successor(dfa->initial(), DfaLabel(*dfa, m, s0)));
-    }
-    // Every product choice mirrors the model's, each transition moves the DFA on the
-    // successor's label.
-    for (mdp::StateIndex x = 0; x < pm.num_states(); ++x) {
-      const mdp::StateIndex s = p->model_state[x];
-      ASSERT_EQ(pm.choice_end(x) - pm.choice_begin(x),
-                m.choice_end(s) - m.choice_begin(s));
-      EXPECT_EQ(pm.label(x), m.label(s));
-      for (uint32_t k = 0; k < m.choice_end(s) - m.choice_begin(s); ++k) {
-        const mdp::ChoiceIndex pc = pm.choice_begin(x) + k;
-        const mdp::ChoiceIndex mc = m.choice_begin(s) + k;
-        EXPECT_EQ(pm.action(pc), m.action(mc));
-        ASSERT_EQ(pm.transition_end(pc) - pm.transition_begin(pc),
-                  m.transition_end(mc) - m.transition_begin(mc));
-        for (size_t j = 0; j < m.transition_end(mc) - m.transition_begin(mc); ++j) {
-          const size_t pt = pm.transition_begin(pc) + j;
-          const size_t mt = m.transition_begin(mc) + j;
-          const mdp::StateIndex y = pm.successor(pt);
-          EXPECT_EQ(pm.probability(pt), m.probability(mt));
-          EXPECT_EQ(p->model_state[y], m.successor(mt));
-          EXPECT_EQ(
-              p->automaton_state[y],
-              dfa->Successor(p->automaton_state[x], DfaLabel(*dfa, m, m.successor(mt))));
-        }
-      }
-    }
-    // Exactly the reachable pairs: an independent search over (s, q) finds as many.
-    std::set<std::pair<mdp::StateIndex, uint32_t>> seen;
-    std::deque<std::pair<mdp::StateIndex, uint32_t>> queue;
-    for (mdp::StateIndex s0 : m.initial_states()) {
-      auto start =
-          std::make_pair(s0, dfa->Successor(dfa->initial(), DfaLabel(*dfa, m, s0)));
-      if (seen.insert(start).second) queue.push_back(start);
-    }
-    while (!queue.empty()) {
-      const auto [s, q] = queue.front();
-      queue.pop_front();
-      for (size_t t = m.transition_begin(m.choice_begin(s));
-           t < m.transition_end(m.choice_end(s) - 1); ++t) {
-        const auto next = std::make_pair(
-            m.successor(t), dfa->Successor(q, DfaLabel(*dfa, m, m.successor(t))));
-        if (seen.insert(next).second) queue.push_back(next);
-      }
-    }
-    EXPECT_EQ(seen, pairs);
-    total_states += pm.num_states();
+    ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(m, *dfa, *p)) << formula;
+    total_states += p->num_states();
   }
   EXPECT_GT(total_states, 15000u);
+}
+
+// More than 64 automaton states meet one model state: the pairs beyond the 64 kept
+// as bits per model state are hashed, and must be numbered and found all the same.
+TEST(Product, ManyAutomatonStatesPerModelStateMatchTheDefinition) {
+  // a, b, a, b, ... 45 times each, in order: a chain of about 90 DFA states.
+  std::string formula = "true";
+  for (int i = 0; i < 90; ++i) {
+    formula = absl::StrCat("F (", i % 2 == 0 ? "a" : "b", " & X (", formula, "))");
+  }
+  absl::StatusOr<automata::Dfa> dfa = automata::TranslateScLtl(formula);
+  ASSERT_TRUE(dfa.ok()) << dfa.status();
+  ASSERT_GT(dfa->num_states(), 80u);
+  std::mt19937_64 rng(5);
+  size_t most = 0;
+  for (int i = 0; i < 40; ++i) {
+    const mdp::Mdp m = RandomLabeledMdp(rng);
+    absl::StatusOr<Product> p = BuildProduct(m, *dfa);
+    ASSERT_TRUE(p.ok()) << p.status();
+    ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(m, *dfa, *p));
+    for (size_t s = 0; s < m.num_states(); ++s) {
+      most = std::max<size_t>(most, p->pair_begin[s + 1] - p->pair_begin[s]);
+    }
+  }
+  EXPECT_GT(most, 64u);  // the hashed pairs were exercised
 }
 
 TEST(Product, UndeclaredPropositionsAreAnError) {
@@ -163,44 +197,15 @@ TEST(Product, WithAPreferenceAutomatonTracksNodes) {
       std::make_shared<const preferences::PreferenceOrder>(*order));
   absl::StatusOr<Product> p = BuildProduct(m, **automaton);
   ASSERT_TRUE(p.ok()) << p.status();
-  EXPECT_EQ(p->mdp.num_states(), 3u);
+  EXPECT_EQ(p->num_states(), 3u);
   std::set<std::string> nodes;
-  for (mdp::StateIndex x = 0; x < p->mdp.num_states(); ++x) {
+  for (mdp::StateIndex x = 0; x < p->num_states(); ++x) {
     const auto node = (*automaton)->node((*automaton)->NodeOf(p->automaton_state[x]));
     nodes.insert(node.IsBottom()
                      ? "bottom"
                      : (*automaton)->order().outcome(std::countr_zero(node.mp)).Label());
   }
   EXPECT_EQ(nodes, (std::set<std::string>{"bottom", "A", "B"}));
-}
-
-}  // namespace
-}  // namespace opportune::planning
-
-namespace opportune::planning {
-namespace {
-
-// The pair index against a map, with budgets from "everything hashed" to "everything
-// in blocks", on scattered and on clustered pairs (so blocks and hashing mix).
-TEST(PairIndex, IdsAreStableAndDistinctWhateverTheBudget) {
-  std::mt19937 rng(11);
-  for (size_t budget : {size_t{0}, size_t{1}, size_t{2}, size_t{8}, size_t{1000}}) {
-    for (bool clustered : {false, true}) {
-      PairIndex index(100000, budget);
-      std::map<std::pair<uint32_t, uint32_t>, PairIndex::Id> oracle;
-      for (int i = 0; i < 50000; ++i) {
-        const uint32_t q = std::uniform_int_distribution<uint32_t>(0, 30)(rng);
-        const uint32_t s =
-            clustered ? q * 3000 + std::uniform_int_distribution<uint32_t>(0, 2999)(rng)
-                      : std::uniform_int_distribution<uint32_t>(0, 99999)(rng);
-        const auto fresh = static_cast<PairIndex::Id>(oracle.size());
-        const auto [id, inserted] = index.Intern(s, q, fresh);
-        auto [it, new_pair] = oracle.try_emplace({s, q}, fresh);
-        ASSERT_EQ(inserted, new_pair) << budget;
-        ASSERT_EQ(id, it->second) << budget;
-      }
-    }
-  }
 }
 
 }  // namespace

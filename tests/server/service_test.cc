@@ -101,7 +101,7 @@ TEST_F(ServiceTest, AnswersLikeTheOfflinePlannerAtEveryStateInBothModes) {
     ASSERT_FALSE(session.id().empty());
     const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan(spec);
     EXPECT_EQ(session.sizes().model_states(), plan->model().num_states());
-    EXPECT_EQ(session.sizes().product_states(), plan->product().mdp.num_states());
+    EXPECT_EQ(session.sizes().product_states(), plan->product().num_states());
     EXPECT_EQ(session.sizes().preference_nodes(), plan->regions().num_nodes());
     ASSERT_EQ(session.initial_size(), 1);
     EXPECT_EQ(session.initial(0).state(), "(x=2,y=1,battery=4)");

@@ -17,7 +17,7 @@ using Cell3 = std::tuple<int, int, int>;  // x, y, battery
 
 class Checker {
  public:
-  explicit Checker(const Plan& plan) : plan_(plan), pred_(plan.product().mdp) {}
+  explicit Checker(const Plan& plan) : plan_(plan), pred_(plan.product().graph()) {}
 
   // The product state of a fresh start at (x, y) with `battery` units, or -1.
   int64_t Fresh(int x, int y, int battery) const {
@@ -43,16 +43,16 @@ class Checker {
     const Bitset target = planning::ProductStatesWhere(
         p, [&](uint32_t q) { return (plan_.automaton().Satisfied(q) & wanted) != 0; });
     const planning::ReachabilityQuery q{&target, nullptr, nullptr, nullptr};
-    return planning::AlmostSureRegion(p.mdp, pred_, q).region.Test(StateIndex(v));
+    return planning::AlmostSureRegion(p.graph(), pred_, q).region.Test(StateIndex(v));
   }
 
   // The product choice of `action` at v, or -1.
   int64_t Choice(int64_t v, const std::string& action) const {
     if (v < 0) return -1;
-    const mdp::Mdp& m = plan_.product().mdp;
+    const mdp::GraphView m = plan_.product().graph();
     for (planning::ChoiceIndex c = m.choice_begin(StateIndex(v));
          c < m.choice_end(StateIndex(v)); ++c) {
-      if (m.action(c) == action) return c;
+      if (plan_.model().action(plan_.ModelChoice(c)) == action) return c;
     }
     return -1;
   }
@@ -79,7 +79,7 @@ class Checker {
     std::vector<std::pair<Cell3, StateIndex>> out;
     const int64_t c = Choice(v, action);
     if (c < 0) return out;
-    const mdp::Mdp& m = plan_.product().mdp;
+    const mdp::GraphView m = plan_.product().graph();
     for (size_t t = m.transition_begin(planning::ChoiceIndex(c));
          t < m.transition_end(planning::ChoiceIndex(c)); ++t) {
       const StateIndex w = m.successor(t);

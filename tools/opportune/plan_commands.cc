@@ -51,8 +51,8 @@ absl::StatusOr<Problem> Load(const PlanArgs& args) {
 void PrintSizes(const planning::Plan& plan) {
   std::cout << "model: " << plan.model().num_states() << " states, "
             << plan.model().num_transitions()
-            << " transitions; product: " << plan.product().mdp.num_states() << " states, "
-            << plan.product().mdp.num_transitions() << " transitions; "
+            << " transitions; product: " << plan.product().num_states() << " states, "
+            << plan.product().num_transitions() << " transitions; "
             << plan.regions().num_nodes() << " preference nodes\nphases:";
   for (const planning::PhaseTime& p : plan.phases()) {
     std::cout << absl::StrFormat(" %s %.1f ms;", p.phase, p.seconds * 1e3);
