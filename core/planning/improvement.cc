@@ -35,7 +35,7 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
   s.guaranteed.assign(n, 0);
   s.possible.assign(n, 0);
   for (const bool almost_sure : {true, false}) {
-    std::vector<uint8_t>& rank = almost_sure ? s.guaranteed : s.possible;
+    HugeVector<uint8_t>& rank = almost_sure ? s.guaranteed : s.possible;
     Bitset level = (almost_sure ? s.sasi : s.spi).region;  // level 1
     for (int k = 1; k <= options.max_rank; ++k) {
       if (level.Count() == 0) break;

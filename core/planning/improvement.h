@@ -35,8 +35,8 @@ struct ImprovementSolution {
   Bitset enabled;
   ReachabilityResult spi;
   ReachabilityResult sasi;
-  std::vector<uint8_t> guaranteed;  // per product state, see above
-  std::vector<uint8_t> possible;
+  HugeVector<uint8_t> guaranteed;  // per product state, see above
+  HugeVector<uint8_t> possible;
   int max_rank = 0;
 };
 

@@ -25,7 +25,7 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
   const size_t n = m.num_states();
   NodeRegions r;
   // Local nodes, read off the explored product.
-  std::vector<int> global_of_state(n);
+  HugeVector<int> global_of_state(n);
   std::vector<int> globals;
   {
     absl::flat_hash_map<uint32_t, int> node_of_automaton_state;
@@ -59,15 +59,16 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
 
   // ASWin and the positive region of every node; Z_v as bits per state.
   const size_t words = std::max<size_t>(1, (size_t(k) + 63) / 64);
-  std::vector<uint64_t> z(n * words, 0);
+  HugeVector<uint64_t> z(n * words, 0);
+  std::vector<Bitset> targets(static_cast<size_t>(k), Bitset{n});
+  for (StateIndex v = 0; v < n; ++v) {
+    if (r.node_of_state[v] != kNoLocalNode) targets[r.node_of_state[v]].Set(v);
+  }
   for (int w = 0; w < k; ++w) {
     if (should_stop && should_stop()) {
       return absl::CancelledError("cancelled while computing the winning regions");
     }
-    Bitset target(n);
-    for (StateIndex v = 0; v < n; ++v) {
-      if (r.node_of_state[v] == w) target.Set(v);
-    }
+    const Bitset& target = targets[size_t(w)];
     const ReachabilityQuery q{&target, nullptr, nullptr, nullptr};
     r.almost_sure.push_back(AlmostSureRegion(m, pred, q));
     Bitset& positive = r.almost_sure.back().positive;  // usually computed on the way

@@ -33,15 +33,15 @@ inline constexpr int kNoLocalNode = -1;
 using NodeSet = std::vector<uint64_t>;
 
 struct NodeRegions {
-  std::vector<int> nodes;          // local node -> automaton node id
-  std::vector<int> node_of_state;  // per product state: local node or kNoLocalNode
+  std::vector<int> nodes;         // local node -> automaton node id
+  HugeVector<int> node_of_state;  // per product state: local node or kNoLocalNode
   // better[i * k + j] != 0: local node i is strictly better than local node j.
   std::vector<uint8_t> better;
   std::vector<ReachabilityResult> almost_sure;  // per local node: ASWin, strategy
   std::vector<Bitset> positive;                 // per local node
 
   // Classes of states with equal Z_v; class_z[c] is Z, class_mp[c] is MP(Z).
-  std::vector<uint32_t> class_of_state;
+  HugeVector<uint32_t> class_of_state;
   std::vector<NodeSet> class_z;
   std::vector<NodeSet> class_mp;
   // improves[c1 * classes + c2] != 0: a state of class c2 is an improvement over a

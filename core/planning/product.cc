@@ -91,7 +91,7 @@ class PairSet {
     return std::lower_bound(sorted_high_.begin(), sorted_high_.end(), Key(s + 1, 0));
   }
 
-  std::vector<uint64_t> low_;
+  HugeVector<uint64_t> low_;
   absl::flat_hash_set<uint64_t> high_;
   std::vector<uint64_t> sorted_high_;
 };
@@ -105,7 +105,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // Distinct model labels get dense ids.
   absl::flat_hash_map<mdp::Label, uint32_t> label_ids;
   std::vector<uint64_t> automaton_label;  // per label id
-  std::vector<uint32_t> label_of_state(model.num_states());
+  HugeVector<uint32_t> label_of_state(model.num_states());
   for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
     auto [it, inserted] =
         label_ids.try_emplace(model.label(s), static_cast<uint32_t>(label_ids.size()));
@@ -141,7 +141,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // The label id of every model transition's successor, read in order with the
   // transitions: a product visits each model state several times, and this saves a
   // random read per product transition.
-  std::vector<uint32_t> successor_label(model.num_transitions());
+  HugeVector<uint32_t> successor_label(model.num_transitions());
   for (size_t t = 0; t < model.num_transitions(); ++t) {
     successor_label[t] = label_of_state[model.successor(t)];
   }
@@ -157,10 +157,10 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   const size_t n = model.num_states();
   PairSet pairs(n);
   size_t num_pairs = 0;
-  std::vector<uint64_t> expanded(n, 0);  // per model state: its pairs expanded so far
-  Bitset queued(n);                      // model states with pairs to expand
-  std::vector<mdp::StateIndex> frontier;
-  std::vector<mdp::StateIndex> next_frontier;
+  HugeVector<uint64_t> expanded(n, 0);  // per model state: its pairs expanded so far
+  Bitset queued(n);                     // model states with pairs to expand
+  HugeVector<mdp::StateIndex> frontier;
+  HugeVector<mdp::StateIndex> next_frontier;
   std::vector<uint64_t> high_work;
   auto reach = [&](mdp::StateIndex s, uint32_t q) {
     if (!pairs.Insert(s, q)) return false;

@@ -38,9 +38,9 @@ struct Product {
   HugeVector<uint32_t> transition_begin;      // per product choice, and one past the end
   HugeVector<mdp::StateIndex> successor;      // per product transition
   HugeVector<mdp::StateIndex> state_of_choice;
-  std::vector<mdp::StateIndex> model_state;  // per product state
-  std::vector<uint32_t> automaton_state;     // per product state
-  std::vector<uint32_t> pair_begin;          // per model state, and one past the end
+  HugeVector<mdp::StateIndex> model_state;  // per product state
+  HugeVector<uint32_t> automaton_state;     // per product state
+  HugeVector<uint32_t> pair_begin;          // per model state, and one past the end
   // (s0, delta(q0, L(s0))) for each start state, in order, without repeats.
   std::vector<mdp::StateIndex> initial_states;
   // Per model state: its label over the automaton's propositions (what the automaton

@@ -8,7 +8,7 @@ Predecessors::Predecessors(mdp::GraphView m) : begin_(m.num_states() + 1, 0) {
   for (size_t t = 0; t < m.num_transitions(); ++t) ++begin_[m.successor(t) + 1];
   for (size_t s = 0; s < m.num_states(); ++s) begin_[s + 1] += begin_[s];
   choices_.resize(m.num_transitions());
-  std::vector<uint32_t> fill(begin_.begin(), begin_.end() - 1);
+  HugeVector<uint32_t> fill(begin_.begin(), begin_.end() - 1);
   for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
     for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
       choices_[fill[m.successor(t)]++] = c;
@@ -29,12 +29,13 @@ bool Avoided(const ReachabilityQuery& q, StateIndex s) {
 // `visited` comes in with the states the search must not enter (dead or avoided) and
 // leaves with the reached states added: one bit test per predecessor entry. Records
 // for each reached non-target state the choice that reached it (a successor one step
-// closer to the target).
+// closer to the target) in `strategy`, which is scratch space: only the entries of
+// reached non-target states are meaningful.
 template <typename Usable>
 void BackwardSearch(mdp::GraphView m, const Predecessors& pred, const Bitset& target,
                     const std::vector<ChoiceIndex>& exit_choices, Usable usable,
-                    Bitset& visited, std::vector<ChoiceIndex>& strategy,
-                    std::vector<StateIndex>& queue) {
+                    Bitset& visited, ChoiceIndex* strategy,
+                    HugeVector<StateIndex>& queue) {
   queue.clear();
   target.ForEach([&](size_t s) {
     if (visited.Test(s)) return;
@@ -99,15 +100,18 @@ Bitset Blocked(const ReachabilityQuery& q, size_t n) {
 ReachabilityResult PositiveRegion(mdp::GraphView m, const Predecessors& pred,
                                   const ReachabilityQuery& q) {
   const size_t n = m.num_states();
-  ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
-                       Bitset(m.num_choices()), 1, Bitset()};
-  std::vector<StateIndex> queue;
+  ReachabilityResult r{Bitset(n), RegionStrategy(), Bitset(m.num_choices()), 1, Bitset()};
+  HugeVector<StateIndex> queue;
+  ScratchArray<ChoiceIndex> strategy(n);
   const Bitset blocked = Blocked(q, n);
   r.region = blocked;
   BackwardSearch(
       m, pred, *q.target, ExitChoices(m, q), [&](ChoiceIndex c) { return Enabled(q, c); },
-      r.region, r.strategy, queue);
+      r.region, strategy.data(), queue);
   r.region &= blocked.Complement();
+  r.strategy = RegionStrategy(r.region, [&](StateIndex s) {
+    return q.target->Test(s) ? kNoChoice : strategy[s];
+  });
   r.region.ForEach([&](size_t i) {
     const auto s = StateIndex(i);
     if (q.target->Test(s)) return;
@@ -156,13 +160,12 @@ ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
       if (Avoided(q, s) || (!target.Test(s) && !has_live_choice(s))) kill_state(s);
     }
   }
-  ReachabilityResult r{Bitset(n), std::vector<ChoiceIndex>(n, kNoChoice),
-                       Bitset(m.num_choices()), 0, Bitset()};
+  ReachabilityResult r{Bitset(n), RegionStrategy(), Bitset(m.num_choices()), 0, Bitset()};
+  ScratchArray<ChoiceIndex> strategy(n);
   // With no state dead before the first search, that search is the positive region.
   const bool nothing_dead_at_start = dying.empty();
-  std::vector<StateIndex> queue;
+  HugeVector<StateIndex> queue;
   const std::vector<ChoiceIndex> exit_choices = ExitChoices(m, q);
-  Bitset first_reached;  // states that may have a stale strategy entry
   while (true) {
     ++r.rounds;
     // (a) A choice that can enter a dead state is lost; a non-target state that loses
@@ -182,45 +185,44 @@ ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
     if (all_choices_alive) {  // the first round of an unrestricted query
       BackwardSearch(
           m, pred, target, exit_choices, [](ChoiceIndex) { return true; }, reached,
-          r.strategy, queue);
+          strategy.data(), queue);
     } else {
       BackwardSearch(
           m, pred, target, exit_choices,
-          [&](ChoiceIndex c) { return alive_choice.Test(c); }, reached, r.strategy,
+          [&](ChoiceIndex c) { return alive_choice.Test(c); }, reached, strategy.data(),
           queue);
     }
     reached &= alive_state;
     if (r.rounds == 1 && nothing_dead_at_start) r.positive = reached;
     // The unreached states die. Their entering choices are found from whichever side
     // is cheaper: backward over the dead states' predecessor lists, or forward over
-    // the choices of the surviving states (when few survive, as on models where the
-    // target is reachable from a small part only).
-    size_t backward_cost = 0;
-    size_t dead = 0;
-    alive_state.ForEachNotIn(reached, [&](size_t d) {
-      backward_cost +=
-          static_cast<size_t>(pred.end(StateIndex(d)) - pred.begin(StateIndex(d)));
-      ++dead;
-    });
+    // the choices of the surviving states. Only the smaller of the two sets is looked
+    // at state by state, so a round costs time in proportion to the states that can
+    // still reach the target, not to the whole product: after the first round, most
+    // states of a product are usually dead (they cannot reach this node at all).
+    const size_t dead = alive_state.CountNotIn(reached);
     if (dead == 0) {
       r.region = std::move(reached);
       break;
     }
-    if (r.rounds == 1) first_reached = reached;
-    size_t forward_cost = 0;
-    reached.ForEach([&](size_t s) {
-      forward_cost += m.transition_begin(m.choice_end(StateIndex(s))) -
-                      m.transition_begin(m.choice_begin(StateIndex(s)));
-    });
-    const bool backward = backward_cost <= forward_cost;
-    alive_state.ForEachNotIn(reached, [&](size_t d) {
-      if (backward) {
-        kill_state(StateIndex(d));
-      } else {
-        alive_state.Reset(d);
-      }
-    });
-    if (!backward) {
+    bool backward = false;
+    if (dead <= reached.Count()) {
+      size_t backward_cost = 0;
+      alive_state.ForEachNotIn(reached, [&](size_t d) {
+        backward_cost +=
+            static_cast<size_t>(pred.end(StateIndex(d)) - pred.begin(StateIndex(d)));
+      });
+      size_t forward_cost = 0;
+      reached.ForEach([&](size_t s) {
+        forward_cost += m.transition_begin(m.choice_end(StateIndex(s))) -
+                        m.transition_begin(m.choice_begin(StateIndex(s)));
+      });
+      backward = backward_cost <= forward_cost;
+    }
+    if (backward) {
+      alive_state.ForEachNotIn(reached, [&](size_t d) { kill_state(StateIndex(d)); });
+    } else {
+      alive_state &= reached;
       reached.ForEach([&](size_t i) {
         const auto s = StateIndex(i);
         if (target.Test(s) || !alive_state.Test(s)) return;
@@ -236,10 +238,10 @@ ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
       });
     }
   }
-  // Region states keep the last round's progressing choice; all others have none.
-  if (first_reached.size() == n) {
-    first_reached.ForEachNotIn(r.region, [&](size_t s) { r.strategy[s] = kNoChoice; });
-  }
+  // Region states keep the last round's progressing choice (the last search reached
+  // them all); all others have none.
+  r.strategy = RegionStrategy(
+      r.region, [&](StateIndex s) { return target.Test(s) ? kNoChoice : strategy[s]; });
   r.region.ForEach([&](size_t i) {
     const auto s = StateIndex(i);
     if (target.Test(s)) return;

@@ -19,15 +19,11 @@
 #include <vector>
 
 #include "core/mdp/graph_view.h"
+#include "core/planning/region_strategy.h"
 #include "core/util/bitset.h"
 #include "core/util/huge_page_allocator.h"
 
 namespace opportune::planning {
-
-using mdp::ChoiceIndex;
-using mdp::StateIndex;
-
-inline constexpr ChoiceIndex kNoChoice = std::numeric_limits<ChoiceIndex>::max();
 
 // Reverse edges: for each state, the choices with a transition into it (a choice that
 // reaches a state twice is listed twice). Build once, reuse for every query.
@@ -48,8 +44,8 @@ class Predecessors {
 // u -> v exits iff table[class_of[u] * num_classes + class_of[v]] and, when `into` is
 // given, v is in `into`.
 struct ExitRelation {
-  const std::vector<uint32_t>* class_of = nullptr;  // per state
-  const std::vector<uint8_t>* table = nullptr;      // num_classes x num_classes
+  const HugeVector<uint32_t>* class_of = nullptr;  // per state
+  const std::vector<uint8_t>* table = nullptr;     // num_classes x num_classes
   uint32_t num_classes = 0;
   const Bitset* into = nullptr;  // optional, one bit per state
   bool Exits(StateIndex u, StateIndex v) const {
@@ -71,7 +67,7 @@ struct ReachabilityResult {
   // that wins (positive: reaches the target with positive probability; almost-sure:
   // stays in the region and gets closer to the target with positive probability at
   // every step, hence reaches it with probability 1). kNoChoice elsewhere.
-  std::vector<ChoiceIndex> strategy;
+  RegionStrategy strategy;
   // Per choice: for the positive region, the choices of region states with a
   // successor in the region; for the almost-sure region, the choices of region states
   // all of whose successors are in the region (any strategy that plays each of them

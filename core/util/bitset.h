@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/util/huge_page_allocator.h"
+
 namespace opportune {
 
 class Bitset {
@@ -27,11 +29,22 @@ class Bitset {
     return n;
   }
   bool operator==(const Bitset&) const = default;
+  // The bits as 64-bit words, bit i of the set is bit i % 64 of word i / 64.
+  size_t num_words() const { return words_.size(); }
+  uint64_t word(size_t k) const { return words_[k]; }
 
   // Set operations with a bit set of the same size; word-wise.
   Bitset& operator&=(const Bitset& other) {
     for (size_t k = 0; k < words_.size(); ++k) words_[k] &= other.words_[k];
     return *this;
+  }
+  // How many bits are set here and not in `other` (of the same size); word-wise.
+  size_t CountNotIn(const Bitset& other) const {
+    size_t n = 0;
+    for (size_t k = 0; k < words_.size(); ++k) {
+      n += static_cast<size_t>(std::popcount(words_[k] & ~other.words_[k]));
+    }
+    return n;
   }
   // This set's complement (within its size).
   Bitset Complement() const {
@@ -77,7 +90,7 @@ class Bitset {
   }
 
   size_t size_ = 0;
-  std::vector<uint64_t> words_;
+  HugeVector<uint64_t> words_;
 };
 
 }  // namespace opportune

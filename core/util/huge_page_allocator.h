@@ -1,45 +1,55 @@
 // An allocator for large arrays that asks the kernel for transparent huge pages
 // (madvise MADV_HUGEPAGE; a no-op where THP is off). First-touching memory costs
-// about 3.5 s per GB on the virtual machines we run on, 1.7 s with 2 MiB pages, and
-// the model and product arrays are written once right after allocation, so halving
-// the page faults speeds up building large products. Small arrays use plain new.
+// about 3.5 s per GB on the virtual machines we run on with 4 KiB pages, and 0.2-1.4 s
+// with 2 MiB pages; the planner allocates and fills arrays per state and per choice
+// for every preference node (strategies, queues, bit sets), so page faults weigh as
+// much as the searches themselves unless those arrays use huge pages too. Small
+// arrays use plain new.
 #ifndef OPPORTUNE_CORE_UTIL_HUGE_PAGE_ALLOCATOR_H_
 #define OPPORTUNE_CORE_UTIL_HUGE_PAGE_ALLOCATOR_H_
 
-#include <sys/mman.h>
-
 #include <cstddef>
-#include <cstdlib>
 #include <new>
 #include <vector>
 
 namespace opportune {
 
+// Blocks of `bytes` (a multiple of 2 MiB) aligned to 2 MiB, with huge pages asked
+// for. Freed blocks are kept, up to kHugeBlockCacheBytes in all, and handed out again
+// for the same size: the planner frees and allocates the same per-state arrays for
+// every preference node, and a kept block costs no page faults and no zeroing by the
+// kernel (about a quarter of a large solve's time otherwise). Thread-safe.
+inline constexpr size_t kHugeBlockCacheBytes = size_t{512} << 20;
+void* AllocateHugeBlock(size_t bytes);
+void FreeHugeBlock(void* block, size_t bytes);
+// The bytes kept for reuse now.
+size_t CachedHugeBlockBytes();
+
 template <typename T>
 struct HugePageAllocator {
   using value_type = T;
   static constexpr size_t kHugePage = size_t{2} << 20;
-  // Below this, ordinary pages: rounding up to 2 MiB would cost more than 6%.
-  static constexpr size_t kThreshold = size_t{32} << 20;
+  // Below this, ordinary pages: rounding up to 2 MiB would cost more than a third.
+  static constexpr size_t kThreshold = size_t{4} << 20;
 
   HugePageAllocator() = default;
   template <typename U>
   explicit HugePageAllocator(const HugePageAllocator<U>& /*other*/) {}
 
+  static size_t Rounded(size_t bytes) {
+    return (bytes + kHugePage - 1) / kHugePage * kHugePage;
+  }
   T* allocate(size_t n) {
     const size_t bytes = n * sizeof(T);
     if (bytes < kThreshold) return static_cast<T*>(::operator new(bytes));
-    const size_t rounded = (bytes + kHugePage - 1) / kHugePage * kHugePage;
-    void* p = std::aligned_alloc(kHugePage, rounded);
-    if (p == nullptr) throw std::bad_alloc();
-    madvise(p, rounded, MADV_HUGEPAGE);
-    return static_cast<T*>(p);
+    return static_cast<T*>(AllocateHugeBlock(Rounded(bytes)));
   }
   void deallocate(T* p, size_t n) {
-    if (n * sizeof(T) < kThreshold) {
+    const size_t bytes = n * sizeof(T);
+    if (bytes < kThreshold) {
       ::operator delete(p);
     } else {
-      std::free(p);
+      FreeHugeBlock(p, Rounded(bytes));
     }
   }
   template <typename U>
@@ -50,6 +60,23 @@ struct HugePageAllocator {
 
 template <typename T>
 using HugeVector = std::vector<T, HugePageAllocator<T>>;
+
+// n uninitialized elements of a trivial type, from HugePageAllocator: scratch space
+// that is written before it is read (a large block is recycled, not zeroed again).
+template <typename T>
+class ScratchArray {
+ public:
+  explicit ScratchArray(size_t n) : n_(n), data_(HugePageAllocator<T>().allocate(n)) {}
+  ~ScratchArray() { HugePageAllocator<T>().deallocate(data_, n_); }
+  ScratchArray(const ScratchArray&) = delete;
+  ScratchArray& operator=(const ScratchArray&) = delete;
+  T* data() { return data_; }
+  T& operator[](size_t i) { return data_[i]; }
+
+ private:
+  size_t n_;
+  T* data_;
+};
 
 }  // namespace opportune
 

@@ -24,7 +24,7 @@ struct Instance {
   Bitset target, avoid, enabled;
   bool use_avoid, use_enabled;
   // Exit transitions (the improvement MDP's jumps to its top copy).
-  std::vector<uint32_t> class_of;
+  HugeVector<uint32_t> class_of;
   std::vector<uint8_t> table;
   Bitset into;
   ExitRelation exits;

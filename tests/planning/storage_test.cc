@@ -1,0 +1,79 @@
+// The planner's storage: strategies kept per region, and the huge-block cache that
+// lets per-node scratch arrays be recycled instead of faulted in again.
+#include <random>
+#include <thread>
+#include <vector>
+
+#include "core/planning/region_strategy.h"
+#include "core/util/huge_page_allocator.h"
+#include "gtest/gtest.h"
+
+namespace opportune::planning {
+namespace {
+
+TEST(RegionStrategy, AnswersLikeAFullArrayOnRandomRegions) {
+  std::mt19937_64 rng(3);
+  for (int round = 0; round < 300; ++round) {
+    const size_t n = std::uniform_int_distribution<size_t>(0, 700)(rng);
+    const double density = std::uniform_real_distribution<double>(0, 1)(rng);
+    Bitset region(n);
+    std::vector<ChoiceIndex> full(n, kNoChoice);
+    for (size_t s = 0; s < n; ++s) {
+      if (std::bernoulli_distribution(density)(rng)) {
+        region.Set(s);
+        // Region states may have no choice too (targets).
+        full[s] = std::bernoulli_distribution(0.1)(rng)
+                      ? kNoChoice
+                      : static_cast<ChoiceIndex>(rng() % 100000);
+      }
+    }
+    const RegionStrategy strategy(region, [&](StateIndex s) { return full[s]; });
+    for (size_t s = 0; s < n + 70; ++s) {  // past the end: none
+      ASSERT_EQ(strategy[s], s < n ? full[s] : kNoChoice) << n << " " << s;
+    }
+  }
+  EXPECT_EQ(RegionStrategy()[5], kNoChoice);
+}
+
+TEST(HugeBlockCache, AFreedBlockIsHandedOutAgainForTheSameSize) {
+  const size_t bytes = size_t{6} << 20;
+  void* a = AllocateHugeBlock(bytes);
+  static_cast<char*>(a)[bytes - 1] = 1;
+  FreeHugeBlock(a, bytes);
+  void* b = AllocateHugeBlock(bytes);
+  EXPECT_EQ(a, b);
+  void* c = AllocateHugeBlock(bytes);  // the cache is empty again: a new block
+  EXPECT_NE(c, b);
+  FreeHugeBlock(b, bytes);
+  FreeHugeBlock(c, bytes);
+}
+
+TEST(HugeBlockCache, KeepsAtMostItsBoundAndServesThreads) {
+  // More than the bound freed at once: the blocks beyond it go back to the system.
+  const size_t bytes = size_t{64} << 20;
+  const size_t count = kHugeBlockCacheBytes / bytes + 4;
+  std::vector<void*> blocks;
+  for (size_t i = 0; i < count; ++i) blocks.push_back(AllocateHugeBlock(bytes));
+  for (void* b : blocks) FreeHugeBlock(b, bytes);
+  EXPECT_LE(CachedHugeBlockBytes(), kHugeBlockCacheBytes);
+  EXPECT_GE(CachedHugeBlockBytes(), kHugeBlockCacheBytes - bytes);
+  for (void*& b : blocks) b = AllocateHugeBlock(bytes);
+  EXPECT_LT(CachedHugeBlockBytes(), bytes);  // every kept block of the size taken
+  for (void* b : blocks) FreeHugeBlock(b, bytes);
+  // Concurrent users get distinct blocks.
+  std::vector<std::thread> threads;
+  threads.reserve(4);
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([] {
+      for (int i = 0; i < 200; ++i) {
+        HugeVector<uint32_t> v(size_t{2} << 20, static_cast<uint32_t>(i));
+        ASSERT_EQ(v[12345], static_cast<uint32_t>(i));
+        v[12345] = 7;  // another thread sharing the block would break its check
+      }
+    });
+  }
+  for (std::thread& t : threads) t.join();
+}
+
+}  // namespace
+}  // namespace opportune::planning
