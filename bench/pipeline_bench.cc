@@ -3,11 +3,17 @@
 // node, the improvement MDP (SPI, SASI, improvement ranks). Per model: sizes, time per
 // phase and in total, and the total as a ratio to one backward breadth-first pass over
 // the product measured in the same run (the goal: about k + 4 passes for k nodes).
+// Each model is solved first in a fresh process ("cold": every array is memory the
+// process has never touched, which costs about 3 ms per MB on the virtual machines
+// we run on), then three times more in the same process ("warm", the median of the
+// three: what a server that has solved before sees).
 // OPPORTUNE_MAX_RANK=N limits the improvement ranks (0: none; default 8).
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "bench/bench_util.h"
@@ -26,15 +32,30 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
   absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(WithBattery(n, n, 5));
   if (!m.ok()) return 1;
   auto model = std::make_shared<const mdp::Mdp>(*std::move(m));
-  absl::StatusOr<std::shared_ptr<const planning::Plan>> plan = absl::UnknownError("");
   planning::SolveOptions options;
   if (const char* r = std::getenv("OPPORTUNE_MAX_RANK")) options.max_rank = std::atoi(r);
-  const double total = Seconds([&] { plan = planning::Plan::Solve(model, a, options); });
-  if (!plan.ok()) {
-    std::printf("%s\n", std::string(plan.status().message()).c_str());
-    return 1;
+  // The first plan is kept for the pass; later ones are dropped at once, so that a
+  // warm solve reuses the memory of the one before.
+  struct Solved {
+    std::vector<planning::PhaseTime> phases;
+    double total;
+  };
+  std::vector<Solved> runs;
+  std::shared_ptr<const planning::Plan> first;
+  for (int i = 0; i < 4; ++i) {
+    absl::StatusOr<std::shared_ptr<const planning::Plan>> plan = absl::UnknownError("");
+    const double total =
+        Seconds([&] { plan = planning::Plan::Solve(model, a, options); });
+    if (!plan.ok()) {
+      std::printf("%s\n", std::string(plan.status().message()).c_str());
+      return 1;
+    }
+    runs.push_back(Solved{(*plan)->phases(), total});
+    if (i == 0) first = *std::move(plan);
   }
-  const planning::Plan& p = **plan;
+  std::sort(runs.begin() + 1, runs.end(),
+            [](const Solved& x, const Solved& y) { return x.total < y.total; });
+  const planning::Plan& p = *first;
   const mdp::GraphView pm = p.product().graph();
   const planning::Predecessors pred(pm);
   Bitset final_states(pm.num_states());
@@ -43,10 +64,15 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
   }
   const double pass = Best([&] { BackwardPass(pm, pred, final_states); });
   const int k = p.regions().num_nodes();
-  std::printf("%-12s %9zu %10zu %3d", absl::StrCat("battery-", n).c_str(),
-              pm.num_states(), pm.num_transitions(), k);
-  for (const planning::PhaseTime& t : p.phases()) std::printf(" %9.3f", t.seconds);
-  std::printf(" %8.3f %8.4f %7.1f %5d\n", total, pass, total / pass, k + 4);
+  for (const Solved* run : {&runs[0], &runs[2]}) {
+    std::printf("%-12s %-4s %9zu %10zu %3d", absl::StrCat("battery-", n).c_str(),
+                run == &runs[0] ? "cold" : "warm", pm.num_states(), pm.num_transitions(),
+                k);
+    for (const planning::PhaseTime& t : run->phases) {
+      std::printf(" %9.3f", t.seconds);
+    }
+    std::printf(" %8.3f %8.4f %7.1f %5d\n", run->total, pass, run->total / pass, k + 4);
+  }
   return 0;
 }
 
@@ -57,9 +83,9 @@ int main() {
   using namespace opportune;
   auto automaton = preferences::CompileSpecification(bench::kSpec);
   if (!automaton.ok()) return 1;
-  std::printf("%-12s %9s %10s %3s %9s %9s %9s %9s %8s %8s %7s %5s\n", "model", "prod_st",
-              "prod_tr", "k", "product", "preds", "nodes", "improve", "total_s", "pass_s",
-              "tot/pa", "k+4");
+  std::printf("%-12s %-4s %9s %10s %3s %9s %9s %9s %9s %8s %8s %7s %5s\n", "model", "",
+              "prod_st", "prod_tr", "k", "product", "preds", "nodes", "improve",
+              "total_s", "pass_s", "tot/pa", "k+4");
   for (int32_t n : {32, 64, 100}) {
     if (bench::InChild([&] { return bench::Run(n, *automaton); }) != 0) return 1;
   }

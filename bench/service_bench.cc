@@ -18,6 +18,7 @@
 #include "bench/gridworld_families.h"
 #include "bench/service_load.h"
 #include "core/mdp/gridworld.h"
+#include "proto/robot_update.h"
 #include "tests/server/server_process.h"
 
 namespace opportune::bench {
@@ -97,14 +98,7 @@ void Run(const Model& model) {
     return walkers;
   };
   auto next_update = [&](Walker& w, std::mt19937_64& rng, const std::string& session_id) {
-    const v1::RobotUpdate ru = w.Step(m, session_id, rng);
-    v1::GetActionRequest u;
-    u.set_session_id(ru.session_id());
-    u.set_robot_id(ru.robot_id());
-    u.set_seq(ru.seq());
-    u.set_state(ru.state());
-    u.set_action(ru.action());
-    return u;
+    return rpc::ActionRequestOf(w.Step(m, session_id, rng));
   };
 
   // On-demand latency: sequential unary updates.

@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "proto/robot_update.h"
 #include "proto/status_details.h"
 #include "server/content_hash.h"
 #include "spdlog/spdlog.h"
@@ -306,17 +307,6 @@ grpc::Status PlannerService::GetAction(grpc::ServerContext* context,
 
 namespace {
 
-v1::GetActionRequest RequestOf(const v1::RobotUpdate& update) {
-  v1::GetActionRequest request;
-  request.set_session_id(update.session_id());
-  request.set_robot_id(update.robot_id());
-  request.set_seq(update.seq());
-  request.set_state(update.state());
-  request.set_action(update.action());
-  request.set_resync(update.resync());
-  return request;
-}
-
 absl::Status MissingRobotId() {
   return WithReason(
       WithField(absl::InvalidArgumentError("a stream update needs a robot_id"),
@@ -358,7 +348,7 @@ grpc::Status PlannerService::StreamActions(
     Report(update,
            update.robot_id().empty()
                ? absl::StatusOr<v1::ActionResponse>(MissingRobotId())
-               : manager_->Act(*tenant, RequestOf(update), stop),
+               : manager_->Act(*tenant, rpc::ActionRequestOf(update), stop),
            response);
     if (!stream->Write(response)) break;  // the client is gone
   }
@@ -396,7 +386,7 @@ grpc::Status PlannerService::StreamActionBatches(
       std::vector<v1::GetActionRequest> requests;
       requests.reserve(size_t(batch.updates_size()));
       for (const v1::RobotUpdate& update : batch.updates()) {
-        if (!update.robot_id().empty()) requests.push_back(RequestOf(update));
+        if (!update.robot_id().empty()) requests.push_back(rpc::ActionRequestOf(update));
       }
       std::vector<absl::StatusOr<v1::ActionResponse>> results =
           manager_->ActBatch(*tenant, requests, stop);

@@ -1,6 +1,8 @@
 #include "core/planning/improvement.h"
 
 #include <algorithm>
+#include <utility>
+#include <vector>
 
 namespace opportune::planning {
 
@@ -19,12 +21,20 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
   const mdp::GraphView m = product.graph();
   const size_t n = m.num_states();
   ImprovementSolution s;
-  s.enabled = Bitset(m.num_choices());
-  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
-    if (NonWorsening(m, regions, c)) s.enabled.Set(c);
-  }
   const Bitset none(n);  // no state of the bottom copy is a target by itself
-  const ExitRelation exits = regions.Exits();
+  ExitRelation exits = regions.Exits();
+  // The non-worsening choices and, among them, the improving transitions: one pass.
+  s.enabled = Bitset(m.num_choices());
+  std::vector<std::pair<ChoiceIndex, StateIndex>> improving;
+  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
+    if (!NonWorsening(m, regions, c)) continue;
+    s.enabled.Set(c);
+    const StateIndex v = m.state_of_choice(c);
+    for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+      if (exits.Exits(v, m.successor(t))) improving.emplace_back(c, m.successor(t));
+    }
+  }
+  exits.transitions = &improving;
   const ReachabilityQuery q{&none, nullptr, &s.enabled, &exits};
   auto stopped = [&] { return options.should_stop && options.should_stop(); };
   if (stopped()) return absl::CancelledError("cancelled before the improvement MDP");

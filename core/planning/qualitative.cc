@@ -70,6 +70,15 @@ bool Exits(const ReachabilityQuery& q, StateIndex from, StateIndex to) {
 std::vector<ChoiceIndex> ExitChoices(mdp::GraphView m, const ReachabilityQuery& q) {
   std::vector<ChoiceIndex> out;
   if (q.exits == nullptr) return out;
+  if (q.exits->transitions != nullptr) {
+    for (const auto& [c, v] : *q.exits->transitions) {
+      if ((out.empty() || out.back() != c) && Enabled(q, c) &&
+          (q.exits->into == nullptr || q.exits->into->Test(v))) {
+        out.push_back(c);
+      }
+    }
+    return out;
+  }
   for (StateIndex s = 0; s < m.num_states(); ++s) {
     for (ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
       if (!Enabled(q, c)) continue;

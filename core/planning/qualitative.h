@@ -16,6 +16,7 @@
 #define OPPORTUNE_CORE_PLANNING_QUALITATIVE_H_
 
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "core/mdp/graph_view.h"
@@ -48,6 +49,10 @@ struct ExitRelation {
   const std::vector<uint8_t>* table = nullptr;     // num_classes x num_classes
   uint32_t num_classes = 0;
   const Bitset* into = nullptr;  // optional, one bit per state
+  // Optional: every (choice, successor) of a transition that exits without `into`,
+  // in choice order, so that a query finds its exit choices without reading every
+  // transition (the improvement ranks ask many queries of one relation).
+  const std::vector<std::pair<ChoiceIndex, StateIndex>>* transitions = nullptr;
   bool Exits(StateIndex u, StateIndex v) const {
     return (*table)[size_t{(*class_of)[u]} * num_classes + (*class_of)[v]] != 0 &&
            (into == nullptr || into->Test(v));
