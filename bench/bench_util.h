@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -69,12 +70,12 @@ inline size_t BackwardPass(mdp::GraphView m, const planning::Predecessors& pred,
 inline size_t ProcStatusBytes(const char* field) {
   FILE* f = std::fopen("/proc/self/status", "r");
   if (f == nullptr) return 0;
-  char line[256];
+  std::array<char, 256> line{};
   size_t kb = 0;
   const size_t n = std::strlen(field);
-  while (std::fgets(line, sizeof line, f) != nullptr) {
-    if (std::strncmp(line, field, n) == 0 && line[n] == ':') {
-      std::sscanf(line + n + 1, "%zu", &kb);
+  while (std::fgets(line.data(), static_cast<int>(line.size()), f) != nullptr) {
+    if (std::strncmp(line.data(), field, n) == 0 && line[n] == ':') {
+      std::sscanf(line.data() + n + 1, "%zu", &kb);
     }
   }
   std::fclose(f);

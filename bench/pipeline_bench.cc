@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 #include "bench/bench_util.h"
 #include "bench/gridworld_families.h"
 #include "core/planning/plan.h"
@@ -24,7 +25,8 @@
 namespace opportune::bench {
 namespace {
 
-constexpr char kSpec[] =
+constexpr absl::string_view kSpec =
+
     "outcome A = F a\noutcome B = F b\noutcome C = F c\noutcome D = F d\n"
     "outcome E = F e\nB > A\nC > A\nD > B\nE > C\n";
 
@@ -64,10 +66,10 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
   }
   const double pass = Best([&] { BackwardPass(pm, pred, final_states); });
   const int k = p.regions().num_nodes();
-  for (const Solved* run : {&runs[0], &runs[2]}) {
+  for (const Solved* run : {runs.data(), runs.data() + 2}) {
     std::printf("%-12s %-4s %9zu %10zu %3d", absl::StrCat("battery-", n).c_str(),
-                run == &runs[0] ? "cold" : "warm", pm.num_states(), pm.num_transitions(),
-                k);
+                run == runs.data() ? "cold" : "warm", pm.num_states(),
+                pm.num_transitions(), k);
     for (const planning::PhaseTime& t : run->phases) {
       std::printf(" %9.3f", t.seconds);
     }
@@ -80,14 +82,16 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
 }  // namespace opportune::bench
 
 int main() {
-  using namespace opportune;
-  auto automaton = preferences::CompileSpecification(bench::kSpec);
+  auto automaton = opportune::preferences::CompileSpecification(opportune::bench::kSpec);
   if (!automaton.ok()) return 1;
   std::printf("%-12s %-4s %9s %10s %3s %9s %9s %9s %9s %8s %8s %7s %5s\n", "model", "",
               "prod_st", "prod_tr", "k", "product", "preds", "nodes", "improve",
               "total_s", "pass_s", "tot/pa", "k+4");
   for (int32_t n : {32, 64, 100}) {
-    if (bench::InChild([&] { return bench::Run(n, *automaton); }) != 0) return 1;
+    if (opportune::bench::InChild([&] { return opportune::bench::Run(n, *automaton); }) !=
+        0) {
+      return 1;
+    }
   }
   return 0;
 }

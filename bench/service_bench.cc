@@ -131,6 +131,7 @@ void Run(const Model& model) {
     std::atomic<bool> failed{false};
     const absl::Duration window = absl::Seconds(3);
     std::vector<std::thread> threads;
+    threads.reserve(size_t(streams));
     const double cpu_before = CpuSeconds((*server)->pid());
     const absl::Time begin = absl::Now();
     for (int k = 0; k < streams; ++k) {
@@ -185,8 +186,8 @@ void Run(const Model& model) {
     auto send = [&](int tick) {
       v1::RobotUpdateBatch batch;
       for (int i = 0; i < kBatch; ++i) {
-        *batch.add_updates() =
-            fleet[size_t(tick * kBatch + i)].Step(m, session->id(), local_rng);
+        *batch.add_updates() = fleet[size_t(tick) * size_t{kBatch} + size_t(i)].Step(
+            m, session->id(), local_rng);
       }
       return stream->Send(batch);
     };
@@ -203,7 +204,7 @@ void Run(const Model& model) {
           failed = true;
           continue;
         }
-        fleet[size_t(tick * kBatch + i)].action =
+        fleet[size_t(tick) * size_t{kBatch} + size_t(i)].action =
             answer.results(i).action().decision().action();
         ++done;
       }

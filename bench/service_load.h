@@ -67,7 +67,7 @@ inline double CpuSeconds(pid_t pid) {
   std::vector<std::string> fields = absl::StrSplit(stat.substr(end + 2), ' ');
   if (fields.size() < 13) return 0;
   // After the name: state is field 3 of the file, utime 14 and stime 15.
-  const double ticks = double(sysconf(_SC_CLK_TCK));
+  const auto ticks = static_cast<double>(sysconf(_SC_CLK_TCK));
   return (std::stod(fields[11]) + std::stod(fields[12])) / ticks;
 }
 
