@@ -10,7 +10,8 @@ COPY . .
 RUN bash scripts/install-deps.sh && make build
 
 FROM debian:12-slim
-# The shared libraries the two binaries link (found with ldd + dpkg -S on the build).
+# The shared libraries the two binaries load (tests/deploy/runtime_packages_test.sh
+# checks the list against ldd and dpkg on the build).
 RUN apt-get update \
  && apt-get install -y --no-install-recommends ca-certificates libabsl20220623 \
       libc-ares2 libfmt9 libgrpc++1.51 libgrpc29 libhiredis0.14 libprotobuf32 libre2-9 \

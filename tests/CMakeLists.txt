@@ -21,6 +21,13 @@ opportune_test(automata_test
   automata/stepper_test.cc)
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
+# The container's runtime packages cover every library the binaries load (sanitizer
+# builds load their runtimes too, which no image ships).
+if(NOT OPPORTUNE_SANITIZE)
+  add_test(NAME dockerfile_runtime_packages COMMAND bash
+    ${CMAKE_CURRENT_SOURCE_DIR}/deploy/runtime_packages_test.sh ${PROJECT_SOURCE_DIR}/Dockerfile
+    $<TARGET_FILE:opportune-server> $<TARGET_FILE:opportune>)
+endif()
 target_link_libraries(automata_test PRIVATE nlohmann_json::nlohmann_json)
 opportune_test(preferences_test preferences/preference_order_test.cc
   preferences/preference_automaton_test.cc preferences/preference_export_test.cc)
