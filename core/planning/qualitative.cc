@@ -155,10 +155,12 @@ ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
     return alive_choice.AnyInRange(m.choice_begin(s), m.choice_end(s));
   };
   bool all_choices_alive = q.enabled == nullptr;
+  bool killed_since_search = false;
   // Choices of dead states are never looked at again, so only live states' choices
   // are cleared.
   auto kill_choice = [&](ChoiceIndex c, StateIndex s) {
     all_choices_alive = false;
+    killed_since_search = true;
     alive_choice.Reset(c);
     if (!target.Test(s) && !has_live_choice(s)) kill_state(s);
   };
@@ -190,6 +192,13 @@ ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
       }
     }
     // (b) Keep the states that can still reach the target with the remaining choices.
+    // When cutting the unreached states off took no choice from the reached ones, the
+    // search would find them all again: they are the region.
+    if (r.rounds > 1 && !killed_since_search) {
+      r.region = alive_state;
+      break;
+    }
+    killed_since_search = false;
     Bitset reached = alive_state.Complement();
     if (all_choices_alive) {  // the first round of an unrestricted query
       BackwardSearch(
