@@ -134,8 +134,9 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     std::vector<uint32_t>& column = table[label_id];
     if (column.size() <= q) column.resize(q + 1, kUnknown);
     uint32_t& slot = column[q];
-    if (slot == kUnknown)
+    if (slot == kUnknown) {
       slot = local(step(global_of_local[q], automaton_label[label_id]));
+    }
     return slot;
   };
   // The label id of every model transition's successor, read in order with the
@@ -261,8 +262,9 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   p.model_state.reserve(num_pairs);
   p.automaton_state.reserve(num_pairs);
   for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
-    if (stopped(size_t{s} + 1))
+    if (stopped(size_t{s} + 1)) {
       return absl::CancelledError("cancelled while building the product");
+    }
     pairs.ForEachOf(s, [&](uint32_t q) {
       const auto v = static_cast<mdp::StateIndex>(p.model_state.size());
       p.model_state.push_back(s);
