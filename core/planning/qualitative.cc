@@ -1,7 +1,5 @@
 #include "core/planning/qualitative.h"
 
-#include <limits>
-
 namespace opportune::planning {
 
 Predecessors::Predecessors(mdp::GraphView m) : begin_(m.num_states() + 1, 0) {

@@ -15,7 +15,6 @@
 #ifndef OPPORTUNE_CORE_PLANNING_QUALITATIVE_H_
 #define OPPORTUNE_CORE_PLANNING_QUALITATIVE_H_
 
-#include <limits>
 #include <utility>
 #include <vector>
 

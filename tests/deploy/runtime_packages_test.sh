@@ -24,13 +24,13 @@ done < <(dpkg-query -W -f '${Package} ${Depends}, ${Pre-Depends}\n' |
 # Installed packages reachable from `$@` through those.
 closure() {
   local -A seen=()
-  local todo=("$@") p d
-  while ((${#todo[@]})); do
-    p=${todo[-1]}
-    unset 'todo[-1]'
+  local pending=("$@") p d
+  while ((${#pending[@]})); do
+    p=${pending[-1]}
+    unset 'pending[-1]'
     [[ -n "${seen[$p]:-}" ]] && continue
     seen[$p]=1
-    for d in ${depends[$p]:-}; do todo+=("$d"); done
+    for d in ${depends[$p]:-}; do pending+=("$d"); done
   done
   printf '%s\n' "${!seen[@]}"
 }
