@@ -12,6 +12,13 @@ option(OPPORTUNE_BUILD_TESTS "Build the tests" ON)
 option(OPPORTUNE_BUILD_BENCH "Build the benchmarks" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wold-style-cast -Werror)
+# x86-64-v2 (every x86-64 server CPU since 2009): std::popcount becomes one
+# instruction instead of a library call. The product build and every bit-set count
+# use it.
+option(OPPORTUNE_X86_64_V2 "Target x86-64-v2 (POPCNT, SSE4.2) on x86-64" ON)
+if(OPPORTUNE_X86_64_V2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_compile_options(-march=x86-64-v2)
+endif()
 if(OPPORTUNE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)

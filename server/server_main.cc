@@ -58,6 +58,7 @@ struct Flags {
   int keepalive_time_ms = 30000;
   int keepalive_timeout_ms = 10000;
   double drain_seconds = 10;
+  int solver_threads = 0;
   std::string log_level = "info";
   bool log_json = false;
 };
@@ -173,6 +174,11 @@ void AddFlags(CLI::App& app, Flags& f) {
                      "Solved products cache, by (model, specification, options)")
           ->capture_default_str(),
       "OPPORTUNE_PLAN_CACHE_MB");
+  env(app.add_option("--solver-threads", f.solver_threads,
+                     "Threads one solve uses for its independent parts (0: one per core)")
+          ->capture_default_str()
+          ->check(CLI::Range(0, 256)),
+      "OPPORTUNE_SOLVER_THREADS");
   env(app.add_option("--max-message-mb", f.max_message_mb,
                      "Largest gRPC message (larger models: UploadBlob in chunks)")
           ->capture_default_str()
@@ -264,6 +270,7 @@ int Main(int argc, char** argv) {
   limits.max_batch_updates = flags.max_batch_updates;
   limits.automaton_cache_bytes = flags.automaton_cache_mb << 20;
   limits.plan_cache_bytes = flags.plan_cache_mb << 20;
+  limits.solver_threads = flags.solver_threads;
   absl::StatusOr<std::unique_ptr<SessionManager>> manager =
       SessionManager::Create(*std::move(store), limits, &metrics);
   if (!manager.ok()) return Fail(std::string(manager.status().message()));

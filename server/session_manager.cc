@@ -331,8 +331,8 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
   absl::StatusOr<std::shared_ptr<const Plan>> plan = solving_.Do(
       key,
       [&] {
-        return SolvePlan(*std::move(resolved), *compiled, options, max_states, report,
-                         stop);
+        return SolvePlan(*std::move(resolved), *compiled, options, max_states,
+                         limits_.solver_threads, report, stop);
       },
       [&, waiting = false]() mutable {
         if (!waiting) report("waiting for an identical solve", 0.1, "");
@@ -357,7 +357,7 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
 
 absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::SolvePlan(
     ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
-    uint64_t max_states, const ReportFn& report, const StopFn& stop) {
+    uint64_t max_states, int threads, const ReportFn& report, const StopFn& stop) {
   absl::StatusOr<mdp::Mdp> parsed = ParseModel(resolved, stop);
   if (!parsed.ok()) return parsed.status();
   auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
@@ -381,6 +381,7 @@ absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::SolvePlan(
   }
   solve.max_product_states = max_states;
   solve.max_rank = options.max_rank() != 0 ? options.max_rank() : 8;
+  solve.threads = threads;
   absl::Status stopped;
   solve.should_stop = [&] {
     stopped = stop();

@@ -42,6 +42,7 @@ struct ServerLimits {
   uint64_t max_batch_updates = 1024;  // per StreamActionBatches message
   uint64_t automaton_cache_bytes = uint64_t{256} << 20;
   uint64_t plan_cache_bytes = uint64_t{8} << 30;
+  int solver_threads = 0;  // threads per solve (0: one per core)
 };
 
 // Called while a session is created: phase, fraction of the whole creation (0..1).
@@ -152,7 +153,7 @@ class SessionManager {
   // Parses the model and solves the product (Solve's cache miss).
   static absl::StatusOr<std::shared_ptr<const planning::Plan>> SolvePlan(
       ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
-      uint64_t max_states, const ReportFn& report, const StopFn& stop);
+      uint64_t max_states, int threads, const ReportFn& report, const StopFn& stop);
   // The session's plan, solving it again if needed (after a restart).
   absl::StatusOr<std::shared_ptr<const planning::Plan>> EnsurePlan(Session& session,
                                                                    const StopFn& stop);

@@ -4,6 +4,9 @@
 #include <utility>
 #include <vector>
 
+#include "absl/synchronization/mutex.h"
+#include "core/util/parallel_for.h"
+
 namespace opportune::planning {
 
 bool NonWorsening(mdp::GraphView product, const NodeRegions& regions, ChoiceIndex c) {
@@ -36,22 +39,29 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
   }
   exits.transitions = &improving;
   const ReachabilityQuery q{&none, nullptr, &s.enabled, &exits};
-  auto stopped = [&] { return options.should_stop && options.should_stop(); };
+  absl::Mutex stop_mutex;  // should_stop need not be thread-safe
+  bool cancelled = false;
+  auto stopped = [&] {
+    absl::MutexLock lock(&stop_mutex);
+    cancelled = cancelled || (options.should_stop && options.should_stop());
+    return cancelled;
+  };
   if (stopped()) return absl::CancelledError("cancelled before the improvement MDP");
-  s.spi = PositiveRegion(m, pred, q);
-  s.sasi = AlmostSureRegion(m, pred, q);
-
   s.max_rank = options.max_rank;
   s.guaranteed.assign(n, 0);
   s.possible.assign(n, 0);
-  for (const bool almost_sure : {true, false}) {
+  // SASI with the guaranteed ranks, SPI with the possible ones: two independent
+  // chains of searches.
+  ParallelFor(2, ResolveThreads(options.threads), [&](size_t chain) {
+    const bool almost_sure = chain == 0;
+    ReachabilityResult& first = almost_sure ? s.sasi : s.spi;
+    first = almost_sure ? AlmostSureRegion(m, pred, q) : PositiveRegion(m, pred, q);
     HugeVector<uint8_t>& rank = almost_sure ? s.guaranteed : s.possible;
-    Bitset level = (almost_sure ? s.sasi : s.spi).region;  // level 1
+    Bitset level = first.region;  // level 1
     for (int k = 1; k <= options.max_rank; ++k) {
       if (level.Count() == 0) break;
       level.ForEach([&](size_t v) { rank[v] = static_cast<uint8_t>(k); });
-      if (k == options.max_rank) break;
-      if (stopped()) return absl::CancelledError("cancelled while ranking improvements");
+      if (k == options.max_rank || stopped()) break;
       ExitRelation into = exits;
       into.into = &level;
       const ReachabilityQuery next{&none, nullptr, &s.enabled, &into};
@@ -64,7 +74,8 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
       }
       level = std::move(deeper);
     }
-  }
+  });
+  if (cancelled) return absl::CancelledError("cancelled while ranking improvements");
   return s;
 }
 

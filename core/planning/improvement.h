@@ -26,7 +26,10 @@ namespace opportune::planning {
 
 struct ImprovementOptions {
   int max_rank = 8;  // 0 skips the ranks
+  // Polled between searches, by one thread at a time; true cancels with CANCELLED.
   std::function<bool()> should_stop;
+  // The SASI and SPI chains run this many at a time (0: one per core, at most 2).
+  int threads = 1;
 };
 
 struct ImprovementSolution {

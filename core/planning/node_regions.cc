@@ -6,7 +6,9 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/hash/hash.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/types/span.h"
+#include "core/util/parallel_for.h"
 
 namespace opportune::planning {
 
@@ -20,7 +22,7 @@ std::vector<int> NodeRegions::Members(const NodeSet& set) const {
 
 absl::StatusOr<NodeRegions> ComputeNodeRegions(
     const Product& product, const preferences::PreferenceAutomaton& automaton,
-    const Predecessors& pred, const std::function<bool()>& should_stop) {
+    const Predecessors& pred, const NodeRegionOptions& options) {
   const mdp::GraphView m = product.graph();
   const size_t n = m.num_states();
   NodeRegions r;
@@ -64,17 +66,30 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
   for (StateIndex v = 0; v < n; ++v) {
     if (r.node_of_state[v] != kNoLocalNode) targets[r.node_of_state[v]].Set(v);
   }
-  for (int w = 0; w < k; ++w) {
-    if (should_stop && should_stop()) {
-      return absl::CancelledError("cancelled while computing the winning regions");
+  // The nodes are independent: each reads the product and writes its own result.
+  r.almost_sure.resize(size_t(k));
+  r.positive.resize(size_t(k));
+  absl::Mutex stop_mutex;  // should_stop need not be thread-safe
+  bool cancelled = false;
+  ParallelFor(size_t(k), ResolveThreads(options.threads), [&](size_t w) {
+    {
+      absl::MutexLock lock(&stop_mutex);
+      if (cancelled || (options.should_stop && options.should_stop())) {
+        cancelled = true;
+        return;
+      }
     }
-    const Bitset& target = targets[size_t(w)];
-    const ReachabilityQuery q{&target, nullptr, nullptr, nullptr};
-    r.almost_sure.push_back(AlmostSureRegion(m, pred, q));
-    Bitset& positive = r.almost_sure.back().positive;  // usually computed on the way
-    r.positive.push_back(positive.size() == n ? std::move(positive)
-                                              : PositiveRegion(m, pred, q).region);
-    r.almost_sure.back().region.ForEach(
+    const ReachabilityQuery q{&targets[w], nullptr, nullptr, nullptr};
+    r.almost_sure[w] = AlmostSureRegion(m, pred, q);
+    Bitset& positive = r.almost_sure[w].positive;  // usually computed on the way
+    r.positive[w] =
+        positive.size() == n ? std::move(positive) : PositiveRegion(m, pred, q).region;
+  });
+  if (cancelled) {
+    return absl::CancelledError("cancelled while computing the winning regions");
+  }
+  for (int w = 0; w < k; ++w) {
+    r.almost_sure[size_t(w)].region.ForEach(
         [&](size_t v) { z[v * words + size_t(w) / 64] |= uint64_t{1} << (w % 64); });
   }
 

@@ -65,10 +65,17 @@ struct NodeRegions {
   }
 };
 
-// `should_stop` is polled between nodes; returning true cancels with CANCELLED.
+struct NodeRegionOptions {
+  // Polled before each node, by one thread at a time; true cancels with CANCELLED.
+  std::function<bool()> should_stop;
+  // Nodes are solved this many at a time (0: one per core). The answer does not
+  // depend on it.
+  int threads = 1;
+};
+
 absl::StatusOr<NodeRegions> ComputeNodeRegions(
     const Product& product, const preferences::PreferenceAutomaton& automaton,
-    const Predecessors& pred, const std::function<bool()>& should_stop = nullptr);
+    const Predecessors& pred, const NodeRegionOptions& options = {});
 
 }  // namespace opportune::planning
 

@@ -45,14 +45,18 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   phase("predecessors", 0.2);
   const Predecessors pred(p.graph());
   phase("node regions", 0.3);
+  NodeRegionOptions region_options;
+  region_options.should_stop = options.should_stop;
+  region_options.threads = options.threads;
   absl::StatusOr<NodeRegions> regions =
-      ComputeNodeRegions(p, *plan->automaton_, pred, options.should_stop);
+      ComputeNodeRegions(p, *plan->automaton_, pred, region_options);
   if (!regions.ok()) return regions.status();
   plan->regions_ = *std::move(regions);
   phase("improvement", 0.8);
   ImprovementOptions improvement_options;
   improvement_options.max_rank = options.max_rank;
   improvement_options.should_stop = options.should_stop;
+  improvement_options.threads = options.threads;
   absl::StatusOr<ImprovementSolution> improvement =
       SolveImprovement(p, plan->regions_, pred, improvement_options);
   if (!improvement.ok()) return improvement.status();

@@ -25,7 +25,11 @@ struct SolveOptions {
   std::vector<mdp::StateIndex> starts;
   size_t max_product_states = size_t{1} << 28;
   int max_rank = 8;
-  std::function<bool()> should_stop;  // polled inside every phase
+  // Polled inside every phase, by one thread at a time.
+  std::function<bool()> should_stop;
+  // Threads for the phases whose parts are independent (the nodes' regions, the
+  // improvement chains); 0: one per core. The plan does not depend on it.
+  int threads = 0;
   // Called when a phase starts, with the phase's name and the fraction done overall.
   std::function<void(absl::string_view phase, double fraction)> progress;
 };

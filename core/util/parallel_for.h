@@ -1,0 +1,46 @@
+// Runs independent work items on a few threads: the planner's per-node regions and
+// its two improvement chains. The searches are bound by memory latency, not by
+// arithmetic, so a second core nearly doubles their throughput.
+#ifndef OPPORTUNE_CORE_UTIL_PARALLEL_FOR_H_
+#define OPPORTUNE_CORE_UTIL_PARALLEL_FOR_H_
+
+#include <algorithm>
+#include <atomic>
+#include <cstddef>
+#include <thread>
+#include <vector>
+
+namespace opportune {
+
+// The number of threads `requested` means: itself when positive, else one per core.
+inline int ResolveThreads(int requested) {
+  if (requested > 0) return requested;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+// Calls body(i) once for every i in [0, count), on up to `threads` threads (the
+// caller's among them), and returns when all calls have returned. Items are handed
+// out in increasing order from a shared counter, so long and short items balance.
+// body must be safe to call concurrently for different i.
+template <typename Body>
+void ParallelFor(size_t count, int threads, Body body) {
+  const size_t workers =
+      std::min<size_t>(count, static_cast<size_t>(std::max(threads, 1)));
+  if (workers <= 1) {
+    for (size_t i = 0; i < count; ++i) body(i);
+    return;
+  }
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t i = next.fetch_add(1); i < count; i = next.fetch_add(1)) body(i);
+  };
+  std::vector<std::thread> helpers;
+  helpers.reserve(workers - 1);
+  for (size_t t = 1; t < workers; ++t) helpers.emplace_back(work);
+  work();
+  for (std::thread& h : helpers) h.join();
+}
+
+}  // namespace opportune
+
+#endif  // OPPORTUNE_CORE_UTIL_PARALLEL_FOR_H_

@@ -1,0 +1,143 @@
+// The planner solves the nodes' regions and the two improvement chains on several
+// threads. The answer must not depend on how many: every region, strategy, class and
+// rank is compared between one thread and several, on the benchmarks' battery family
+// (many nodes) and on the running example. Cancellation still stops every phase, and
+// `should_stop` is never called by two threads at once.
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/strings/string_view.h"
+#include "bench/gridworld_families.h"
+#include "core/mdp/gridworld.h"
+#include "core/planning/plan.h"
+#include "core/util/parallel_for.h"
+#include "gtest/gtest.h"
+#include "tests/support/running_example.h"
+
+namespace opportune::planning {
+namespace {
+
+constexpr absl::string_view kFiveOutcomes =
+    "outcome A = F a\noutcome B = F b\noutcome C = F c\noutcome D = F d\n"
+    "outcome E = F e\nB > A\nC > A\nD > B\nE > C\n";
+
+TEST(ParallelFor, CallsEveryIndexExactlyOnce) {
+  for (const size_t count : {0, 1, 2, 7, 1000}) {
+    for (const int threads : {0, 1, 2, 3, 16}) {
+      std::vector<std::atomic<int>> calls(count);
+      ParallelFor(count, threads, [&](size_t i) { calls[i].fetch_add(1); });
+      for (size_t i = 0; i < count; ++i) {
+        ASSERT_EQ(calls[i].load(), 1) << count << " items, " << threads << " threads";
+      }
+    }
+  }
+  EXPECT_GE(ResolveThreads(0), 1);
+  EXPECT_EQ(ResolveThreads(3), 3);
+}
+
+void ExpectSameReachability(const ReachabilityResult& a, const ReachabilityResult& b,
+                            size_t num_states, const std::string& what) {
+  ASSERT_TRUE(a.region == b.region) << what;
+  ASSERT_TRUE(a.permissive == b.permissive) << what;
+  ASSERT_TRUE(a.positive == b.positive) << what;
+  for (size_t s = 0; s < num_states; ++s) {
+    ASSERT_EQ(a.strategy[s], b.strategy[s]) << what << ", state " << s;
+  }
+}
+
+void ExpectSamePlan(const Plan& a, const Plan& b) {
+  const size_t n = a.product().num_states();
+  ASSERT_EQ(n, b.product().num_states());
+  const NodeRegions& ra = a.regions();
+  const NodeRegions& rb = b.regions();
+  ASSERT_EQ(ra.nodes, rb.nodes);
+  for (int w = 0; w < ra.num_nodes(); ++w) {
+    ExpectSameReachability(ra.almost_sure[w], rb.almost_sure[w], n,
+                           "node " + std::to_string(w));
+    ASSERT_TRUE(ra.positive[w] == rb.positive[w]) << "node " << w;
+  }
+  ASSERT_TRUE(ra.class_of_state == rb.class_of_state);
+  ASSERT_EQ(ra.class_z, rb.class_z);
+  ASSERT_EQ(ra.improves, rb.improves);
+  const ImprovementSolution& ia = a.improvement();
+  const ImprovementSolution& ib = b.improvement();
+  ASSERT_TRUE(ia.enabled == ib.enabled);
+  ExpectSameReachability(ia.spi, ib.spi, n, "SPI");
+  ExpectSameReachability(ia.sasi, ib.sasi, n, "SASI");
+  ASSERT_TRUE(ia.guaranteed == ib.guaranteed);
+  ASSERT_TRUE(ia.possible == ib.possible);
+}
+
+std::shared_ptr<const mdp::Mdp> BatteryWorld(int32_t n) {
+  absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(bench::WithBattery(n, n, 5));
+  EXPECT_TRUE(m.ok()) << m.status();
+  return std::make_shared<const mdp::Mdp>(*std::move(m));
+}
+
+TEST(ParallelSolve, ThreadsDoNotChangeTheAnswer) {
+  auto automaton = testing::AutomatonOf(std::string(kFiveOutcomes));
+  ASSERT_TRUE(automaton.ok()) << automaton.status();
+  for (const int32_t size : {8, 14, 20}) {
+    const std::shared_ptr<const mdp::Mdp> model = BatteryWorld(size);
+    SolveOptions one;
+    one.threads = 1;
+    absl::StatusOr<std::shared_ptr<const Plan>> single =
+        Plan::Solve(model, *automaton, one);
+    ASSERT_TRUE(single.ok()) << single.status();
+    ASSERT_GE((*single)->regions().num_nodes(), 3) << "too few nodes to share out";
+    for (const int threads : {2, 3, 8}) {
+      SolveOptions many;
+      many.threads = threads;
+      absl::StatusOr<std::shared_ptr<const Plan>> parallel =
+          Plan::Solve(model, *automaton, many);
+      ASSERT_TRUE(parallel.ok()) << parallel.status();
+      SCOPED_TRACE("battery world " + std::to_string(size) + ", " +
+                   std::to_string(threads) + " threads");
+      ExpectSamePlan(**single, **parallel);
+    }
+  }
+}
+
+// should_stop counts its calls without a lock: the planner must serialize them. It
+// answers "stop" once the given phase has begun, after a few calls in it.
+struct StopInPhase {
+  std::string phase;
+  bool in_phase = false;
+  int calls_in_phase = 0;
+  std::atomic<int> inside{0};
+  bool overlapped = false;
+};
+
+TEST(ParallelSolve, CancellationStopsEveryParallelPhase) {
+  auto automaton = testing::AutomatonOf(std::string(kFiveOutcomes));
+  ASSERT_TRUE(automaton.ok()) << automaton.status();
+  const std::shared_ptr<const mdp::Mdp> model = BatteryWorld(14);
+  for (const std::string phase : {"node regions", "improvement"}) {
+    for (const int after : {0, 1, 3}) {
+      StopInPhase stop;
+      stop.phase = phase;
+      SolveOptions options;
+      options.threads = 4;
+      options.progress = [&](absl::string_view name, double) {
+        stop.in_phase = stop.in_phase || name == stop.phase;
+      };
+      options.should_stop = [&] {
+        if (stop.inside.fetch_add(1) != 0) stop.overlapped = true;
+        const bool answer = stop.in_phase && stop.calls_in_phase++ >= after;
+        stop.inside.fetch_sub(1);
+        return answer;
+      };
+      absl::StatusOr<std::shared_ptr<const Plan>> plan =
+          Plan::Solve(model, *automaton, options);
+      SCOPED_TRACE(phase + ", stop after " + std::to_string(after) + " calls");
+      ASSERT_FALSE(plan.ok());
+      EXPECT_EQ(plan.status().code(), absl::StatusCode::kCancelled) << plan.status();
+      EXPECT_FALSE(stop.overlapped) << "should_stop was called by two threads at once";
+    }
+  }
+}
+
+}  // namespace
+}  // namespace opportune::planning
