@@ -6,13 +6,16 @@
 // Each model is solved first in a fresh process ("cold": every array is memory the
 // process has never touched, which costs about 3 ms per MB on the virtual machines
 // we run on), then three times more in the same process ("warm", the median of the
-// three: what a server that has solved before sees).
+// three: what a server that has solved before sees), with one thread per core; then
+// three times with one thread ("warm1": the work itself, against the one-thread pass).
 // OPPORTUNE_MAX_RANK=N limits the improvement ranks (0: none; default 8).
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
@@ -44,7 +47,8 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
   };
   std::vector<Solved> runs;
   std::shared_ptr<const planning::Plan> first;
-  for (int i = 0; i < 4; ++i) {
+  for (int i = 0; i < 7; ++i) {
+    options.threads = i < 4 ? 0 : 1;  // runs 4-6: one thread
     absl::StatusOr<std::shared_ptr<const planning::Plan>> plan = absl::UnknownError("");
     const double total =
         Seconds([&] { plan = planning::Plan::Solve(model, a, options); });
@@ -55,8 +59,9 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
     runs.push_back(Solved{(*plan)->phases(), total});
     if (i == 0) first = *std::move(plan);
   }
-  std::sort(runs.begin() + 1, runs.end(),
-            [](const Solved& x, const Solved& y) { return x.total < y.total; });
+  auto by_total = [](const Solved& x, const Solved& y) { return x.total < y.total; };
+  std::sort(runs.begin() + 1, runs.begin() + 4, by_total);
+  std::sort(runs.begin() + 4, runs.end(), by_total);
   const planning::Plan& p = *first;
   const mdp::GraphView pm = p.product().graph();
   const planning::Predecessors pred(pm);
@@ -66,10 +71,11 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
   }
   const double pass = Best([&] { BackwardPass(pm, pred, final_states); });
   const int k = p.regions().num_nodes();
-  for (const Solved* run : {runs.data(), runs.data() + 2}) {
-    std::printf("%-12s %-4s %9zu %10zu %3d", absl::StrCat("battery-", n).c_str(),
-                run == runs.data() ? "cold" : "warm", pm.num_states(),
-                pm.num_transitions(), k);
+  const std::array<std::pair<const char*, const Solved*>, 3> rows = {
+      {{"cold", runs.data()}, {"warm", &runs[2]}, {"warm1", &runs[5]}}};
+  for (const auto& [kind, run] : rows) {
+    std::printf("%-12s %-5s %9zu %10zu %3d", absl::StrCat("battery-", n).c_str(), kind,
+                pm.num_states(), pm.num_transitions(), k);
     for (const planning::PhaseTime& t : run->phases) {
       std::printf(" %9.3f", t.seconds);
     }
@@ -84,7 +90,7 @@ int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>
 int main() {
   auto automaton = opportune::preferences::CompileSpecification(opportune::bench::kSpec);
   if (!automaton.ok()) return 1;
-  std::printf("%-12s %-4s %9s %10s %3s %9s %9s %9s %9s %8s %8s %7s %5s\n", "model", "",
+  std::printf("%-12s %-5s %9s %10s %3s %9s %9s %9s %9s %8s %8s %7s %5s\n", "model", "",
               "prod_st", "prod_tr", "k", "product", "preds", "nodes", "improve",
               "total_s", "pass_s", "tot/pa", "k+4");
   for (int32_t n : {32, 64, 100}) {

@@ -26,17 +26,30 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
   ImprovementSolution s;
   const Bitset none(n);  // no state of the bottom copy is a target by itself
   ExitRelation exits = regions.Exits();
-  // The non-worsening choices and, among them, the improving transitions: one pass.
-  s.enabled = Bitset(m.num_choices());
-  std::vector<std::pair<ChoiceIndex, StateIndex>> improving;
-  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
-    if (!NonWorsening(m, regions, c)) continue;
-    s.enabled.Set(c);
-    const StateIndex v = m.state_of_choice(c);
-    for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-      if (exits.Exits(v, m.successor(t))) improving.emplace_back(c, m.successor(t));
+  // The non-worsening choices and, among them, the improving transitions: one pass,
+  // in slices of whole bit words so that threads never share a word.
+  const int threads = ResolveThreads(options.threads);
+  const size_t num_choices = m.num_choices();
+  const size_t slice = (num_choices / size_t(threads) / 64 + 1) * 64;
+  s.enabled = Bitset(num_choices);
+  std::vector<std::vector<std::pair<ChoiceIndex, StateIndex>>> improving_in(
+      static_cast<size_t>(threads));
+  ParallelFor(size_t(threads), threads, [&](size_t i) {
+    const size_t end = std::min(num_choices, (i + 1) * slice);
+    for (auto c = static_cast<ChoiceIndex>(std::min(num_choices, i * slice)); c < end;
+         ++c) {
+      if (!NonWorsening(m, regions, c)) continue;
+      s.enabled.Set(c);
+      const StateIndex v = m.state_of_choice(c);
+      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+        if (exits.Exits(v, m.successor(t)))
+          improving_in[i].emplace_back(c, m.successor(t));
+      }
     }
-  }
+  });
+  std::vector<std::pair<ChoiceIndex, StateIndex>> improving;
+  for (const auto& part : improving_in)
+    improving.insert(improving.end(), part.begin(), part.end());
   exits.transitions = &improving;
   const ReachabilityQuery q{&none, nullptr, &s.enabled, &exits};
   absl::Mutex stop_mutex;  // should_stop need not be thread-safe
@@ -52,7 +65,7 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
   s.possible.assign(n, 0);
   // SASI with the guaranteed ranks, SPI with the possible ones: two independent
   // chains of searches.
-  ParallelFor(2, ResolveThreads(options.threads), [&](size_t chain) {
+  ParallelFor(2, threads, [&](size_t chain) {
     const bool almost_sure = chain == 0;
     ReachabilityResult& first = almost_sure ? s.sasi : s.spi;
     first = almost_sure ? AlmostSureRegion(m, pred, q) : PositiveRegion(m, pred, q);

@@ -26,31 +26,31 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
   const mdp::GraphView m = product.graph();
   const size_t n = m.num_states();
   NodeRegions r;
-  // Local nodes, read off the explored product.
-  HugeVector<int> global_of_state(n);
+  // Local nodes, read off the explored product. Automaton states have dense ids, so
+  // their nodes are looked up once each and kept in an array.
+  constexpr int kUnread = preferences::kNoNode - 1;
+  std::vector<int> node_of_q(automaton.num_states(), kUnread);
   std::vector<int> globals;
-  {
-    absl::flat_hash_map<uint32_t, int> node_of_automaton_state;
-    for (StateIndex v = 0; v < n; ++v) {
-      const uint32_t q = product.automaton_state[v];
-      auto [it, inserted] = node_of_automaton_state.try_emplace(q, 0);
-      if (inserted) it->second = automaton.NodeOf(q);
-      global_of_state[v] = it->second;
-      if (inserted && it->second != preferences::kNoNode) globals.push_back(it->second);
-    }
+  for (StateIndex v = 0; v < n; ++v) {
+    int& node = node_of_q[product.automaton_state[v]];
+    if (node != kUnread) continue;
+    node = automaton.NodeOf(product.automaton_state[v]);
+    if (node != preferences::kNoNode) globals.push_back(node);
   }
   std::sort(globals.begin(), globals.end());
   globals.erase(std::unique(globals.begin(), globals.end()), globals.end());
   r.nodes = globals;
   const int k = r.num_nodes();
-  std::vector<int> local_of_global(globals.empty() ? 0 : globals.back() + 1,
-                                   kNoLocalNode);
-  for (int i = 0; i < k; ++i) local_of_global[globals[i]] = i;
+  std::vector<int> local_of_q(node_of_q.size(), kNoLocalNode);
+  for (size_t q = 0; q < node_of_q.size(); ++q) {
+    const auto it = std::lower_bound(globals.begin(), globals.end(), node_of_q[q]);
+    if (it != globals.end() && *it == node_of_q[q]) {
+      local_of_q[q] = static_cast<int>(it - globals.begin());
+    }
+  }
   r.node_of_state.resize(n);
   for (StateIndex v = 0; v < n; ++v) {
-    r.node_of_state[v] = global_of_state[v] == preferences::kNoNode
-                             ? kNoLocalNode
-                             : local_of_global[global_of_state[v]];
+    r.node_of_state[v] = local_of_q[product.automaton_state[v]];
   }
   r.better.assign(size_t(k) * k, 0);
   for (int i = 0; i < k; ++i) {
@@ -94,13 +94,23 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
   }
 
   // Classes of equal Z_v, their MP sets and the improvement table.
-  absl::flat_hash_map<absl::Span<const uint64_t>, uint32_t> class_index;
+  // Up to 64 nodes (the usual case) a state's Z is one word, a cheaper key.
   r.class_of_state.resize(n);
-  for (StateIndex v = 0; v < n; ++v) {
-    const absl::Span<const uint64_t> key(&z[v * words], words);
-    auto [it, inserted] = class_index.try_emplace(key, r.num_classes());
-    if (inserted) r.class_z.emplace_back(key.begin(), key.end());
-    r.class_of_state[v] = it->second;
+  if (words == 1) {
+    absl::flat_hash_map<uint64_t, uint32_t> class_index;
+    for (StateIndex v = 0; v < n; ++v) {
+      auto [it, inserted] = class_index.try_emplace(z[v], r.num_classes());
+      if (inserted) r.class_z.push_back(NodeSet{z[v]});
+      r.class_of_state[v] = it->second;
+    }
+  } else {
+    absl::flat_hash_map<absl::Span<const uint64_t>, uint32_t> class_index;
+    for (StateIndex v = 0; v < n; ++v) {
+      const absl::Span<const uint64_t> key(&z[v * words], words);
+      auto [it, inserted] = class_index.try_emplace(key, r.num_classes());
+      if (inserted) r.class_z.emplace_back(key.begin(), key.end());
+      r.class_of_state[v] = it->second;
+    }
   }
   for (const NodeSet& zs : r.class_z) {
     NodeSet mp(words, 0);

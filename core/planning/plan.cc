@@ -37,6 +37,7 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   product_options.max_states = options.max_product_states;
   product_options.starts = options.starts;
   product_options.should_stop = options.should_stop;
+  product_options.threads = options.threads;
   absl::StatusOr<Product> product = BuildProduct(m, *plan->automaton_, product_options);
   if (!product.ok()) return product.status();
   plan->product_ = *std::move(product);

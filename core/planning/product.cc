@@ -1,6 +1,7 @@
 #include "core/planning/product.h"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <limits>
 #include <memory>
@@ -10,6 +11,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "core/util/parallel_for.h"
 
 namespace opportune::planning {
 namespace {
@@ -253,35 +255,65 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     return p.pair_begin[s] + pairs.Rank(s, q);
   };
 
-  // Sweep 2: the arrays, in product-state order (reserved, then appended: written
-  // once, never zeroed first).
-  p.choice_begin.reserve(num_pairs + 1);
-  p.transition_begin.reserve(num_choices + 1);
-  p.successor.reserve(num_transitions);
-  p.state_of_choice.reserve(num_choices);
-  p.model_state.reserve(num_pairs);
-  p.automaton_state.reserve(num_pairs);
-  for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
-    if (stopped(size_t{s} + 1)) {
-      return absl::CancelledError("cancelled while building the product");
-    }
-    pairs.ForEachOf(s, [&](uint32_t q) {
-      const auto v = static_cast<mdp::StateIndex>(p.model_state.size());
-      p.model_state.push_back(s);
-      p.automaton_state.push_back(global_of_local[q]);
-      p.choice_begin.push_back(static_cast<mdp::ChoiceIndex>(p.state_of_choice.size()));
-      const uint32_t* row = flat.data() + q;
-      for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
-        p.state_of_choice.push_back(v);
-        p.transition_begin.push_back(static_cast<uint32_t>(p.successor.size()));
-        for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
-          p.successor.push_back(id(model.successor(t), row[successor_label[t] * width]));
-        }
+  // Sweep 2: the arrays, sized first (not zeroed: WriteOnceVector) and then written
+  // once, in slices of model states with about equal numbers of transitions, one
+  // slice per thread. A slice knows where its pairs, choices and transitions begin.
+  p.choice_begin.resize(num_pairs + 1);
+  p.transition_begin.resize(num_choices + 1);
+  p.successor.resize(num_transitions);
+  p.state_of_choice.resize(num_choices);
+  p.model_state.resize(num_pairs);
+  p.automaton_state.resize(num_pairs);
+  struct Slice {
+    mdp::StateIndex first_state;
+    size_t first_choice;
+    size_t first_transition;
+  };
+  const int threads = ResolveThreads(options.threads);
+  std::vector<Slice> slices{{0, 0, 0}};
+  {
+    size_t choices = 0;
+    size_t transitions = 0;
+    for (mdp::StateIndex s = 0; s < n; ++s) {
+      if (num_transitions > 0 &&
+          transitions * size_t(threads) >= num_transitions * slices.size()) {
+        slices.push_back(Slice{s, choices, transitions});
       }
-    });
+      const size_t count = p.pair_begin[s + 1] - p.pair_begin[s];
+      choices += count * (model.choice_end(s) - model.choice_begin(s));
+      transitions += count * (model.transition_begin(model.choice_end(s)) -
+                              model.transition_begin(model.choice_begin(s)));
+    }
   }
-  p.choice_begin.push_back(static_cast<mdp::ChoiceIndex>(p.state_of_choice.size()));
-  p.transition_begin.push_back(static_cast<uint32_t>(p.successor.size()));
+  slices.push_back(Slice{static_cast<mdp::StateIndex>(n), num_choices, num_transitions});
+  std::atomic<bool> cancelled{false};
+  ParallelFor(slices.size() - 1, threads, [&](size_t i) {
+    auto v = static_cast<mdp::StateIndex>(p.pair_begin[slices[i].first_state]);
+    auto c_out = static_cast<mdp::ChoiceIndex>(slices[i].first_choice);
+    auto t_out = static_cast<uint32_t>(slices[i].first_transition);
+    for (mdp::StateIndex s = slices[i].first_state; s < slices[i + 1].first_state; ++s) {
+      if (i == 0 && stopped(size_t{s} + 1)) cancelled = true;  // one thread polls
+      if (cancelled) return;
+      pairs.ForEachOf(s, [&](uint32_t q) {
+        p.model_state[v] = s;
+        p.automaton_state[v] = global_of_local[q];
+        p.choice_begin[v] = c_out;
+        const uint32_t* row = flat.data() + q;
+        for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
+          p.state_of_choice[c_out] = v;
+          p.transition_begin[c_out++] = t_out;
+          for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
+            p.successor[t_out++] =
+                id(model.successor(t), row[successor_label[t] * width]);
+          }
+        }
+        ++v;
+      });
+    }
+  });
+  if (cancelled) return absl::CancelledError("cancelled while building the product");
+  p.choice_begin[num_pairs] = static_cast<mdp::ChoiceIndex>(num_choices);
+  p.transition_begin[num_choices] = static_cast<uint32_t>(num_transitions);
   for (const uint64_t key : initial_pairs) {
     p.initial_states.push_back(id(static_cast<mdp::StateIndex>(key >> 32),
                                   static_cast<uint32_t>(key & 0xFFFFFFFFu)));

@@ -34,13 +34,14 @@
 namespace opportune::planning {
 
 struct Product {
-  HugeVector<mdp::ChoiceIndex> choice_begin;  // per product state, and one past the end
-  HugeVector<uint32_t> transition_begin;      // per product choice, and one past the end
-  HugeVector<mdp::StateIndex> successor;      // per product transition
-  HugeVector<mdp::StateIndex> state_of_choice;
-  HugeVector<mdp::StateIndex> model_state;  // per product state
-  HugeVector<uint32_t> automaton_state;     // per product state
-  HugeVector<uint32_t> pair_begin;          // per model state, and one past the end
+  WriteOnceVector<mdp::ChoiceIndex>
+      choice_begin;                            // per product state, and one past the end
+  WriteOnceVector<uint32_t> transition_begin;  // per product choice, and one past the end
+  WriteOnceVector<mdp::StateIndex> successor;  // per product transition
+  WriteOnceVector<mdp::StateIndex> state_of_choice;
+  WriteOnceVector<mdp::StateIndex> model_state;  // per product state
+  WriteOnceVector<uint32_t> automaton_state;     // per product state
+  HugeVector<uint32_t> pair_begin;               // per model state, and one past the end
   // (s0, delta(q0, L(s0))) for each start state, in order, without repeats.
   std::vector<mdp::StateIndex> initial_states;
   // Per model state: its label over the automaton's propositions (what the automaton
@@ -71,7 +72,10 @@ struct ProductOptions {
   // Model states to start from (each with a fresh automaton); empty: the model's
   // initial states.
   std::vector<mdp::StateIndex> starts;
-  std::function<bool()> should_stop;  // polled every 2^16 pairs
+  std::function<bool()> should_stop;  // polled every 2^16 pairs, by one thread
+  // The arrays are written by this many threads, each a range of model states (0: one
+  // per core). The product does not depend on it.
+  int threads = 1;
 };
 
 // Automaton propositions must be declared by the model (a proposition the model does

@@ -10,6 +10,8 @@
 
 #include <cstddef>
 #include <new>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace opportune {
@@ -60,6 +62,34 @@ struct HugePageAllocator {
 
 template <typename T>
 using HugeVector = std::vector<T, HugePageAllocator<T>>;
+
+// The same allocator, but resize(n) leaves trivial elements uninitialized: for arrays
+// whose size is known before they are written, and which are then written exactly
+// once, possibly by several threads, each its own range (first-touch memory is the
+// cost of a large array on our virtual machines; zeroing it first would pay it on one
+// thread and then write it twice).
+template <typename T>
+struct UninitializedHugePageAllocator : HugePageAllocator<T> {
+  template <typename U>
+  struct rebind {
+    using other = UninitializedHugePageAllocator<U>;
+  };
+  UninitializedHugePageAllocator() = default;
+  template <typename U>
+  explicit UninitializedHugePageAllocator(const UninitializedHugePageAllocator<U>& other)
+      : HugePageAllocator<T>(other) {}
+  template <typename U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
+template <typename T>
+using WriteOnceVector = std::vector<T, UninitializedHugePageAllocator<T>>;
 
 // n uninitialized elements of a trivial type, from HugePageAllocator: scratch space
 // that is written before it is read (a large block is recycled, not zeroed again).

@@ -1,8 +1,8 @@
-// The planner solves the nodes' regions and the two improvement chains on several
-// threads. The answer must not depend on how many: every region, strategy, class and
-// rank is compared between one thread and several, on the benchmarks' battery family
-// (many nodes) and on the running example. Cancellation still stops every phase, and
-// `should_stop` is never called by two threads at once.
+// The planner writes the product's arrays, solves the nodes' regions and runs the two
+// improvement chains on several threads. The answer must not depend on how many: the
+// product, every region, strategy, class and rank are compared between one thread and
+// several on the benchmarks' battery family (many nodes). Cancellation still stops
+// every parallel phase, and `should_stop` is never called by two threads at once.
 #include <atomic>
 #include <memory>
 #include <string>
@@ -49,7 +49,15 @@ void ExpectSameReachability(const ReachabilityResult& a, const ReachabilityResul
 
 void ExpectSamePlan(const Plan& a, const Plan& b) {
   const size_t n = a.product().num_states();
-  ASSERT_EQ(n, b.product().num_states());
+  const Product& pa = a.product();
+  const Product& pb = b.product();
+  ASSERT_TRUE(pa.choice_begin == pb.choice_begin);
+  ASSERT_TRUE(pa.transition_begin == pb.transition_begin);
+  ASSERT_TRUE(pa.successor == pb.successor);
+  ASSERT_TRUE(pa.state_of_choice == pb.state_of_choice);
+  ASSERT_TRUE(pa.model_state == pb.model_state);
+  ASSERT_TRUE(pa.automaton_state == pb.automaton_state);
+  ASSERT_EQ(pa.initial_states, pb.initial_states);
   const NodeRegions& ra = a.regions();
   const NodeRegions& rb = b.regions();
   ASSERT_EQ(ra.nodes, rb.nodes);

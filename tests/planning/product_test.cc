@@ -127,9 +127,12 @@ TEST(Product, MatchesTheDefinitionOnRandomModelsAndFormulas) {
         testing::Print(testing::RandomScLtl(rng, 3, 8), {"a", "b", "c"}, 1);
     absl::StatusOr<automata::Dfa> dfa = automata::TranslateScLtl(formula);
     ASSERT_TRUE(dfa.ok());
-    absl::StatusOr<Product> p = BuildProduct(m, *dfa);
+    ProductOptions options;
+    options.threads = 1 + i % 4;  // the arrays are written in slices, one per thread
+    absl::StatusOr<Product> p = BuildProduct(m, *dfa, options);
     ASSERT_TRUE(p.ok()) << p.status();
-    ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(m, *dfa, *p)) << formula;
+    ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(m, *dfa, *p))
+        << formula << ", " << options.threads << " threads";
     total_states += p->num_states();
   }
   EXPECT_GT(total_states, 15000u);
@@ -150,7 +153,9 @@ TEST(Product, ManyAutomatonStatesPerModelStateMatchTheDefinition) {
   size_t most = 0;
   for (int i = 0; i < 40; ++i) {
     const mdp::Mdp m = RandomLabeledMdp(rng);
-    absl::StatusOr<Product> p = BuildProduct(m, *dfa);
+    ProductOptions options;
+    options.threads = 1 + i % 3;
+    absl::StatusOr<Product> p = BuildProduct(m, *dfa, options);
     ASSERT_TRUE(p.ok()) << p.status();
     ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(m, *dfa, *p));
     for (size_t s = 0; s < m.num_states(); ++s) {
