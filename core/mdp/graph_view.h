@@ -40,6 +40,10 @@ class GraphView {
   size_t transition_end(ChoiceIndex c) const { return transition_begin_[c + 1]; }
   StateIndex successor(size_t t) const { return successor_[t]; }
   StateIndex state_of_choice(ChoiceIndex c) const { return state_of_choice_[c]; }
+  // Hint that state_of_choice(c) will be read soon.
+  void PrefetchStateOfChoice(ChoiceIndex c) const {
+    __builtin_prefetch(state_of_choice_ + c);
+  }
 
  private:
   size_t num_states_;

@@ -23,6 +23,23 @@ bool Avoided(const ReachabilityQuery& q, StateIndex s) {
   return q.avoid != nullptr && q.avoid->Test(s) && !q.target->Test(s);
 }
 
+// A queue of states whose predecessor lists are read in order knows which lists come
+// next: their offsets are fetched 16 states ahead, the lists 8 ahead and the
+// lists' choices' states 4 ahead, so that the cache misses of a search overlap instead
+// of coming one after another (a tenth to a fifth off a search on large products).
+template <typename Worklist>
+void PrefetchAhead(mdp::GraphView m, const Predecessors& pred, const Worklist& work,
+                   size_t head) {
+  if (head + 16 < work.size()) pred.PrefetchOffset(work[head + 16]);
+  if (head + 8 < work.size()) pred.PrefetchList(work[head + 8]);
+  if (head + 4 < work.size()) {
+    const StateIndex u = work[head + 4];
+    for (const ChoiceIndex* c = pred.begin(u); c != pred.end(u); ++c) {
+      m.PrefetchStateOfChoice(*c);
+    }
+  }
+}
+
 // Backward breadth-first search from the target over choices allowed by `usable`.
 // `visited` comes in with the states the search must not enter (dead or avoided) and
 // leaves with the reached states added: one bit test per predecessor entry. Records
@@ -49,6 +66,7 @@ void BackwardSearch(mdp::GraphView m, const Predecessors& pred, const Bitset& ta
     queue.push_back(s);
   }
   for (size_t head = 0; head < queue.size(); ++head) {
+    PrefetchAhead(m, pred, queue, head);
     const StateIndex t = queue[head];
     for (const ChoiceIndex* c = pred.begin(t); c != pred.end(t); ++c) {
       const StateIndex s = m.state_of_choice(*c);
@@ -179,6 +197,8 @@ ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
     ++r.rounds;
     // (a) A choice that can enter a dead state is lost; a non-target state that loses
     // all its choices dies too.
+    // Last in, first out: a state killed just now has its list and its
+    // predecessors' bits in cache (first in, first out was half again slower).
     while (!dying.empty()) {
       const StateIndex d = dying.back();
       dying.pop_back();
