@@ -42,14 +42,16 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
       s.enabled.Set(c);
       const StateIndex v = m.state_of_choice(c);
       for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-        if (exits.Exits(v, m.successor(t)))
+        if (exits.Exits(v, m.successor(t))) {
           improving_in[i].emplace_back(c, m.successor(t));
+        }
       }
     }
   });
   std::vector<std::pair<ChoiceIndex, StateIndex>> improving;
-  for (const auto& part : improving_in)
+  for (const auto& part : improving_in) {
     improving.insert(improving.end(), part.begin(), part.end());
+  }
   exits.transitions = &improving;
   const ReachabilityQuery q{&none, nullptr, &s.enabled, &exits};
   absl::Mutex stop_mutex;  // should_stop need not be thread-safe

@@ -28,7 +28,8 @@ struct ImprovementOptions {
   int max_rank = 8;  // 0 skips the ranks
   // Polled between searches, by one thread at a time; true cancels with CANCELLED.
   std::function<bool()> should_stop;
-  // The SASI and SPI chains run this many at a time (0: one per core, at most 2).
+  // Threads for the non-worsening pass and the SASI and SPI chains (two of them);
+  // 0: one per core. The solution does not depend on it.
   int threads = 1;
 };
 

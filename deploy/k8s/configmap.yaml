@@ -11,4 +11,7 @@ data:
   OPPORTUNE_MAX_MODEL_MB: "512"
   OPPORTUNE_PLAN_CACHE_MB: "8192"
   OPPORTUNE_DRAIN_SECONDS: "20"
+  # Threads per solve: the default (one per core) counts the node's cores, not the
+  # pod's share of them.
+  OPPORTUNE_SOLVER_THREADS: "2"
   OPPORTUNE_LOG_JSON: "true"
