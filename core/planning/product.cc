@@ -228,11 +228,24 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   if (num_pairs > options.max_states) return too_many;
   pairs.Seal();
 
-  // Sizes, and where each model state's pairs begin.
+  // Sizes, where each model state's pairs begin, and the slices sweep 2 writes in
+  // parallel: runs of model states with about equal numbers of pairs, one per thread,
+  // each knowing where its pairs, choices and transitions begin.
+  struct Slice {
+    mdp::StateIndex first_state;
+    size_t first_choice;
+    size_t first_transition;
+  };
+  const int threads = ResolveThreads(options.threads);
+  std::vector<Slice> slices{{0, 0, 0}};
   p.pair_begin.assign(model.num_states() + 1, 0);
   size_t num_choices = 0;
   size_t num_transitions = 0;
   for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
+    if (num_pairs > 0 &&
+        size_t{p.pair_begin[s]} * size_t(threads) >= num_pairs * slices.size()) {
+      slices.push_back(Slice{s, num_choices, num_transitions});
+    }
     const uint32_t count = pairs.CountOf(s);
     p.pair_begin[s + 1] = p.pair_begin[s] + count;
     num_choices += size_t{count} * (model.choice_end(s) - model.choice_begin(s));
@@ -256,35 +269,13 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   };
 
   // Sweep 2: the arrays, sized first (not zeroed: WriteOnceVector) and then written
-  // once, in slices of model states with about equal numbers of transitions, one
-  // slice per thread. A slice knows where its pairs, choices and transitions begin.
+  // once, a slice per thread.
   p.choice_begin.resize(num_pairs + 1);
   p.transition_begin.resize(num_choices + 1);
   p.successor.resize(num_transitions);
   p.state_of_choice.resize(num_choices);
   p.model_state.resize(num_pairs);
   p.automaton_state.resize(num_pairs);
-  struct Slice {
-    mdp::StateIndex first_state;
-    size_t first_choice;
-    size_t first_transition;
-  };
-  const int threads = ResolveThreads(options.threads);
-  std::vector<Slice> slices{{0, 0, 0}};
-  {
-    size_t choices = 0;
-    size_t transitions = 0;
-    for (mdp::StateIndex s = 0; s < n; ++s) {
-      if (num_transitions > 0 &&
-          transitions * size_t(threads) >= num_transitions * slices.size()) {
-        slices.push_back(Slice{s, choices, transitions});
-      }
-      const size_t count = p.pair_begin[s + 1] - p.pair_begin[s];
-      choices += count * (model.choice_end(s) - model.choice_begin(s));
-      transitions += count * (model.transition_begin(model.choice_end(s)) -
-                              model.transition_begin(model.choice_begin(s)));
-    }
-  }
   slices.push_back(Slice{static_cast<mdp::StateIndex>(n), num_choices, num_transitions});
   std::atomic<bool> cancelled{false};
   ParallelFor(slices.size() - 1, threads, [&](size_t i) {
