@@ -23,13 +23,12 @@ bool Avoided(const ReachabilityQuery& q, StateIndex s) {
   return q.avoid != nullptr && q.avoid->Test(s) && !q.target->Test(s);
 }
 
-// A queue of states whose predecessor lists are read in order knows which lists come
-// next: their offsets are fetched 16 states ahead, the lists 8 ahead and the
-// lists' choices' states 4 ahead, so that the cache misses of a search overlap instead
-// of coming one after another (a tenth to a fifth off a search on large products).
-template <typename Worklist>
-void PrefetchAhead(mdp::GraphView m, const Predecessors& pred, const Worklist& work,
-                   size_t head) {
+// A search's queue says which predecessor lists come next: their offsets are fetched
+// 16 states ahead, the lists 8 ahead and the lists' choices' states 4 ahead, so that
+// the cache misses of a search overlap instead of coming one after another (5-10% off
+// a node's regions on the large battery products).
+void PrefetchAhead(mdp::GraphView m, const Predecessors& pred,
+                   const HugeVector<StateIndex>& work, size_t head) {
   if (head + 16 < work.size()) pred.PrefetchOffset(work[head + 16]);
   if (head + 8 < work.size()) pred.PrefetchList(work[head + 8]);
   if (head + 4 < work.size()) {

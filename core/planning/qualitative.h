@@ -33,7 +33,7 @@ class Predecessors {
   const ChoiceIndex* begin(StateIndex s) const { return choices_.data() + begin_[s]; }
   const ChoiceIndex* end(StateIndex s) const { return choices_.data() + begin_[s + 1]; }
   // Hints that s's list will be read soon: a search that knows its queue asks for the
-  // list's place (Prefetch... the offset) well ahead, then for the list itself.
+  // list's offset well ahead (PrefetchOffset), then for the list itself.
   void PrefetchOffset(StateIndex s) const { __builtin_prefetch(&begin_[s]); }
   void PrefetchList(StateIndex s) const { __builtin_prefetch(begin(s)); }
 

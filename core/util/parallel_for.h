@@ -1,6 +1,7 @@
-// Runs independent work items on a few threads: the planner's per-node regions and
-// its two improvement chains. The searches are bound by memory latency, not by
-// arithmetic, so a second core nearly doubles their throughput.
+// Runs independent work items on a few threads: the slices of a product's arrays, the
+// preference nodes' regions, the slices of the non-worsening pass and the two
+// improvement chains. The searches wait on memory, not on arithmetic, so a second core
+// nearly doubles their throughput.
 #ifndef OPPORTUNE_CORE_UTIL_PARALLEL_FOR_H_
 #define OPPORTUNE_CORE_UTIL_PARALLEL_FOR_H_
 
