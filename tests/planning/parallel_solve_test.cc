@@ -4,8 +4,10 @@
 // several on the benchmarks' battery family (many nodes). Cancellation still stops
 // every parallel phase, and `should_stop` is never called by two threads at once.
 #include <atomic>
+#include <chrono>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "absl/strings/string_view.h"
@@ -133,6 +135,8 @@ TEST(ParallelSolve, CancellationStopsEveryParallelPhase) {
       };
       options.should_stop = [&] {
         if (stop.inside.fetch_add(1) != 0) stop.overlapped = true;
+        // Long enough that unserialized calls from the 4 threads would overlap.
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
         const bool answer = stop.in_phase && stop.calls_in_phase++ >= after;
         stop.inside.fetch_sub(1);
         return answer;
