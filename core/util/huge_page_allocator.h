@@ -16,12 +16,16 @@
 
 namespace opportune {
 
-// Blocks of `bytes` (a multiple of 2 MiB) aligned to 2 MiB, with huge pages asked
-// for. Freed blocks are kept, up to kHugeBlockCacheBytes in all, and handed out again
-// for the same size: the planner frees and allocates the same per-state arrays for
-// every preference node, and a kept block costs no page faults and no zeroing by the
-// kernel (about a quarter of a large solve's time otherwise). Thread-safe.
+// Blocks of `bytes` (a multiple of kBlockGranule; from 2 MiB on aligned to 2 MiB with
+// huge pages asked for). Freed blocks are kept, up to kHugeBlockCacheBytes in all, and
+// handed out again for the same size: the planner frees and allocates the same
+// per-state arrays for every preference node and every solve, and a kept block costs
+// no page faults and no zeroing by the kernel (about a quarter of a large solve's time
+// otherwise). When the cache is full, the blocks kept longest are let go first, so a
+// server that moves on to models of other sizes keeps the sizes it uses now.
+// Thread-safe.
 inline constexpr size_t kHugeBlockCacheBytes = size_t{512} << 20;
+inline constexpr size_t kBlockGranule = size_t{64} << 10;
 void* AllocateHugeBlock(size_t bytes);
 void FreeHugeBlock(void* block, size_t bytes);
 // The bytes kept for reuse now.
@@ -31,15 +35,21 @@ template <typename T>
 struct HugePageAllocator {
   using value_type = T;
   static constexpr size_t kHugePage = size_t{2} << 20;
-  // Below this, ordinary pages: rounding up to 2 MiB would cost more than a third.
-  static constexpr size_t kThreshold = size_t{4} << 20;
+  // From this size on, arrays come from the block cache. Below 4 MiB a block is
+  // rounded up to 64 KiB (at most a quarter more), from 4 MiB on to whole huge pages (at
+  // most a third more). Smaller arrays use plain new: glibc hands out memory above
+  // its mmap threshold (128 KiB at first) as fresh pages and gives them back when
+  // freed, so a 1-4 MiB array per state, allocated again for every node and every
+  // solve, was page-faulted in every time (a fifth of a 10^6-state product).
+  static constexpr size_t kThreshold = size_t{256} << 10;
 
   HugePageAllocator() = default;
   template <typename U>
   explicit HugePageAllocator(const HugePageAllocator<U>& /*other*/) {}
 
   static size_t Rounded(size_t bytes) {
-    return (bytes + kHugePage - 1) / kHugePage * kHugePage;
+    const size_t unit = bytes < 2 * kHugePage ? kBlockGranule : kHugePage;
+    return (bytes + unit - 1) / unit * unit;
   }
   T* allocate(size_t n) {
     const size_t bytes = n * sizeof(T);

@@ -1,5 +1,7 @@
 // The planner's storage: strategies kept per region, and the huge-block cache that
 // lets per-node scratch arrays be recycled instead of faulted in again.
+#include <algorithm>
+#include <cstdlib>
 #include <random>
 #include <thread>
 #include <vector>
@@ -46,6 +48,56 @@ TEST(HugeBlockCache, AFreedBlockIsHandedOutAgainForTheSameSize) {
   EXPECT_NE(c, b);
   FreeHugeBlock(b, bytes);
   FreeHugeBlock(c, bytes);
+}
+
+TEST(HugeBlockCache, WhenFullLetsTheOldestBlocksGoFirst) {
+  // The cache filled with blocks of one size, then a block of another size is freed:
+  // it is kept (a server that moves on to another model keeps what it uses now), and
+  // only as many old blocks as it needs room for are let go.
+  const size_t big = size_t{64} << 20;
+  std::vector<void*> blocks;
+  for (size_t i = 0; i < kHugeBlockCacheBytes / big + 1; ++i) {
+    blocks.push_back(AllocateHugeBlock(big));
+  }
+  for (void* b : blocks) FreeHugeBlock(b, big);
+  ASSERT_GE(CachedHugeBlockBytes(), kHugeBlockCacheBytes - big);
+  const size_t other = (size_t{10} << 20) + kBlockGranule;
+  void* recent = std::aligned_alloc(kBlockGranule, other);
+  ASSERT_NE(recent, nullptr);
+  FreeHugeBlock(recent, other);
+  EXPECT_LE(CachedHugeBlockBytes(), kHugeBlockCacheBytes);
+  EXPECT_GE(CachedHugeBlockBytes(), kHugeBlockCacheBytes - big);
+  // Handed out from the cache (not freed and allocated again at the same address).
+  const size_t kept = CachedHugeBlockBytes();
+  EXPECT_EQ(AllocateHugeBlock(other), recent);
+  EXPECT_EQ(CachedHugeBlockBytes(), kept - other);
+  FreeHugeBlock(recent, other);
+  // The two oldest big blocks went (the last big one and the other block took their
+  // room); the newer ones are all handed out again.
+  std::vector<void*> again;
+  for (size_t i = 0; i < blocks.size(); ++i) again.push_back(AllocateHugeBlock(big));
+  for (size_t i = 2; i < blocks.size(); ++i) {
+    EXPECT_NE(std::find(again.begin(), again.end(), blocks[i]), again.end()) << i;
+  }
+  for (void* b : again) FreeHugeBlock(b, big);
+}
+
+TEST(HugeBlockCache, RecyclesArraysOfAQuarterMebibyteAndMore) {
+  // Arrays of 1-4 MiB (a state array of a 10^6-state model) are allocated again for
+  // every preference node and every solve: they come from the cache too, rounded up to
+  // 64 KiB, while small arrays stay with plain new.
+  using Alloc = HugePageAllocator<uint32_t>;
+  EXPECT_EQ(Alloc::Rounded((size_t{1} << 20) + 1), (size_t{1} << 20) + kBlockGranule);
+  EXPECT_EQ(Alloc::Rounded((size_t{5} << 20) + 1), size_t{6} << 20);
+  const size_t n = 70'001;  // 280,004 bytes
+  uint32_t* a = Alloc().allocate(n);
+  a[n - 1] = 1;
+  Alloc().deallocate(a, n);
+  const size_t kept = CachedHugeBlockBytes();
+  uint32_t* b = Alloc().allocate(n);
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(CachedHugeBlockBytes(), kept - Alloc::Rounded(n * sizeof(uint32_t)));
+  Alloc().deallocate(b, n);
 }
 
 TEST(HugeBlockCache, KeepsAtMostItsBoundAndServesThreads) {
