@@ -40,10 +40,16 @@ class GraphView {
   size_t transition_end(ChoiceIndex c) const { return transition_begin_[c + 1]; }
   StateIndex successor(size_t t) const { return successor_[t]; }
   StateIndex state_of_choice(ChoiceIndex c) const { return state_of_choice_[c]; }
-  // Hint that state_of_choice(c) will be read soon.
+  // Hints that an entry will be read soon: a search that knows which states come next
+  // asks for their rows ahead, so that the cache misses overlap.
   void PrefetchStateOfChoice(ChoiceIndex c) const {
     __builtin_prefetch(state_of_choice_ + c);
   }
+  void PrefetchChoiceBegin(StateIndex s) const { __builtin_prefetch(choice_begin_ + s); }
+  void PrefetchTransitionBegin(ChoiceIndex c) const {
+    __builtin_prefetch(transition_begin_ + c);
+  }
+  void PrefetchSuccessor(size_t t) const { __builtin_prefetch(successor_ + t); }
 
  private:
   size_t num_states_;
