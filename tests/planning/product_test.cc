@@ -165,6 +165,50 @@ TEST(Product, ManyAutomatonStatesPerModelStateMatchTheDefinition) {
   EXPECT_GT(most, 64u);  // the hashed pairs were exercised
 }
 
+// Long thin models: a few chains through thousands of states in random order, with
+// rare branches. A round of the reachability sweep then has only a handful of model
+// states, which it sorts instead of scanning the bits of all of them.
+TEST(Product, ThinFrontiersOnLongChainsMatchTheDefinition) {
+  std::mt19937_64 rng(11);
+  for (int i = 0; i < 12; ++i) {
+    const int n = 3000 + static_cast<int>(rng() % 3000);
+    std::vector<int> order(static_cast<size_t>(n));
+    for (int s = 0; s < n; ++s) order[static_cast<size_t>(s)] = s;
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<int> next(static_cast<size_t>(n));
+    for (int k = 0; k < n; ++k) {  // three chains, each a cycle through a third
+      const int chain = k % 3;
+      const int step = k + 3 < n ? k + 3 : chain;
+      next[static_cast<size_t>(order[static_cast<size_t>(k)])] =
+          order[static_cast<size_t>(step)];
+    }
+    mdp::MdpBuilder b({"a", "b", "c"});
+    for (int s = 0; s < n; ++s) {
+      b.AddState(static_cast<mdp::Label>(rng() % 8));
+      b.AddChoice("go");
+      if (rng() % 100 == 0) {
+        b.AddTransition(next[static_cast<size_t>(s)], 0.5);
+        b.AddTransition(static_cast<int>(rng() % static_cast<uint64_t>(n)), 0.5);
+      } else {
+        b.AddTransition(next[static_cast<size_t>(s)], 1.0);
+      }
+    }
+    for (int k = 0; k < 3; ++k) b.AddInitialState(order[static_cast<size_t>(k)]);
+    absl::StatusOr<mdp::Mdp> m = std::move(b).Build();
+    ASSERT_TRUE(m.ok()) << m.status();
+    const std::string formula =
+        testing::Print(testing::RandomScLtl(rng, 3, 8), {"a", "b", "c"}, 1);
+    absl::StatusOr<automata::Dfa> dfa = automata::TranslateScLtl(formula);
+    ASSERT_TRUE(dfa.ok());
+    ProductOptions options;
+    options.threads = 1 + i % 2;
+    absl::StatusOr<Product> p = BuildProduct(*m, *dfa, options);
+    ASSERT_TRUE(p.ok()) << p.status();
+    ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(*m, *dfa, *p)) << formula;
+    EXPECT_GE(p->num_states(), size_t(n) / 2);
+  }
+}
+
 TEST(Product, UndeclaredPropositionsAreAnError) {
   mdp::MdpBuilder b({"a"});
   b.AddState(1);
