@@ -73,9 +73,8 @@ absl::StatusOr<StateIndex> Plan::ProductState(mdp::StateIndex s, uint32_t q) con
                                                    " is out of range (the model has ",
                                                    model_->num_states(), " states)"));
   }
-  for (uint32_t v = product_.pair_begin[s]; v < product_.pair_begin[s + 1]; ++v) {
-    if (product_.automaton_state[v] == q) return v;
-  }
+  const StateIndex v = product_.Find(s, q);
+  if (v != Product::kNoProductState) return v;
   return absl::NotFoundError(
       absl::StrCat("state ", model_->StateName(s), " with automaton state ", q,
                    " is not reachable from the plan's start states"));

@@ -258,67 +258,112 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   if (num_pairs > options.max_states) return too_many;
   pairs.Seal();
 
-  // Sizes, where each model state's pairs begin, and the slices sweep 2 writes in
-  // parallel: runs of model states with about equal numbers of pairs, one per thread,
-  // each knowing where its pairs, choices and transitions begin.
-  struct Slice {
-    mdp::StateIndex first_state;
-    size_t first_choice;
-    size_t first_transition;
+  // Numbering: by automaton state (in the order the sweep met them), then by model
+  // state. A preference node's search reads the states of the automaton states that
+  // lead to it; numbered by model state, those would be spread thin over the arrays
+  // (two to three automaton states per model state here, of which a node reads some),
+  // numbered by automaton state they are runs of the model's own order. That halves
+  // the node regions' time on the large battery products, and takes a third off a
+  // backward pass.
+  //
+  // First the pairs in model-state order (pair_begin[s] + rank of q), each given its
+  // number: per automaton state a counter, from where its block begins.
+  const size_t width = global_of_local.size();
+  HugeVector<uint32_t> pair_begin(n + 1, 0);
+  struct Block {  // per local automaton state: its pairs, choices and transitions
+    size_t pairs = 0;
+    size_t choices = 0;
+    size_t transitions = 0;
   };
-  const int threads = ResolveThreads(options.threads);
-  std::vector<Slice> slices{{0, 0, 0}};
-  p.pair_begin.assign(model.num_states() + 1, 0);
-  size_t num_choices = 0;
-  size_t num_transitions = 0;
-  for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
-    if (num_pairs > 0 &&
-        size_t{p.pair_begin[s]} * size_t(threads) >= num_pairs * slices.size()) {
-      slices.push_back(Slice{s, num_choices, num_transitions});
-    }
-    const uint32_t count = pairs.CountOf(s);
-    p.pair_begin[s + 1] = p.pair_begin[s] + count;
-    num_choices += size_t{count} * (model.choice_end(s) - model.choice_begin(s));
-    num_transitions += size_t{count} * (model.transition_begin(model.choice_end(s)) -
-                                        model.transition_begin(model.choice_begin(s)));
+  std::vector<Block> next_in(width);  // first the sizes, then where the next one goes
+  for (mdp::StateIndex s = 0; s < n; ++s) {
+    pair_begin[s + 1] = pair_begin[s] + pairs.CountOf(s);
+    const size_t choices = model.choice_end(s) - model.choice_begin(s);
+    const size_t transitions = model.transition_begin(model.choice_end(s)) -
+                               model.transition_begin(model.choice_begin(s));
+    pairs.ForEachOf(s, [&](uint32_t q) {
+      ++next_in[q].pairs;
+      next_in[q].choices += choices;
+      next_in[q].transitions += transitions;
+    });
   }
+  Block total;
+  for (uint32_t q = 0; q < width; ++q) {
+    const Block size = next_in[q];
+    if (size.pairs > 0) {
+      p.blocks.push_back({global_of_local[q], static_cast<mdp::StateIndex>(total.pairs)});
+    }
+    next_in[q] = total;
+    total.pairs += size.pairs;
+    total.choices += size.choices;
+    total.transitions += size.transitions;
+  }
+  const size_t num_choices = total.choices;
+  const size_t num_transitions = total.transitions;
   if (num_transitions >= std::numeric_limits<uint32_t>::max() ||
       num_choices >= std::numeric_limits<uint32_t>::max()) {
     return absl::ResourceExhaustedError(absl::StrCat("the product has ", num_transitions,
                                                      " transitions and ", num_choices,
                                                      " choices (at most 2^32 - 1 each)"));
   }
+  // Each pair's number, and where its choices and transitions begin.
+  WriteOnceVector<mdp::StateIndex> number(num_pairs);  // model-state order -> number
+  WriteOnceVector<uint32_t> first_transition(num_pairs);
+  p.model_state.resize(num_pairs);
+  p.automaton_state.resize(num_pairs);
+  p.choice_begin.resize(num_pairs + 1);
+  for (mdp::StateIndex s = 0; s < n; ++s) {
+    uint32_t k = pair_begin[s];
+    const size_t choices = model.choice_end(s) - model.choice_begin(s);
+    const size_t transitions = model.transition_begin(model.choice_end(s)) -
+                               model.transition_begin(model.choice_begin(s));
+    pairs.ForEachOf(s, [&](uint32_t q) {
+      Block& at = next_in[q];
+      const auto v = static_cast<mdp::StateIndex>(at.pairs++);
+      number[k++] = v;
+      p.model_state[v] = s;
+      p.automaton_state[v] = global_of_local[q];
+      p.choice_begin[v] = static_cast<mdp::ChoiceIndex>(at.choices);
+      first_transition[v] = static_cast<uint32_t>(at.transitions);
+      at.choices += choices;
+      at.transitions += transitions;
+    });
+  }
+  auto id = [&](mdp::StateIndex s, uint32_t q) {
+    return number[pair_begin[s] + pairs.Rank(s, q)];
+  };
   // The table in one array, every entry sweep 2 reads filled by sweep 1.
-  const size_t width = global_of_local.size();
   std::vector<uint32_t> flat(table.size() * width, kUnknown);
   for (size_t l = 0; l < table.size(); ++l) {
     std::copy(table[l].begin(), table[l].end(), flat.begin() + l * width);
   }
-  auto id = [&](mdp::StateIndex s, uint32_t q) {
-    return p.pair_begin[s] + pairs.Rank(s, q);
-  };
 
   // Sweep 2: the arrays, sized first (not zeroed: WriteOnceVector) and then written
-  // once, a slice per thread.
-  p.choice_begin.resize(num_pairs + 1);
+  // once. It reads the model in order, a model state's pairs one after another, and
+  // writes each pair where its number says: a stream of writes per block. Threads take
+  // runs of model states with about equal numbers of pairs.
   p.transition_begin.resize(num_choices + 1);
   p.successor.resize(num_transitions);
   p.state_of_choice.resize(num_choices);
-  p.model_state.resize(num_pairs);
-  p.automaton_state.resize(num_pairs);
-  slices.push_back(Slice{static_cast<mdp::StateIndex>(n), num_choices, num_transitions});
+  const int threads = ResolveThreads(options.threads);
+  std::vector<mdp::StateIndex> slice_begin;
+  for (int i = 0; i <= threads; ++i) {
+    slice_begin.push_back(static_cast<mdp::StateIndex>(
+        std::lower_bound(pair_begin.begin(), pair_begin.end() - 1,
+                         num_pairs * size_t(i) / size_t(threads)) -
+        pair_begin.begin()));
+  }
+  slice_begin.back() = static_cast<mdp::StateIndex>(n);
   std::atomic<bool> cancelled{false};
-  ParallelFor(slices.size() - 1, threads, [&](size_t i) {
-    auto v = static_cast<mdp::StateIndex>(p.pair_begin[slices[i].first_state]);
-    auto c_out = static_cast<mdp::ChoiceIndex>(slices[i].first_choice);
-    auto t_out = static_cast<uint32_t>(slices[i].first_transition);
-    for (mdp::StateIndex s = slices[i].first_state; s < slices[i + 1].first_state; ++s) {
+  ParallelFor(size_t(threads), threads, [&](size_t i) {
+    for (mdp::StateIndex s = slice_begin[i]; s < slice_begin[i + 1]; ++s) {
       if (i == 0 && stopped(size_t{s} + 1)) cancelled = true;  // one thread polls
       if (cancelled) return;
+      uint32_t k = pair_begin[s];
       pairs.ForEachOf(s, [&](uint32_t q) {
-        p.model_state[v] = s;
-        p.automaton_state[v] = global_of_local[q];
-        p.choice_begin[v] = c_out;
+        const mdp::StateIndex v = number[k++];
+        auto c_out = p.choice_begin[v];
+        uint32_t t_out = first_transition[v];
         const uint32_t* row = flat.data() + q;
         for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
           p.state_of_choice[c_out] = v;
@@ -328,7 +373,6 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
                 id(model.successor(t), row[successor_label[t] * width]);
           }
         }
-        ++v;
       });
     }
   });
@@ -343,6 +387,19 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
 }
 
 }  // namespace
+
+mdp::StateIndex Product::Find(mdp::StateIndex s, uint32_t q) const {
+  for (size_t b = 0; b < blocks.size(); ++b) {
+    if (blocks[b].automaton_state != q) continue;
+    const auto first = model_state.begin() + blocks[b].first;
+    const auto last = b + 1 < blocks.size() ? model_state.begin() + blocks[b + 1].first
+                                            : model_state.end();
+    const auto it = std::lower_bound(first, last, s);
+    return it != last && *it == s ? static_cast<mdp::StateIndex>(it - model_state.begin())
+                                  : kNoProductState;
+  }
+  return kNoProductState;
+}
 
 absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model, const automata::Dfa& dfa,
                                      const ProductOptions& options) {

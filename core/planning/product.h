@@ -7,15 +7,15 @@
 // choices, in the model's order, each with the model's transitions in order and only
 // their successors. Probabilities, labels and action names stay with the model
 // (ModelChoice and ModelTransition map back), so a product costs 4 bytes per
-// transition, 8 per choice and 12 per state. Pairs are numbered by model state, then
-// automaton state in the order of discovery: the pairs of s are pair_begin[s] ..
-// pair_begin[s + 1], and the product keeps the model's locality (nearby cells, a
-// gridworld's battery levels).
+// transition, 8 per choice and 12 per state. Pairs are numbered by automaton state
+// (in the order the construction met them), then by model state: each automaton
+// state's pairs are a block in the model's order, which keeps the model's locality
+// (nearby cells, a gridworld's battery levels) for a search that reads only some
+// automaton states, as a preference node's does.
 //
 // Built in two sweeps: the reachable pairs first (a bit per automaton state and model
-// state), then the arrays, written once in order with sizes known beforehand; a
-// successor's id is a popcount in its model state's bits. The automaton is stepped
-// through a table per distinct model label, filled on first use.
+// state), then the arrays, written once in order with sizes known beforehand. The
+// automaton is stepped through a table per distinct model label, filled on first use.
 #ifndef OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
@@ -41,7 +41,14 @@ struct Product {
   WriteOnceVector<mdp::StateIndex> state_of_choice;
   WriteOnceVector<mdp::StateIndex> model_state;  // per product state
   WriteOnceVector<uint32_t> automaton_state;     // per product state
-  HugeVector<uint32_t> pair_begin;               // per model state, and one past the end
+  // The blocks of product states with one automaton state, in order: block i is
+  // blocks[i].first .. blocks[i + 1].first (or the end), its states in increasing
+  // model state.
+  struct AutomatonBlock {
+    uint32_t automaton_state;
+    mdp::StateIndex first;
+  };
+  std::vector<AutomatonBlock> blocks;
   // (s0, delta(q0, L(s0))) for each start state, in order, without repeats.
   std::vector<mdp::StateIndex> initial_states;
   // Per model state: its label over the automaton's propositions (what the automaton
@@ -56,6 +63,10 @@ struct Product {
             choice_begin.data(), transition_begin.data(),
             successor.data(),    state_of_choice.data()};
   }
+  // The product state of (model state s, automaton state q), or kNoProductState if
+  // that pair is not reachable. O(blocks + log(states)).
+  static constexpr mdp::StateIndex kNoProductState = ~mdp::StateIndex{0};
+  mdp::StateIndex Find(mdp::StateIndex s, uint32_t q) const;
   // The model choice that product choice c mirrors.
   mdp::ChoiceIndex ModelChoice(const mdp::Mdp& model, mdp::ChoiceIndex c) const {
     const mdp::StateIndex v = state_of_choice[c];

@@ -52,17 +52,40 @@ automata::Label DfaLabel(const automata::Dfa& dfa, const mdp::Mdp& m, mdp::State
 // Checks a product against the definition, independently of how it was built.
 void ExpectMatchesTheDefinition(const mdp::Mdp& m, const automata::Dfa& dfa,
                                 const Product& p) {
-  // Pairs are distinct and grouped by model state.
+  // Pairs are distinct and grouped by automaton state, in blocks that cover the
+  // product in order, each in increasing model state; Find finds each pair, and no
+  // pair that is not there.
   std::set<std::pair<mdp::StateIndex, uint32_t>> pairs;
-  ASSERT_EQ(p.pair_begin.size(), m.num_states() + 1);
-  for (mdp::StateIndex s = 0; s < m.num_states(); ++s) {
-    for (uint32_t x = p.pair_begin[s]; x < p.pair_begin[s + 1]; ++x) {
-      ASSERT_EQ(p.model_state[x], s);
-    }
-  }
-  ASSERT_EQ(p.pair_begin.back(), p.num_states());
   for (mdp::StateIndex x = 0; x < p.num_states(); ++x) {
     ASSERT_TRUE(pairs.emplace(p.model_state[x], p.automaton_state[x]).second);
+  }
+  ASSERT_EQ(p.blocks.empty(), p.num_states() == 0);
+  std::set<uint32_t> block_states;
+  for (size_t b = 0; b < p.blocks.size(); ++b) {
+    const mdp::StateIndex first = p.blocks[b].first;
+    const mdp::StateIndex last =
+        b + 1 < p.blocks.size() ? p.blocks[b + 1].first : mdp::StateIndex(p.num_states());
+    ASSERT_LT(first, last) << "empty block " << b;
+    ASSERT_TRUE(block_states.insert(p.blocks[b].automaton_state).second);
+    for (mdp::StateIndex x = first; x < last; ++x) {
+      ASSERT_EQ(p.automaton_state[x], p.blocks[b].automaton_state);
+      if (x > first) {
+        ASSERT_LT(p.model_state[x - 1], p.model_state[x]);
+      }
+    }
+  }
+  if (!p.blocks.empty()) {
+    ASSERT_EQ(p.blocks[0].first, 0u);
+  }
+  for (mdp::StateIndex x = 0; x < p.num_states(); ++x) {
+    ASSERT_EQ(p.Find(p.model_state[x], p.automaton_state[x]), x);
+  }
+  for (mdp::StateIndex s = 0; s < m.num_states(); ++s) {
+    for (uint32_t q = 0; q < static_cast<uint32_t>(dfa.num_states()) + 2; ++q) {
+      if (pairs.count({s, q}) == 0) {
+        ASSERT_EQ(p.Find(s, q), Product::kNoProductState) << s << " " << q;
+      }
+    }
   }
   // Initial states: (s0, delta(q0, L(s0))).
   ASSERT_EQ(p.initial_states.size(), m.initial_states().size());
@@ -158,8 +181,9 @@ TEST(Product, ManyAutomatonStatesPerModelStateMatchTheDefinition) {
     absl::StatusOr<Product> p = BuildProduct(m, *dfa, options);
     ASSERT_TRUE(p.ok()) << p.status();
     ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(m, *dfa, *p));
-    for (size_t s = 0; s < m.num_states(); ++s) {
-      most = std::max<size_t>(most, p->pair_begin[s + 1] - p->pair_begin[s]);
+    std::vector<size_t> pairs_of(m.num_states(), 0);
+    for (mdp::StateIndex x = 0; x < p->num_states(); ++x) {
+      most = std::max(most, ++pairs_of[p->model_state[x]]);
     }
   }
   EXPECT_GT(most, 64u);  // the hashed pairs were exercised
