@@ -258,13 +258,12 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   if (num_pairs > options.max_states) return too_many;
   pairs.Seal();
 
-  // Numbering: by automaton state (in the order the sweep met them), then by model
-  // state. A preference node's search reads the states of the automaton states that
-  // lead to it; numbered by model state, those would be spread thin over the arrays
-  // (two to three automaton states per model state here, of which a node reads some),
-  // numbered by automaton state they are runs of the model's own order. That halves
-  // the node regions' time on the large battery products, and takes a third off a
-  // backward pass.
+  // Numbering: by automaton state, then by model state. A preference node's search reads
+  // the states of the automaton states that lead to it; numbered by model state, those
+  // would be spread thin over the arrays (two to three automaton states per model state
+  // here, of which a node reads some), numbered by automaton state they are runs of the
+  // model's own order. That halves the node regions' time on the large battery products,
+  // and takes a third off a backward pass.
   //
   // First the pairs in model-state order (pair_begin[s] + rank of q), each given its
   // number: per automaton state a counter, from where its block begins.
@@ -287,8 +286,14 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       next_in[q].transitions += transitions;
     });
   }
+  // Blocks in increasing automaton state, so that Find is two binary searches.
+  std::vector<uint32_t> by_automaton_state(width);
+  for (uint32_t q = 0; q < width; ++q) by_automaton_state[q] = q;
+  std::sort(
+      by_automaton_state.begin(), by_automaton_state.end(),
+      [&](uint32_t a, uint32_t b) { return global_of_local[a] < global_of_local[b]; });
   Block total;
-  for (uint32_t q = 0; q < width; ++q) {
+  for (const uint32_t q : by_automaton_state) {
     const Block size = next_in[q];
     if (size.pairs > 0) {
       p.blocks.push_back({global_of_local[q], static_cast<mdp::StateIndex>(total.pairs)});
@@ -389,16 +394,16 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
 }  // namespace
 
 mdp::StateIndex Product::Find(mdp::StateIndex s, uint32_t q) const {
-  for (size_t b = 0; b < blocks.size(); ++b) {
-    if (blocks[b].automaton_state != q) continue;
-    const auto first = model_state.begin() + blocks[b].first;
-    const auto last = b + 1 < blocks.size() ? model_state.begin() + blocks[b + 1].first
-                                            : model_state.end();
-    const auto it = std::lower_bound(first, last, s);
-    return it != last && *it == s ? static_cast<mdp::StateIndex>(it - model_state.begin())
-                                  : kNoProductState;
-  }
-  return kNoProductState;
+  const auto block = std::lower_bound(
+      blocks.begin(), blocks.end(), q,
+      [](const AutomatonBlock& b, uint32_t x) { return b.automaton_state < x; });
+  if (block == blocks.end() || block->automaton_state != q) return kNoProductState;
+  const auto first = model_state.begin() + block->first;
+  const auto last = block + 1 != blocks.end() ? model_state.begin() + (block + 1)->first
+                                              : model_state.end();
+  const auto it = std::lower_bound(first, last, s);
+  return it != last && *it == s ? static_cast<mdp::StateIndex>(it - model_state.begin())
+                                : kNoProductState;
 }
 
 absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model, const automata::Dfa& dfa,

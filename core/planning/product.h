@@ -7,11 +7,10 @@
 // choices, in the model's order, each with the model's transitions in order and only
 // their successors. Probabilities, labels and action names stay with the model
 // (ModelChoice and ModelTransition map back), so a product costs 4 bytes per
-// transition, 8 per choice and 12 per state. Pairs are numbered by automaton state
-// (in the order the construction met them), then by model state: each automaton
-// state's pairs are a block in the model's order, which keeps the model's locality
-// (nearby cells, a gridworld's battery levels) for a search that reads only some
-// automaton states, as a preference node's does.
+// transition, 8 per choice and 12 per state. Pairs are numbered by automaton state,
+// then by model state: each automaton state's pairs are a block in the model's order,
+// which keeps the model's locality (nearby cells, a gridworld's battery levels) for a
+// search that reads only some automaton states, as a preference node's does.
 //
 // Built in two sweeps: the reachable pairs first (a bit per automaton state and model
 // state), then the arrays, written once in order with sizes known beforehand. The
@@ -41,9 +40,9 @@ struct Product {
   WriteOnceVector<mdp::StateIndex> state_of_choice;
   WriteOnceVector<mdp::StateIndex> model_state;  // per product state
   WriteOnceVector<uint32_t> automaton_state;     // per product state
-  // The blocks of product states with one automaton state, in order: block i is
-  // blocks[i].first .. blocks[i + 1].first (or the end), its states in increasing
-  // model state.
+  // The blocks of product states with one automaton state, in increasing automaton
+  // state: block i is blocks[i].first .. blocks[i + 1].first (or the end), its states
+  // in increasing model state.
   struct AutomatonBlock {
     uint32_t automaton_state;
     mdp::StateIndex first;
@@ -64,7 +63,7 @@ struct Product {
             successor.data(),    state_of_choice.data()};
   }
   // The product state of (model state s, automaton state q), or kNoProductState if
-  // that pair is not reachable. O(blocks + log(states)).
+  // that pair is not reachable. Two binary searches.
   static constexpr mdp::StateIndex kNoProductState = ~mdp::StateIndex{0};
   mdp::StateIndex Find(mdp::StateIndex s, uint32_t q) const;
   // The model choice that product choice c mirrors.

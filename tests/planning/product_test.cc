@@ -53,8 +53,8 @@ automata::Label DfaLabel(const automata::Dfa& dfa, const mdp::Mdp& m, mdp::State
 void ExpectMatchesTheDefinition(const mdp::Mdp& m, const automata::Dfa& dfa,
                                 const Product& p) {
   // Pairs are distinct and grouped by automaton state, in blocks that cover the
-  // product in order, each in increasing model state; Find finds each pair, and no
-  // pair that is not there.
+  // product in increasing automaton state, each in increasing model state; Find finds
+  // each pair, and no pair that is not there.
   std::set<std::pair<mdp::StateIndex, uint32_t>> pairs;
   for (mdp::StateIndex x = 0; x < p.num_states(); ++x) {
     ASSERT_TRUE(pairs.emplace(p.model_state[x], p.automaton_state[x]).second);
@@ -67,6 +67,9 @@ void ExpectMatchesTheDefinition(const mdp::Mdp& m, const automata::Dfa& dfa,
         b + 1 < p.blocks.size() ? p.blocks[b + 1].first : mdp::StateIndex(p.num_states());
     ASSERT_LT(first, last) << "empty block " << b;
     ASSERT_TRUE(block_states.insert(p.blocks[b].automaton_state).second);
+    if (b > 0) {
+      ASSERT_LT(p.blocks[b - 1].automaton_state, p.blocks[b].automaton_state);
+    }
     for (mdp::StateIndex x = first; x < last; ++x) {
       ASSERT_EQ(p.automaton_state[x], p.blocks[b].automaton_state);
       if (x > first) {
