@@ -47,7 +47,9 @@ void* AllocateHugeBlock(size_t bytes) {
       return block;
     }
   }
-  const bool huge = bytes >= kHugePage;
+  // aligned_alloc wants a size that is a multiple of the alignment (AddressSanitizer
+  // enforces it): blocks of whole huge pages are aligned to them, others to 64 KiB.
+  const bool huge = bytes % kHugePage == 0;
   void* block = std::aligned_alloc(huge ? kHugePage : kBlockGranule, bytes);
   if (block == nullptr) throw std::bad_alloc();
   if (huge) madvise(block, bytes, MADV_HUGEPAGE);

@@ -16,10 +16,10 @@
 
 namespace opportune {
 
-// Blocks of `bytes` (a multiple of kBlockGranule; from 2 MiB on aligned to 2 MiB with
-// huge pages asked for). Freed blocks are kept, up to kHugeBlockCacheBytes in all, and
-// handed out again for the same size: the planner frees and allocates the same
-// per-state arrays for every preference node and every solve, and a kept block costs
+// Blocks of `bytes` (a multiple of kBlockGranule; those of whole 2 MiB pages aligned
+// to 2 MiB, with huge pages asked for). Freed blocks are kept, up to kHugeBlockCacheBytes
+// in all, and handed out again for the same size: the planner frees and allocates the
+// same per-state arrays for every preference node and every solve, and a kept block costs
 // no page faults and no zeroing by the kernel (about a quarter of a large solve's time
 // otherwise). When the cache is full, the blocks kept longest are let go first, so a
 // server that moves on to models of other sizes keeps the sizes it uses now.

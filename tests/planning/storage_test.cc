@@ -89,15 +89,19 @@ TEST(HugeBlockCache, RecyclesArraysOfAQuarterMebibyteAndMore) {
   using Alloc = HugePageAllocator<uint32_t>;
   EXPECT_EQ(Alloc::Rounded((size_t{1} << 20) + 1), (size_t{1} << 20) + kBlockGranule);
   EXPECT_EQ(Alloc::Rounded((size_t{5} << 20) + 1), size_t{6} << 20);
-  const size_t n = 70'001;  // 280,004 bytes
-  uint32_t* a = Alloc().allocate(n);
-  a[n - 1] = 1;
-  Alloc().deallocate(a, n);
-  const size_t kept = CachedHugeBlockBytes();
-  uint32_t* b = Alloc().allocate(n);
-  EXPECT_EQ(a, b);
-  EXPECT_EQ(CachedHugeBlockBytes(), kept - Alloc::Rounded(n * sizeof(uint32_t)));
-  Alloc().deallocate(b, n);
+  // A quarter MiB, and 3.1 MiB: above one huge page but not a whole number of them
+  // (aligned to 64 KiB, not 2 MiB: aligned_alloc wants the size to be a multiple of the
+  // alignment, which AddressSanitizer enforces).
+  for (const size_t n : {size_t{70'001}, size_t{812'345}}) {
+    uint32_t* a = Alloc().allocate(n);
+    a[n - 1] = 1;
+    Alloc().deallocate(a, n);
+    const size_t kept = CachedHugeBlockBytes();
+    uint32_t* b = Alloc().allocate(n);
+    EXPECT_EQ(a, b);
+    EXPECT_EQ(CachedHugeBlockBytes(), kept - Alloc::Rounded(n * sizeof(uint32_t)));
+    Alloc().deallocate(b, n);
+  }
 }
 
 TEST(HugeBlockCache, KeepsAtMostItsBoundAndServesThreads) {
