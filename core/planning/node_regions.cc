@@ -79,7 +79,9 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
         return;
       }
     }
-    const ReachabilityQuery q{&targets[w], nullptr, nullptr, nullptr};
+    // A node's target is whole blocks (a node is a set of automaton states).
+    const ReachabilityQuery q{&targets[w], nullptr, nullptr, nullptr,
+                              &product.own_block_predecessors};
     r.almost_sure[w] = AlmostSureRegion(m, pred, q);
     Bitset& positive = r.almost_sure[w].positive;  // usually computed on the way
     r.positive[w] =

@@ -209,7 +209,6 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       }
     }
   };
-  const uint32_t q_initial = local(initial);
   std::vector<uint64_t> initial_pairs;
   for (mdp::StateIndex s0 :
        options.starts.empty() ? model.initial_states() : options.starts) {
@@ -217,7 +216,8 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       return absl::InvalidArgumentError(absl::StrCat(
           "start state ", s0, " is out of range (the model has ", n, " states)"));
     }
-    const uint32_t q0 = next(q_initial, label_of_state[s0]);
+    // Not through the table: its entries are the steps of product transitions only.
+    const uint32_t q0 = local(step(initial, automaton_label[label_of_state[s0]]));
     if (reach(s0, q0)) initial_pairs.push_back(PairSet::Key(s0, q0));
   }
   const absl::Status too_many = absl::ResourceExhaustedError(
@@ -311,6 +311,16 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
                                                      " transitions and ", num_choices,
                                                      " choices (at most 2^32 - 1 each)"));
   }
+  // The (label, automaton state) pairs that a transition from another automaton state
+  // enters: every product transition stepped the automaton through the table.
+  std::vector<uint8_t> entered_from_elsewhere(table.size() * width, 0);
+  for (size_t l = 0; l < table.size(); ++l) {
+    for (uint32_t from = 0; from < table[l].size(); ++from) {
+      const uint32_t to = table[l][from];
+      if (to != kUnknown && to != from) entered_from_elsewhere[l * width + to] = 1;
+    }
+  }
+  p.own_block_predecessors = Bitset(num_pairs);
   // Each pair's number, and where its choices and transitions begin.
   WriteOnceVector<mdp::StateIndex> number(num_pairs);  // model-state order -> number
   WriteOnceVector<uint32_t> first_transition(num_pairs);
@@ -328,6 +338,9 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       number[k++] = v;
       p.model_state[v] = s;
       p.automaton_state[v] = global_of_local[q];
+      if (entered_from_elsewhere[size_t{label_of_state[s]} * width + q] == 0) {
+        p.own_block_predecessors.Set(v);
+      }
       p.choice_begin[v] = static_cast<mdp::ChoiceIndex>(at.choices);
       first_transition[v] = static_cast<uint32_t>(at.transitions);
       at.choices += choices;

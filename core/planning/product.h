@@ -14,7 +14,8 @@
 //
 // Built in two sweeps: the reachable pairs first (a bit per automaton state and model
 // state), then the arrays, written once in order with sizes known beforehand. The
-// automaton is stepped through a table per distinct model label, filled on first use.
+// automaton is stepped through a table per distinct model label, filled on first use;
+// its entries are then exactly the automaton steps that some product transition takes.
 #ifndef OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
@@ -48,6 +49,12 @@ struct Product {
     mdp::StateIndex first;
   };
   std::vector<AutomatonBlock> blocks;
+  // Per product state: every transition into it comes from its own block. It is set
+  // when no product transition from another automaton state enters a state with this
+  // one's model label and automaton state. In a gridworld with "F region" outcomes,
+  // only region cells are entered from other blocks. So a search from a target made
+  // of whole blocks (a preference node's) need not read these states' predecessors.
+  Bitset own_block_predecessors;
   // (s0, delta(q0, L(s0))) for each start state, in order, without repeats.
   std::vector<mdp::StateIndex> initial_states;
   // Per model state: its label over the automaton's propositions (what the automaton

@@ -41,20 +41,21 @@ void PrefetchAhead(mdp::GraphView m, const Predecessors& pred,
 
 // Backward breadth-first search from the target over choices allowed by `usable`.
 // `visited` comes in with the states the search must not enter (dead or avoided) and
-// leaves with the reached states added: one bit test per predecessor entry. Records
+// leaves with the reached states added: one bit test per predecessor entry. The
+// predecessors of `closed` targets are targets, so their lists are not read. Records
 // for each reached non-target state the choice that reached it (a successor one step
 // closer to the target) in `strategy`, which is scratch space: only the entries of
 // reached non-target states are meaningful.
 template <typename Usable>
 void BackwardSearch(mdp::GraphView m, const Predecessors& pred, const Bitset& target,
-                    const std::vector<ChoiceIndex>& exit_choices, Usable usable,
-                    Bitset& visited, ChoiceIndex* strategy,
+                    const Bitset* closed, const std::vector<ChoiceIndex>& exit_choices,
+                    Usable usable, Bitset& visited, ChoiceIndex* strategy,
                     HugeVector<StateIndex>& queue) {
   queue.clear();
   target.ForEach([&](size_t s) {
     if (visited.Test(s)) return;
     visited.Set(s);
-    queue.push_back(StateIndex(s));
+    if (closed == nullptr || !closed->Test(s)) queue.push_back(StateIndex(s));
   });
   // Choices that can jump to the target by an exit transition win at once.
   for (ChoiceIndex c : exit_choices) {
@@ -130,8 +131,8 @@ ReachabilityResult PositiveRegion(mdp::GraphView m, const Predecessors& pred,
   const Bitset blocked = Blocked(q, n);
   r.region = blocked;
   BackwardSearch(
-      m, pred, *q.target, ExitChoices(m, q), [&](ChoiceIndex c) { return Enabled(q, c); },
-      r.region, strategy.data(), queue);
+      m, pred, *q.target, q.closed_targets, ExitChoices(m, q),
+      [&](ChoiceIndex c) { return Enabled(q, c); }, r.region, strategy.data(), queue);
   r.region &= blocked.Complement();
   r.strategy = RegionStrategy(r.region, [&](StateIndex s) {
     return q.target->Test(s) ? kNoChoice : strategy[s];
@@ -219,11 +220,11 @@ ReachabilityResult AlmostSureRegion(mdp::GraphView m, const Predecessors& pred,
     Bitset reached = alive_state.Complement();
     if (all_choices_alive) {  // the first round of an unrestricted query
       BackwardSearch(
-          m, pred, target, exit_choices, [](ChoiceIndex) { return true; }, reached,
-          strategy.data(), queue);
+          m, pred, target, q.closed_targets, exit_choices,
+          [](ChoiceIndex) { return true; }, reached, strategy.data(), queue);
     } else {
       BackwardSearch(
-          m, pred, target, exit_choices,
+          m, pred, target, q.closed_targets, exit_choices,
           [&](ChoiceIndex c) { return alive_choice.Test(c); }, reached, strategy.data(),
           queue);
     }

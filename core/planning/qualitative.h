@@ -67,6 +67,11 @@ struct ReachabilityQuery {
   const Bitset* avoid = nullptr;        // optional, one bit per state
   const Bitset* enabled = nullptr;      // optional, one bit per choice
   const ExitRelation* exits = nullptr;  // optional
+  // Optional, one bit per state: target states all of whose predecessors are target
+  // states too (the caller vouches for it), so a search need not read their
+  // predecessor lists. For a target made of whole product blocks, the product's
+  // own_block_predecessors qualifies.
+  const Bitset* closed_targets = nullptr;
 };
 
 struct ReachabilityResult {

@@ -124,6 +124,25 @@ void ExpectMatchesTheDefinition(const mdp::Mdp& m, const automata::Dfa& dfa,
       }
     }
   }
+  // A state is marked as entered from its own block only exactly when no transition
+  // from another automaton state enters a state with its model label and automaton
+  // state.
+  std::set<std::pair<mdp::Label, uint32_t>> entered_from_elsewhere;
+  for (mdp::ChoiceIndex c = 0; c < pm.num_choices(); ++c) {
+    for (size_t t = pm.transition_begin(c); t < pm.transition_end(c); ++t) {
+      const mdp::StateIndex y = pm.successor(t);
+      if (p.automaton_state[pm.state_of_choice(c)] != p.automaton_state[y]) {
+        entered_from_elsewhere.emplace(m.label(p.model_state[y]), p.automaton_state[y]);
+      }
+    }
+  }
+  ASSERT_EQ(p.own_block_predecessors.size(), p.num_states());
+  for (mdp::StateIndex y = 0; y < p.num_states(); ++y) {
+    EXPECT_EQ(p.own_block_predecessors.Test(y),
+              entered_from_elsewhere.count(
+                  {m.label(p.model_state[y]), p.automaton_state[y]}) == 0)
+        << "state " << y;
+  }
   // Exactly the reachable pairs: an independent search over (s, q) finds as many.
   std::set<std::pair<mdp::StateIndex, uint32_t>> seen;
   std::deque<std::pair<mdp::StateIndex, uint32_t>> queue;
