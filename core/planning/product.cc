@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <barrier>
 #include <bit>
 #include <limits>
 #include <memory>
@@ -36,25 +37,29 @@ absl::StatusOr<std::vector<int>> PropositionMap(const mdp::Mdp& model,
 
 // The reachable pairs, as bits: per model state a word for the first 64 automaton
 // states (in discovery order; specifications rarely reach more), a hash set for the
-// others.
+// others. Each model state has one owner (a thread of the sweep), which alone adds its
+// pairs: the others go to the owner's own hash set.
 class PairSet {
  public:
-  explicit PairSet(size_t model_states) : low_(model_states, 0) {}
+  PairSet(size_t model_states, size_t owners) : low_(model_states, 0), high_(owners) {}
   static uint64_t Key(mdp::StateIndex s, uint32_t q) { return (uint64_t{s} << 32) | q; }
 
-  // Whether (s, q) is new; adds it.
-  bool Insert(mdp::StateIndex s, uint32_t q) {
+  // Whether (s, q) is new; adds it. Only s's owner may call it.
+  bool Insert(mdp::StateIndex s, uint32_t q, size_t owner) {
     if (q < 64) {
       const uint64_t bit = uint64_t{1} << q;
       if ((low_[s] & bit) != 0) return false;
       low_[s] |= bit;
       return true;
     }
-    return high_.insert(Key(s, q)).second;
+    return high_[owner].insert(Key(s, q)).second;
   }
   // Sorts the pairs beyond the first 64 automaton states, for Rank and ForEachOf.
   void Seal() {
-    sorted_high_.assign(high_.begin(), high_.end());
+    sorted_high_.clear();
+    for (const absl::flat_hash_set<uint64_t>& set : high_) {
+      sorted_high_.insert(sorted_high_.end(), set.begin(), set.end());
+    }
     std::sort(sorted_high_.begin(), sorted_high_.end());
   }
   void Prefetch(mdp::StateIndex s) const { __builtin_prefetch(&low_[s]); }
@@ -95,7 +100,7 @@ class PairSet {
   }
 
   HugeVector<uint64_t> low_;
-  absl::flat_hash_set<uint64_t> high_;
+  std::vector<absl::flat_hash_set<uint64_t>> high_;  // per owner
   std::vector<uint64_t> sorted_high_;
 };
 
@@ -158,29 +163,89 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // arrays are read nearly in order: a depth-first search would read them at random,
   // a cache miss per array and pair. Pairs beyond the first 64 automaton states of a
   // model state (rare) are expanded one by one.
+  //
+  // Threads own ranges of model states (whole bit words, about equal numbers of
+  // transitions), and only a pair's owner adds it, so no bit or word is written by two
+  // threads and none needs an atomic operation. A thread hands the pairs it finds for
+  // another owner over at the end of the round (they are expanded in the next round,
+  // as its own are). The automaton steps that are not in the table yet are put off
+  // to the end of the round too, where one thread takes them while the others wait:
+  // the table is only read while threads expand.
   const size_t n = model.num_states();
-  PairSet pairs(n);
-  size_t num_pairs = 0;
+  const int sweep_threads =
+      std::max(1, std::min(ResolveThreads(options.threads), static_cast<int>(n / 64)));
+  std::vector<mdp::StateIndex> owned_begin(size_t(sweep_threads) + 1, 0);
+  owned_begin.back() = static_cast<mdp::StateIndex>(n);
+  const size_t model_transitions = model.num_transitions();
+  for (int i = 1; i < sweep_threads; ++i) {
+    // The first state whose transitions begin at or past i / threads of them,
+    // rounded down to a whole word of bits.
+    size_t lo = owned_begin[size_t(i) - 1];
+    size_t hi = n;
+    const size_t goal = model_transitions * size_t(i) / size_t(sweep_threads);
+    while (lo < hi) {
+      const size_t mid = (lo + hi) / 2;
+      if (model.transition_begin(model.choice_begin(mdp::StateIndex(mid))) < goal) {
+        lo = mid + 1;
+      } else {
+        hi = mid;
+      }
+    }
+    owned_begin[size_t(i)] =
+        std::max(owned_begin[size_t(i) - 1], static_cast<mdp::StateIndex>(lo / 64 * 64));
+  }
+  auto owner_of = [&](mdp::StateIndex s) {
+    size_t i = 0;
+    while (s >= owned_begin[i + 1]) ++i;
+    return i;
+  };
+  PairSet pairs(n, size_t(sweep_threads));
   HugeVector<uint64_t> expanded(n, 0);  // per model state: its pairs expanded so far
   Bitset queued(n);                     // model states with pairs to expand
-  HugeVector<mdp::StateIndex> frontier;
-  HugeVector<mdp::StateIndex> next_frontier;
-  std::vector<uint64_t> high_work;
-  auto reach = [&](mdp::StateIndex s, uint32_t q) {
-    if (!pairs.Insert(s, q)) return false;
-    ++num_pairs;
+  struct Miss {  // a transition whose automaton step is not in the table yet
+    mdp::StateIndex to;
+    uint32_t q;
+    uint32_t label;
+  };
+  struct Worker {
+    HugeVector<mdp::StateIndex> frontier;
+    HugeVector<mdp::StateIndex> next_frontier;
+    std::vector<uint64_t> high_work;
+    std::vector<std::vector<uint64_t>> outbox;  // per owner: pairs found for it
+    std::vector<Miss> misses;
+    std::vector<uint64_t> resolved;  // own pairs found through the misses
+    size_t pairs = 0;                // pairs added
+  };
+  std::vector<Worker> workers(static_cast<size_t>(sweep_threads));
+  for (Worker& w : workers) w.outbox.resize(size_t(sweep_threads));
+  // Adds (s, q), owned by worker i.
+  auto reach = [&](size_t i, mdp::StateIndex s, uint32_t q) {
+    Worker& w = workers[i];
+    if (!pairs.Insert(s, q, i)) return;
+    ++w.pairs;
     if (q >= 64) {
-      high_work.push_back(PairSet::Key(s, q));
+      w.high_work.push_back(PairSet::Key(s, q));
     } else if (!queued.Test(s)) {
       queued.Set(s);
-      next_frontier.push_back(s);
+      w.next_frontier.push_back(s);
     }
-    return true;
   };
-  auto expand = [&](mdp::StateIndex s, uint32_t q) {
+  auto expand = [&](size_t i, mdp::StateIndex s, uint32_t q) {
+    Worker& w = workers[i];
+    const mdp::StateIndex lo = owned_begin[i];
+    const mdp::StateIndex hi = owned_begin[i + 1];
     const size_t end = model.transition_begin(model.choice_end(s));
     for (size_t t = model.transition_begin(model.choice_begin(s)); t < end; ++t) {
-      reach(model.successor(t), next(q, successor_label[t]));
+      const mdp::StateIndex to = model.successor(t);
+      const uint32_t label = successor_label[t];
+      const std::vector<uint32_t>& column = table[label];
+      if (q >= column.size() || column[q] == kUnknown) {
+        w.misses.push_back(Miss{to, q, label});
+      } else if (to >= lo && to < hi) {
+        reach(i, to, column[q]);
+      } else {
+        w.outbox[owner_of(to)].push_back(PairSet::Key(to, column[q]));
+      }
     }
   };
   // A round's frontier says which model states come next: their rows are fetched
@@ -188,7 +253,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // bits 2), so that the cache misses of a round overlap (a fifth off this sweep on
   // the battery gridworlds, whose rounds are a battery level each: states far apart).
   const mdp::GraphView g = model;
-  auto prefetch_ahead = [&](size_t i) {
+  auto prefetch_ahead = [&](const HugeVector<mdp::StateIndex>& frontier, size_t i) {
     const size_t size = frontier.size();
     if (i + 12 < size) {
       g.PrefetchChoiceBegin(frontier[i + 12]);
@@ -218,44 +283,132 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     }
     // Not through the table: its entries are the steps of product transitions only.
     const uint32_t q0 = local(step(initial, automaton_label[label_of_state[s0]]));
-    if (reach(s0, q0)) initial_pairs.push_back(PairSet::Key(s0, q0));
+    const size_t i = owner_of(s0);
+    const size_t before = workers[i].pairs;
+    reach(i, s0, q0);
+    if (workers[i].pairs != before) initial_pairs.push_back(PairSet::Key(s0, q0));
   }
   const absl::Status too_many = absl::ResourceExhaustedError(
       absl::StrCat("the product has more than ", options.max_states, " states"));
-  size_t visits = 0;
-  while (!next_frontier.empty() || !high_work.empty()) {
-    while (!high_work.empty()) {
-      const uint64_t key = high_work.back();
-      high_work.pop_back();
-      expand(static_cast<mdp::StateIndex>(key >> 32),
-             static_cast<uint32_t>(key & 0xFFFFFFFFu));
-      if (num_pairs > options.max_states) return too_many;
-    }
-    frontier.swap(next_frontier);
-    next_frontier.clear();
-    // Scanning the bits costs n / 64 words, sorting a few comparisons per entry.
-    if (frontier.size() * 1024 > n) {
-      frontier.clear();
-      queued.ForEach([&](size_t s) { frontier.push_back(mdp::StateIndex(s)); });
-    } else {
-      std::sort(frontier.begin(), frontier.end());
-    }
-    for (size_t i = 0; i < frontier.size(); ++i) {
-      prefetch_ahead(i);
-      const mdp::StateIndex s = frontier[i];
-      if (num_pairs > options.max_states) return too_many;
-      if (stopped(++visits)) {
-        return absl::CancelledError("cancelled while building the product");
+  // Between the threads' rounds, on one thread: the misses' steps, and whether to go on.
+  enum class Stop { kNo, kTooMany, kCancelled };
+  std::atomic<Stop> stop{Stop::kNo};
+  size_t pairs_before_round = 0;
+  bool finished = false;
+  bool serial = false;  // the next round is small: one thread does it all
+  size_t polled_visits = 0;
+  auto take_misses = [&]() noexcept {
+    for (Worker& w : workers) {
+      for (const Miss& m : w.misses) {
+        workers[owner_of(m.to)].resolved.push_back(
+            PairSet::Key(m.to, next(m.q, m.label)));
       }
+      w.misses.clear();
+    }
+  };
+  // After a round: the pairs so far, and whether the next round is small or none.
+  // Only barriers' completions write `finished` and `serial`, which the threads read
+  // between barriers; a serial stretch keeps its own.
+  struct Next {
+    bool finished;
+    bool serial;
+  };
+  auto next_round = [&]() {
+    size_t total = 0;
+    size_t pending = 0;  // model states and hashed pairs to expand
+    for (const Worker& w : workers) {
+      total += w.pairs;
+      pending += w.next_frontier.size() + w.high_work.size();
+    }
+    pairs_before_round = total;
+    if (total > options.max_states) stop = Stop::kTooMany;
+    return Next{pending == 0 || stop != Stop::kNo, pending < options.min_parallel_round};
+  };
+  auto end_round = [&]() noexcept {
+    const Next next = next_round();
+    finished = next.finished;
+    serial = next.serial;
+  };
+  // A round: worker i expands its pairs (hashed pairs first, then its frontier in
+  // model-state order), then takes the pairs handed over to it.
+  auto expand_round = [&](size_t i) {
+    Worker& w = workers[i];
+    const size_t mine_before = w.pairs;
+    while (!w.high_work.empty() && stop == Stop::kNo) {
+      const uint64_t key = w.high_work.back();
+      w.high_work.pop_back();
+      expand(i, static_cast<mdp::StateIndex>(key >> 32),
+             static_cast<uint32_t>(key & 0xFFFFFFFFu));
+    }
+    w.frontier.swap(w.next_frontier);
+    w.next_frontier.clear();
+    // Scanning the bits costs a word per 64 states, sorting a few comparisons per
+    // entry.
+    const size_t owned = owned_begin[i + 1] - owned_begin[i];
+    if (w.frontier.size() * 1024 > owned) {
+      w.frontier.clear();
+      queued.ForEachInRange(owned_begin[i], owned_begin[i + 1],
+                            [&](size_t s) { w.frontier.push_back(mdp::StateIndex(s)); });
+    } else {
+      std::sort(w.frontier.begin(), w.frontier.end());
+    }
+    for (size_t k = 0; k < w.frontier.size() && stop == Stop::kNo; ++k) {
+      prefetch_ahead(w.frontier, k);
+      const mdp::StateIndex s = w.frontier[k];
+      // The others' pairs of this round are counted at its end.
+      if (pairs_before_round + (w.pairs - mine_before) > options.max_states) {
+        stop = Stop::kTooMany;
+      }
+      // Only worker 0's thread polls (in a serial round it plays every part).
+      if ((i == 0 || serial) && stopped(++polled_visits)) stop = Stop::kCancelled;
       queued.Reset(s);
       const uint64_t fresh = pairs.Low(s) & ~expanded[s];
       expanded[s] |= fresh;
       for (uint64_t bits = fresh; bits != 0; bits &= bits - 1) {
-        expand(s, static_cast<uint32_t>(std::countr_zero(bits)));
+        expand(i, s, static_cast<uint32_t>(std::countr_zero(bits)));
       }
     }
+  };
+  auto take_handed_over = [&](size_t i) {
+    auto take = [&](std::vector<uint64_t>& keys) {
+      for (const uint64_t key : keys) {
+        reach(i, static_cast<mdp::StateIndex>(key >> 32),
+              static_cast<uint32_t>(key & 0xFFFFFFFFu));
+      }
+      keys.clear();
+    };
+    for (Worker& other : workers) take(other.outbox[i]);
+    take(workers[i].resolved);
+  };
+  std::barrier expanded_round(sweep_threads, take_misses);
+  std::barrier handed_over(sweep_threads, end_round);
+  end_round();
+  RunTogether(sweep_threads, [&](size_t i) {
+    // `finished` changes in the barriers' completions.
+    while (!finished) {  // NOLINT(bugprone-infinite-loop)
+      if (serial) {      // small rounds: worker 0 plays every part while the others wait
+        for (bool more = i == 0; more;) {
+          for (size_t j = 0; j < workers.size(); ++j) expand_round(j);
+          take_misses();
+          for (size_t j = 0; j < workers.size(); ++j) take_handed_over(j);
+          const Next next = next_round();
+          more = next.serial && !next.finished;
+        }
+        handed_over.arrive_and_wait();  // ends the last round again: nothing changed
+        continue;
+      }
+      expand_round(i);
+      expanded_round.arrive_and_wait();
+      take_handed_over(i);
+      handed_over.arrive_and_wait();
+    }
+  });
+  if (stop == Stop::kTooMany) return too_many;
+  if (stop == Stop::kCancelled) {
+    return absl::CancelledError("cancelled while building the product");
   }
-  if (num_pairs > options.max_states) return too_many;
+  size_t num_pairs = 0;
+  for (const Worker& w : workers) num_pairs += w.pairs;
   pairs.Seal();
 
   // Numbering: by automaton state, then by model state. A preference node's search reads

@@ -13,9 +13,11 @@
 // search that reads only some automaton states, as a preference node's does.
 //
 // Built in two sweeps: the reachable pairs first (a bit per automaton state and model
-// state), then the arrays, written once in order with sizes known beforehand. The
-// automaton is stepped through a table per distinct model label, filled on first use;
-// its entries are then exactly the automaton steps that some product transition takes.
+// state; threads own ranges of model states and hand each other the pairs they find
+// at the end of every round), then the arrays, written once in order with sizes known
+// beforehand, by threads in slices. The automaton is stepped through a table per
+// distinct model label, filled on first use (between rounds); its entries are then
+// exactly the automaton steps that some product transition takes.
 #ifndef OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
@@ -90,9 +92,13 @@ struct ProductOptions {
   // initial states.
   std::vector<mdp::StateIndex> starts;
   std::function<bool()> should_stop;  // polled every 2^16 pairs, by one thread
-  // The arrays are written by this many threads, each a range of model states (0: one
-  // per core). The product does not depend on it.
+  // The pairs are found and the arrays written by this many threads, each a range of
+  // model states (0: one per core). The product does not depend on it.
   int threads = 1;
+  // A round of the reachability sweep with fewer model states to expand runs on one
+  // thread while the others wait: meeting at a barrier costs more than expanding a few
+  // thousand states. Tests lower it to make small rounds parallel.
+  size_t min_parallel_round = 2048;
 };
 
 // Automaton propositions must be declared by the model (a proposition the model does

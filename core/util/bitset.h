@@ -73,6 +73,18 @@ class Bitset {
   void ForEach(F f) const {
     ForEachWord([](uint64_t w, size_t) { return w; }, f);
   }
+  // Calls f(i) for every set bit in [begin, end), in increasing order.
+  template <typename F>
+  void ForEachInRange(size_t begin, size_t end, F f) const {
+    for (size_t k = begin / 64; k * 64 < end; ++k) {
+      uint64_t bits = words_[k];
+      if (k * 64 < begin) bits &= ~uint64_t{0} << (begin % 64);
+      if ((k + 1) * 64 > end) bits &= ~uint64_t{0} >> (64 - end % 64);
+      for (; bits != 0; bits &= bits - 1) {
+        f(k * 64 + static_cast<size_t>(std::countr_zero(bits)));
+      }
+    }
+  }
   // Calls f(i) for every bit set here and not in `other` (of the same size).
   template <typename F>
   void ForEachNotIn(const Bitset& other, F f) const {

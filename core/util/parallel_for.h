@@ -1,6 +1,7 @@
 // Runs independent work items on a few threads: the slices of a product's arrays, the
 // preference nodes' regions, the slices of the non-worsening pass and the two
-// improvement chains. The searches wait on memory, not on arithmetic, so a second core
+// improvement chains; and the product's reachability sweep, whose threads meet at the
+// end of every round. The searches wait on memory, not on arithmetic, so a second core
 // nearly doubles their throughput.
 #ifndef OPPORTUNE_CORE_UTIL_PARALLEL_FOR_H_
 #define OPPORTUNE_CORE_UTIL_PARALLEL_FOR_H_
@@ -39,6 +40,21 @@ void ParallelFor(size_t count, int threads, Body body) {
   helpers.reserve(workers - 1);
   for (size_t t = 1; t < workers; ++t) helpers.emplace_back(work);
   work();
+  for (std::thread& h : helpers) h.join();
+}
+
+// Calls body(i) for every i in [0, threads) at the same time, each on its own thread
+// (the caller's among them), and returns when all calls have returned. For parts that
+// wait for each other (at a barrier), which ParallelFor cannot promise: it may run two
+// items one after the other on one thread.
+template <typename Body>
+void RunTogether(int threads, Body body) {
+  std::vector<std::thread> helpers;
+  helpers.reserve(static_cast<size_t>(std::max(threads - 1, 0)));
+  for (int i = 1; i < threads; ++i) {
+    helpers.emplace_back([&body, i] { body(static_cast<size_t>(i)); });
+  }
+  body(0);
   for (std::thread& h : helpers) h.join();
 }
 

@@ -4,6 +4,7 @@
 #include "core/planning/product.h"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <deque>
 #include <random>
@@ -253,6 +254,123 @@ TEST(Product, ThinFrontiersOnLongChainsMatchTheDefinition) {
     ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(*m, *dfa, *p)) << formula;
     EXPECT_GE(p->num_states(), size_t(n) / 2);
   }
+}
+
+// Larger random models, whose states split into several owners' ranges: successors
+// near the state (within 40) or anywhere, so that rounds hand pairs over between
+// threads.
+mdp::Mdp RandomWideMdp(std::mt19937_64& rng, int n) {
+  auto pick = [&](int lo, int hi) {
+    return std::uniform_int_distribution<int>(lo, hi)(rng);
+  };
+  mdp::MdpBuilder b({"a", "b", "c"});
+  for (int s = 0; s < n; ++s) {
+    b.AddState(static_cast<mdp::Label>(pick(0, 3) == 0 ? pick(0, 7) : 0));
+    const int choices = pick(1, 2);
+    for (int c = 0; c < choices; ++c) {
+      b.AddChoice(absl::StrCat("act", c));
+      const int k = pick(1, 3);
+      std::set<int> targets;
+      while (static_cast<int>(targets.size()) < k) {
+        targets.insert(pick(0, 9) == 0 ? pick(0, n - 1)
+                                       : std::clamp(s + pick(-40, 40), 0, n - 1));
+      }
+      for (int t : targets) b.AddTransition(t, 1.0 / k);
+    }
+  }
+  b.AddInitialState(pick(0, n - 1));
+  return *std::move(b).Build();
+}
+
+void ExpectSameProduct(const Product& a, const Product& b) {
+  ASSERT_EQ(a.num_states(), b.num_states());
+  ASSERT_EQ(a.num_choices(), b.num_choices());
+  ASSERT_EQ(a.num_transitions(), b.num_transitions());
+  for (size_t x = 0; x < a.num_states(); ++x) {
+    ASSERT_EQ(a.model_state[x], b.model_state[x]) << x;
+    ASSERT_EQ(a.automaton_state[x], b.automaton_state[x]) << x;
+    ASSERT_EQ(a.choice_begin[x], b.choice_begin[x]) << x;
+  }
+  for (size_t t = 0; t < a.num_transitions(); ++t) {
+    ASSERT_EQ(a.successor[t], b.successor[t]) << t;
+  }
+  EXPECT_EQ(a.initial_states, b.initial_states);
+  EXPECT_EQ(a.own_block_predecessors, b.own_block_predecessors);
+}
+
+// The reachability sweep on 2-4 threads, each owning a range of model states: every
+// round parallel (min_parallel_round 0), or only the large ones (the default). The
+// product is the definition's and the same as one thread's, also when more than 64
+// automaton states meet one model state (hashed pairs, owned per thread).
+TEST(Product, ParallelSweepFindsTheSameProductWithAnyThreadCount) {
+  std::string chain = "true";  // a, b, a, b, ...: about 80 DFA states
+  for (int i = 0; i < 80; ++i) {
+    chain = absl::StrCat("F (", i % 2 == 0 ? "a" : "b", " & X (", chain, "))");
+  }
+  std::mt19937_64 rng(2026);
+  size_t hashed = 0;
+  for (int i = 0; i < 40; ++i) {
+    const mdp::Mdp m = RandomWideMdp(rng, 200 + static_cast<int>(rng() % 2000));
+    const std::string formula =
+        i % 6 == 0 ? chain
+                   : testing::Print(testing::RandomScLtl(rng, 3, 8), {"a", "b", "c"}, 1);
+    absl::StatusOr<automata::Dfa> dfa = automata::TranslateScLtl(formula);
+    ASSERT_TRUE(dfa.ok()) << dfa.status();
+    absl::StatusOr<Product> one = BuildProduct(m, *dfa);
+    ASSERT_TRUE(one.ok()) << one.status();
+    ASSERT_NO_FATAL_FAILURE(ExpectMatchesTheDefinition(m, *dfa, *one)) << formula;
+    for (const auto& [threads, min_round] :
+         {std::pair{2, 0}, std::pair{3, 0}, std::pair{4, 0}, std::pair{2, 2048}}) {
+      SCOPED_TRACE(absl::StrCat(formula, ", ", threads, " threads, rounds from ",
+                                min_round, " states parallel"));
+      ProductOptions options;
+      options.threads = threads;
+      options.min_parallel_round = size_t(min_round);
+      absl::StatusOr<Product> p = BuildProduct(m, *dfa, options);
+      ASSERT_TRUE(p.ok()) << p.status();
+      ASSERT_NO_FATAL_FAILURE(ExpectSameProduct(*one, *p));
+    }
+    std::vector<size_t> pairs_of(m.num_states(), 0);
+    for (mdp::StateIndex x = 0; x < one->num_states(); ++x) {
+      if (++pairs_of[one->model_state[x]] > 64) ++hashed;
+    }
+  }
+  EXPECT_GT(hashed, 0u);  // the hashed pairs were exercised
+}
+
+// The parallel sweep keeps the limits: too many pairs is RESOURCE_EXHAUSTED, and
+// should_stop (polled by one thread only) cancels it.
+TEST(Product, ParallelSweepStopsAtTheLimitAndWhenAsked) {
+  std::mt19937_64 rng(3);
+  const mdp::Mdp m = RandomWideMdp(rng, 300000);
+  absl::StatusOr<automata::Dfa> dfa = automata::TranslateScLtl("F (a & X b)");
+  ASSERT_TRUE(dfa.ok()) << dfa.status();
+  ProductOptions options;
+  options.threads = 2;
+  options.min_parallel_round = 0;
+  absl::StatusOr<Product> full = BuildProduct(m, *dfa, options);
+  ASSERT_TRUE(full.ok()) << full.status();
+  ASSERT_GT(full->num_states(), 200000u);
+  options.max_states = full->num_states() - 1;
+  absl::StatusOr<Product> capped = BuildProduct(m, *dfa, options);
+  EXPECT_EQ(capped.status().code(), absl::StatusCode::kResourceExhausted)
+      << capped.status();
+  options.max_states = full->num_states();
+  EXPECT_TRUE(BuildProduct(m, *dfa, options).ok());
+  // Only the first call says stop: the sweep's own poll must act on it (the array
+  // writing that follows polls too, but would be told to go on).
+  std::atomic<int> inside{0};
+  bool overlapped = false;
+  int calls = 0;
+  options.should_stop = [&] {
+    if (inside.fetch_add(1) != 0) overlapped = true;
+    const bool answer = ++calls == 1;
+    inside.fetch_sub(1);
+    return answer;
+  };
+  absl::StatusOr<Product> stopped = BuildProduct(m, *dfa, options);
+  EXPECT_EQ(stopped.status().code(), absl::StatusCode::kCancelled) << stopped.status();
+  EXPECT_FALSE(overlapped);
 }
 
 TEST(Product, UndeclaredPropositionsAreAnError) {
