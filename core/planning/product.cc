@@ -9,6 +9,7 @@
 #include <string>
 #include <utility>
 
+#include "absl/base/attributes.h"
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
@@ -115,6 +116,13 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   std::vector<uint64_t> automaton_label;  // per label id
   HugeVector<uint32_t> label_of_state(model.num_states());
   for (mdp::StateIndex s = 0; s < model.num_states(); ++s) {
+    // Neighbouring states mostly share their label (a gridworld cell's battery
+    // levels), which saves most of the hash lookups.
+    if (s > 0 && model.label(s) == model.label(s - 1)) {
+      label_of_state[s] = label_of_state[s - 1];
+      p.automaton_label[s] = p.automaton_label[s - 1];
+      continue;
+    }
     auto [it, inserted] =
         label_ids.try_emplace(model.label(s), static_cast<uint32_t>(label_ids.size()));
     if (inserted) {
@@ -150,10 +158,15 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // The label id of every model transition's successor, read in order with the
   // transitions: a product visits each model state several times, and this saves a
   // random read per product transition.
-  HugeVector<uint32_t> successor_label(model.num_transitions());
-  for (size_t t = 0; t < model.num_transitions(); ++t) {
-    successor_label[t] = label_of_state[model.successor(t)];
-  }
+  const int threads = ResolveThreads(options.threads);
+  WriteOnceVector<uint32_t> successor_label(model.num_transitions());
+  const size_t label_slice = model.num_transitions() / size_t(threads) + 1;
+  ParallelFor(size_t(threads), threads, [&](size_t i) {
+    const size_t end = std::min(model.num_transitions(), (i + 1) * label_slice);
+    for (size_t t = i * label_slice; t < end; ++t) {
+      successor_label[t] = label_of_state[model.successor(t)];
+    }
+  });
   auto stopped = [&](size_t count) {
     return (count & 0xFFFF) == 0 && options.should_stop && options.should_stop();
   };
@@ -172,8 +185,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // to the end of the round too, where one thread takes them while the others wait:
   // the table is only read while threads expand.
   const size_t n = model.num_states();
-  const int sweep_threads =
-      std::max(1, std::min(ResolveThreads(options.threads), static_cast<int>(n / 64)));
+  const int sweep_threads = std::max(1, std::min(threads, static_cast<int>(n / 64)));
   std::vector<mdp::StateIndex> owned_begin(size_t(sweep_threads) + 1, 0);
   owned_begin.back() = static_cast<mdp::StateIndex>(n);
   const size_t model_transitions = model.num_transitions();
@@ -218,8 +230,10 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   };
   std::vector<Worker> workers(static_cast<size_t>(sweep_threads));
   for (Worker& w : workers) w.outbox.resize(size_t(sweep_threads));
-  // Adds (s, q), owned by worker i.
-  auto reach = [&](size_t i, mdp::StateIndex s, uint32_t q) {
+  // Adds (s, q), owned by worker i. The hot path, per product transition: inlined
+  // (GCC did not inline it into a round that is called from two places, which made
+  // the sweep a tenth slower).
+  auto reach = [&](size_t i, mdp::StateIndex s, uint32_t q) ABSL_ATTRIBUTE_ALWAYS_INLINE {
     Worker& w = workers[i];
     if (!pairs.Insert(s, q, i)) return;
     ++w.pairs;
@@ -230,7 +244,8 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       w.next_frontier.push_back(s);
     }
   };
-  auto expand = [&](size_t i, mdp::StateIndex s, uint32_t q) {
+  auto expand = [&](size_t i, mdp::StateIndex s,
+                    uint32_t q) ABSL_ATTRIBUTE_ALWAYS_INLINE {
     Worker& w = workers[i];
     const mdp::StateIndex lo = owned_begin[i];
     const mdp::StateIndex hi = owned_begin[i + 1];
@@ -516,7 +531,6 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   p.transition_begin.resize(num_choices + 1);
   p.successor.resize(num_transitions);
   p.state_of_choice.resize(num_choices);
-  const int threads = ResolveThreads(options.threads);
   std::vector<mdp::StateIndex> slice_begin;
   for (int i = 0; i <= threads; ++i) {
     slice_begin.push_back(static_cast<mdp::StateIndex>(
