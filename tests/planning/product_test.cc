@@ -12,6 +12,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/automata/translate.h"
+#include "core/planning/qualitative.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/support/lasso.h"
@@ -371,6 +372,24 @@ TEST(Product, ParallelSweepStopsAtTheLimitAndWhenAsked) {
   absl::StatusOr<Product> stopped = BuildProduct(m, *dfa, options);
   EXPECT_EQ(stopped.status().code(), absl::StatusCode::kCancelled) << stopped.status();
   EXPECT_FALSE(overlapped);
+}
+
+// Predecessor lists are the definition's: for each state, the choices with a
+// transition into it, in increasing order, once per such transition.
+TEST(Predecessors, AreTheDefinitions) {
+  std::mt19937_64 rng(8);
+  const mdp::Mdp m = RandomWideMdp(rng, 20000);
+  std::vector<std::vector<mdp::ChoiceIndex>> expected(m.num_states());
+  for (mdp::ChoiceIndex c = 0; c < m.num_choices(); ++c) {
+    for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+      expected[m.successor(t)].push_back(c);
+    }
+  }
+  const Predecessors pred(m);
+  for (mdp::StateIndex v = 0; v < m.num_states(); ++v) {
+    ASSERT_EQ(std::vector<mdp::ChoiceIndex>(pred.begin(v), pred.end(v)), expected[v])
+        << "state " << v;
+  }
 }
 
 TEST(Product, UndeclaredPropositionsAreAnError) {
