@@ -91,7 +91,9 @@ struct ProductOptions {
   // Model states to start from (each with a fresh automaton); empty: the model's
   // initial states.
   std::vector<mdp::StateIndex> starts;
-  std::function<bool()> should_stop;  // polled every 2^16 pairs, by one thread
+  // Polled by one thread, every 2^16 model states it expands and every 2^16 model
+  // states whose arrays it writes.
+  std::function<bool()> should_stop;
   // The pairs are found and the arrays written by this many threads, each a range of
   // model states (0: one per core). The product does not depend on it.
   int threads = 1;
