@@ -39,7 +39,7 @@ absl::StatusOr<std::vector<int>> PropositionMap(const mdp::Mdp& model,
 // The reachable pairs, as bits: per model state a word for the first 64 automaton
 // states (in discovery order; specifications rarely reach more), a hash set for the
 // others. Each model state has one owner (a thread of the sweep), which alone adds its
-// pairs: the others go to the owner's own hash set.
+// pairs; its hashed pairs go to that owner's own hash set.
 class PairSet {
  public:
   PairSet(size_t model_states, size_t owners) : low_(model_states, 0), high_(owners) {}
