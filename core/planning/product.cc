@@ -44,6 +44,12 @@ class PairSet {
  public:
   PairSet(size_t model_states, size_t owners) : low_(model_states, 0), high_(owners) {}
   static uint64_t Key(mdp::StateIndex s, uint32_t q) { return (uint64_t{s} << 32) | q; }
+  static mdp::StateIndex ModelStateOf(uint64_t key) {
+    return static_cast<mdp::StateIndex>(key >> 32);
+  }
+  static uint32_t AutomatonStateOf(uint64_t key) {
+    return static_cast<uint32_t>(key & 0xFFFFFFFFu);
+  }
 
   // Whether (s, q) is new; adds it. Only s's owner may call it.
   bool Insert(mdp::StateIndex s, uint32_t q, size_t owner) {
@@ -86,7 +92,7 @@ class PairSet {
       f(static_cast<uint32_t>(std::countr_zero(bits)));
     }
     for (auto it = HighBegin(s); it != HighEnd(s); ++it) {
-      f(static_cast<uint32_t>(*it & 0xFFFFFFFFu));
+      f(AutomatonStateOf(*it));
     }
   }
 
@@ -352,8 +358,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     while (!w.high_work.empty() && stop == Stop::kNo) {
       const uint64_t key = w.high_work.back();
       w.high_work.pop_back();
-      expand(i, static_cast<mdp::StateIndex>(key >> 32),
-             static_cast<uint32_t>(key & 0xFFFFFFFFu));
+      expand(i, PairSet::ModelStateOf(key), PairSet::AutomatonStateOf(key));
     }
     w.frontier.swap(w.next_frontier);
     w.next_frontier.clear();
@@ -387,8 +392,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   auto take_handed_over = [&](size_t i) {
     auto take = [&](std::vector<uint64_t>& keys) {
       for (const uint64_t key : keys) {
-        reach(i, static_cast<mdp::StateIndex>(key >> 32),
-              static_cast<uint32_t>(key & 0xFFFFFFFFu));
+        reach(i, PairSet::ModelStateOf(key), PairSet::AutomatonStateOf(key));
       }
       keys.clear();
     };
@@ -565,8 +569,8 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   p.choice_begin[num_pairs] = static_cast<mdp::ChoiceIndex>(num_choices);
   p.transition_begin[num_choices] = static_cast<uint32_t>(num_transitions);
   for (const uint64_t key : initial_pairs) {
-    p.initial_states.push_back(id(static_cast<mdp::StateIndex>(key >> 32),
-                                  static_cast<uint32_t>(key & 0xFFFFFFFFu)));
+    p.initial_states.push_back(
+        id(PairSet::ModelStateOf(key), PairSet::AutomatonStateOf(key)));
   }
   return p;
 }

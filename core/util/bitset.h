@@ -76,14 +76,13 @@ class Bitset {
   // Calls f(i) for every set bit in [begin, end), in increasing order.
   template <typename F>
   void ForEachInRange(size_t begin, size_t end, F f) const {
-    for (size_t k = begin / 64; k * 64 < end; ++k) {
-      uint64_t bits = words_[k];
-      if (k * 64 < begin) bits &= ~uint64_t{0} << (begin % 64);
-      if ((k + 1) * 64 > end) bits &= ~uint64_t{0} >> (64 - end % 64);
-      for (; bits != 0; bits &= bits - 1) {
-        f(k * 64 + static_cast<size_t>(std::countr_zero(bits)));
-      }
-    }
+    if (begin >= end) return;
+    auto word = [&](uint64_t w, size_t k) {
+      if (k * 64 < begin) w &= ~uint64_t{0} << (begin % 64);
+      if ((k + 1) * 64 > end) w &= ~uint64_t{0} >> (64 - end % 64);
+      return w;
+    };
+    ForEachWord(word, f, begin / 64, (end + 63) / 64);
   }
   // Calls f(i) for every bit set here and not in `other` (of the same size).
   template <typename F>
@@ -92,9 +91,10 @@ class Bitset {
   }
 
  private:
+  // Calls f(i) for the bits of word(words_[k], k), for the words k in [first, last).
   template <typename Word, typename F>
-  void ForEachWord(Word word, F f) const {
-    for (size_t k = 0; k < words_.size(); ++k) {
+  void ForEachWord(Word word, F f, size_t first = 0, size_t last = ~size_t{0}) const {
+    for (size_t k = first; k < std::min(last, words_.size()); ++k) {
       for (uint64_t bits = word(words_[k], k); bits != 0; bits &= bits - 1) {
         f(k * 64 + static_cast<size_t>(std::countr_zero(bits)));
       }

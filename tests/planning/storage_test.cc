@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/planning/region_strategy.h"
+#include "core/util/bitset.h"
 #include "core/util/huge_page_allocator.h"
 #include "gtest/gtest.h"
 
@@ -35,6 +36,43 @@ TEST(RegionStrategy, AnswersLikeAFullArrayOnRandomRegions) {
     }
   }
   EXPECT_EQ(RegionStrategy()[5], kNoChoice);
+}
+
+// The word-wise scans of a bit set against bit-by-bit tests, on random sets and
+// random ranges (empty ones, within one word, across words, up to the end).
+TEST(Bitset, RangeScansMatchBitByBit) {
+  std::mt19937_64 rng(17);
+  size_t visited = 0;
+  for (int round = 0; round < 3000; ++round) {
+    const size_t n = std::uniform_int_distribution<size_t>(0, 300)(rng);
+    const double density = std::uniform_real_distribution<double>(0, 1)(rng);
+    Bitset a(n);
+    Bitset b(n);
+    for (size_t i = 0; i < n; ++i) {
+      if (std::bernoulli_distribution(density)(rng)) a.Set(i);
+      if (std::bernoulli_distribution(0.5)(rng)) b.Set(i);
+    }
+    size_t begin = std::uniform_int_distribution<size_t>(0, n)(rng);
+    size_t end = std::uniform_int_distribution<size_t>(0, n)(rng);
+    if (begin > end) std::swap(begin, end);
+    std::vector<size_t> expected;
+    for (size_t i = begin; i < end; ++i) {
+      if (a.Test(i)) expected.push_back(i);
+    }
+    std::vector<size_t> got;
+    a.ForEachInRange(begin, end, [&](size_t i) { got.push_back(i); });
+    ASSERT_EQ(got, expected) << n << " [" << begin << ", " << end << ")";
+    ASSERT_EQ(a.AnyInRange(begin, end), !expected.empty());
+    visited += got.size();
+    expected.clear();
+    got.clear();
+    for (size_t i = 0; i < n; ++i) {
+      if (a.Test(i) && !b.Test(i)) expected.push_back(i);
+    }
+    a.ForEachNotIn(b, [&](size_t i) { got.push_back(i); });
+    ASSERT_EQ(got, expected) << n;
+  }
+  EXPECT_GT(visited, 10000u);
 }
 
 TEST(HugeBlockCache, AFreedBlockIsHandedOutAgainForTheSameSize) {
