@@ -15,11 +15,13 @@ namespace {
 
 using ::testing::HasSubstr;
 
-// A gridworld whose solve takes seconds (about 1.9 M states).
+// A gridworld whose model alone takes seconds to build (about 7.6 M states), so that
+// a deadline of a second passes while it is built, with a wide margin either way on a
+// loaded machine (at 1.9 M states and 300 ms the call once ran out before the build).
 v1::CreateSessionRequest LongSolve() {
   v1::CreateSessionRequest r = RunningExampleRequest();
   r.mutable_model()->mutable_gridworld()->set_inline_(
-      "size 300 300\nbattery 20\nregion a 1,1\nregion b 250,250\nregion e 0,0\n");
+      "size 600 600\nbattery 20\nregion a 1,1\nregion b 250,250\nregion e 0,0\n");
   return r;
 }
 
@@ -45,14 +47,14 @@ TEST(LongSolveTest, DeadlineStopsTheSolveOnTheServer) {
   auto server = ServerProcess::Start(dir, {"--store=memory"});
   ASSERT_TRUE(server.ok()) << server.status();
   client::ClientOptions o = (*server)->ClientOptionsFor();
-  o.session_deadline = std::chrono::milliseconds(300);
+  o.session_deadline = std::chrono::milliseconds(1000);
   auto client = client::Client::Connect(o).value();
   EXPECT_EQ(client->CreateSession(LongSolve()).status().code(),
             absl::StatusCode::kDeadlineExceeded);
   EXPECT_TRUE(MetricsShow(
       **server,
       "opportune_requests_total{method=\"CreateSession\",code=\"DEADLINE_EXCEEDED\"}"));
-  // Stopped while the model was still being built (1.9 M states take seconds), not
+  // Stopped while the model was still being built (7.6 M states take seconds), not
   // only once the product's search began.
   EXPECT_THAT(LogOf(**server), HasSubstr("DEADLINE_EXCEEDED [] the call's deadline "
                                          "passed while solving (while building the "
