@@ -61,6 +61,13 @@ class PairSet {
     }
     return high_[owner].insert(Key(s, q)).second;
   }
+  // Adds (s, q) for the q < 64 in `mask`; returns those that are new. Only s's owner
+  // may call it.
+  uint64_t InsertLow(mdp::StateIndex s, uint64_t mask) {
+    const uint64_t fresh = mask & ~low_[s];
+    low_[s] |= fresh;
+    return fresh;
+  }
   // Sorts the pairs beyond the first 64 automaton states, for Rank and ForEachOf.
   void Seal() {
     sorted_high_.clear();
@@ -152,12 +159,17 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     return it->second;
   };
   std::vector<std::vector<uint32_t>> table(label_ids.size());
+  // Per label id: the automaton states (< 64) known to stay put on it. Most model
+  // states leave the automaton where it is (a gridworld's cells outside every
+  // region), so most transitions carry a state's new pairs over as one word.
+  std::vector<uint64_t> stays(label_ids.size(), 0);
   auto next = [&](uint32_t q, uint32_t label_id) {
     std::vector<uint32_t>& column = table[label_id];
     if (column.size() <= q) column.resize(q + 1, kUnknown);
     uint32_t& slot = column[q];
     if (slot == kUnknown) {
       slot = local(step(global_of_local[q], automaton_label[label_id]));
+      if (slot == q && q < 64) stays[label_id] |= uint64_t{1} << q;
     }
     return slot;
   };
@@ -180,8 +192,11 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // Sweep 1: the reachable pairs, in rounds. Each round expands the new pairs of the
   // model states reached in the round before, in model-state order, so the model's
   // arrays are read nearly in order: a depth-first search would read them at random,
-  // a cache miss per array and pair. Pairs beyond the first 64 automaton states of a
-  // model state (rare) are expanded one by one.
+  // a cache miss per array and pair. A model state's new pairs are expanded together,
+  // a transition at a time, and those whose automaton state stays put on the
+  // successor's label go over as one word: on the battery gridworlds that took 40% off
+  // this sweep. Pairs beyond the first 64 automaton states of a model state (rare) are
+  // expanded one by one.
   //
   // Threads own ranges of model states (whole bit words, about equal numbers of
   // transitions), and only a pair's owner adds it, so no bit or word is written by two
@@ -236,36 +251,78 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   };
   std::vector<Worker> workers(static_cast<size_t>(sweep_threads));
   for (Worker& w : workers) w.outbox.resize(size_t(sweep_threads));
-  // Adds (s, q), owned by worker i. The hot path, per product transition: inlined
-  // (GCC did not inline it into a round that is called from two places, which made
-  // the sweep a tenth slower).
+  // The hot paths, per product transition, are inlined (GCC did not inline them into
+  // a round that is called from two places, which made the sweep a tenth slower).
+  // Queues model state s, which has new pairs, for the next round.
+  auto enqueue = [&](Worker& w, mdp::StateIndex s) ABSL_ATTRIBUTE_ALWAYS_INLINE {
+    if (!queued.Test(s)) {
+      queued.Set(s);
+      w.next_frontier.push_back(s);
+    }
+  };
+  // Adds (s, q), owned by worker i.
   auto reach = [&](size_t i, mdp::StateIndex s, uint32_t q) ABSL_ATTRIBUTE_ALWAYS_INLINE {
     Worker& w = workers[i];
     if (!pairs.Insert(s, q, i)) return;
     ++w.pairs;
     if (q >= 64) {
       w.high_work.push_back(PairSet::Key(s, q));
-    } else if (!queued.Test(s)) {
-      queued.Set(s);
-      w.next_frontier.push_back(s);
+    } else {
+      enqueue(w, s);
     }
   };
+  // The successor's pair through transition t from (its state, q), as the step table
+  // says, or a miss to take at the round's end.
+  auto step_one = [&](size_t i, size_t t, uint32_t q) ABSL_ATTRIBUTE_ALWAYS_INLINE {
+    Worker& w = workers[i];
+    const mdp::StateIndex to = model.successor(t);
+    const uint32_t label = successor_label[t];
+    const std::vector<uint32_t>& column = table[label];
+    if (q >= column.size() || column[q] == kUnknown) {
+      w.misses.push_back(Miss{to, q, label});
+    } else if (to >= owned_begin[i] && to < owned_begin[i + 1]) {
+      reach(i, to, column[q]);
+    } else {
+      w.outbox[owner_of(to)].push_back(PairSet::Key(to, column[q]));
+    }
+  };
+  // The pairs beyond the first 64 automaton states are expanded one by one.
   auto expand = [&](size_t i, mdp::StateIndex s,
                     uint32_t q) ABSL_ATTRIBUTE_ALWAYS_INLINE {
+    const size_t end = model.transition_begin(model.choice_end(s));
+    for (size_t t = model.transition_begin(model.choice_begin(s)); t < end; ++t) {
+      step_one(i, t, q);
+    }
+  };
+  // The new pairs (s, q) for the q < 64 in `fresh`, all at once: per transition, the
+  // automaton states that stay put on its successor's label go over as one word, the
+  // others one by one.
+  auto expand_low = [&](size_t i, mdp::StateIndex s,
+                        uint64_t fresh) ABSL_ATTRIBUTE_ALWAYS_INLINE {
     Worker& w = workers[i];
     const mdp::StateIndex lo = owned_begin[i];
     const mdp::StateIndex hi = owned_begin[i + 1];
     const size_t end = model.transition_begin(model.choice_end(s));
     for (size_t t = model.transition_begin(model.choice_begin(s)); t < end; ++t) {
-      const mdp::StateIndex to = model.successor(t);
-      const uint32_t label = successor_label[t];
-      const std::vector<uint32_t>& column = table[label];
-      if (q >= column.size() || column[q] == kUnknown) {
-        w.misses.push_back(Miss{to, q, label});
-      } else if (to >= lo && to < hi) {
-        reach(i, to, column[q]);
-      } else {
-        w.outbox[owner_of(to)].push_back(PairSet::Key(to, column[q]));
+      const uint64_t stay = fresh & stays[successor_label[t]];
+      if (stay != 0) {
+        const mdp::StateIndex to = model.successor(t);
+        if (to >= lo && to < hi) {
+          const uint64_t added = pairs.InsertLow(to, stay);
+          if (added != 0) {
+            w.pairs += static_cast<size_t>(std::popcount(added));
+            enqueue(w, to);
+          }
+        } else {
+          std::vector<uint64_t>& out = w.outbox[owner_of(to)];
+          for (uint64_t bits = stay; bits != 0; bits &= bits - 1) {
+            out.push_back(
+                PairSet::Key(to, static_cast<uint32_t>(std::countr_zero(bits))));
+          }
+        }
+      }
+      for (uint64_t bits = fresh & ~stay; bits != 0; bits &= bits - 1) {
+        step_one(i, t, static_cast<uint32_t>(std::countr_zero(bits)));
       }
     }
   };
@@ -384,9 +441,7 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       queued.Reset(s);
       const uint64_t fresh = pairs.Low(s) & ~expanded[s];
       expanded[s] |= fresh;
-      for (uint64_t bits = fresh; bits != 0; bits &= bits - 1) {
-        expand(i, s, static_cast<uint32_t>(std::countr_zero(bits)));
-      }
+      expand_low(i, s, fresh);
     }
   };
   auto take_handed_over = [&](size_t i) {
