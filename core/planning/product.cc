@@ -493,7 +493,9 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // and takes a third off a backward pass.
   //
   // First the pairs in model-state order (pair_begin[s] + rank of q), each given its
-  // number: per automaton state a counter, from where its block begins.
+  // number: per automaton state a counter, from where its block begins. Threads take
+  // runs of model states (slices): each counts its own slice's pairs per automaton
+  // state, and numbers them from where its part of each block begins.
   const size_t width = global_of_local.size();
   HugeVector<uint32_t> pair_begin(n + 1, 0);
   struct Block {  // per local automaton state: its pairs, choices and transitions
@@ -501,18 +503,32 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
     size_t choices = 0;
     size_t transitions = 0;
   };
-  std::vector<Block> next_in(width);  // first the sizes, then where the next one goes
-  for (mdp::StateIndex s = 0; s < n; ++s) {
-    pair_begin[s + 1] = pair_begin[s] + pairs.CountOf(s);
-    const size_t choices = model.choice_end(s) - model.choice_begin(s);
-    const size_t transitions = model.transition_begin(model.choice_end(s)) -
-                               model.transition_begin(model.choice_begin(s));
-    pairs.ForEachOf(s, [&](uint32_t q) {
-      ++next_in[q].pairs;
-      next_in[q].choices += choices;
-      next_in[q].transitions += transitions;
-    });
+  const auto slices = static_cast<size_t>(threads);
+  std::vector<mdp::StateIndex> slice_begin;
+  for (size_t i = 0; i <= slices; ++i) {
+    slice_begin.push_back(static_cast<mdp::StateIndex>(n * i / slices));
   }
+  // Per slice and local automaton state: first the sizes, then where the next one goes.
+  std::vector<std::vector<Block>> next_in(slices, std::vector<Block>(width));
+  std::vector<size_t> slice_pairs(slices + 1, 0);
+  ParallelFor(slices, threads, [&](size_t i) {
+    std::vector<Block>& count = next_in[i];
+    uint32_t before = 0;  // the slice's pairs before s
+    for (mdp::StateIndex s = slice_begin[i]; s < slice_begin[i + 1]; ++s) {
+      pair_begin[s] = before;
+      before += pairs.CountOf(s);
+      const size_t choices = model.choice_end(s) - model.choice_begin(s);
+      const size_t transitions = model.transition_begin(model.choice_end(s)) -
+                                 model.transition_begin(model.choice_begin(s));
+      pairs.ForEachOf(s, [&](uint32_t q) {
+        ++count[q].pairs;
+        count[q].choices += choices;
+        count[q].transitions += transitions;
+      });
+    }
+    slice_pairs[i + 1] = before;
+  });
+  for (size_t i = 0; i < slices; ++i) slice_pairs[i + 1] += slice_pairs[i];
   // Blocks in increasing automaton state, so that Find is two binary searches.
   std::vector<uint32_t> by_automaton_state(width);
   for (uint32_t q = 0; q < width; ++q) by_automaton_state[q] = q;
@@ -520,15 +536,20 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       by_automaton_state.begin(), by_automaton_state.end(),
       [&](uint32_t a, uint32_t b) { return global_of_local[a] < global_of_local[b]; });
   Block total;
+  std::vector<uint32_t> local_of_block;
   for (const uint32_t q : by_automaton_state) {
-    const Block size = next_in[q];
-    if (size.pairs > 0) {
+    if (std::any_of(next_in.begin(), next_in.end(),
+                    [&](const std::vector<Block>& c) { return c[q].pairs > 0; })) {
       p.blocks.push_back({global_of_local[q], static_cast<mdp::StateIndex>(total.pairs)});
+      local_of_block.push_back(q);
     }
-    next_in[q] = total;
-    total.pairs += size.pairs;
-    total.choices += size.choices;
-    total.transitions += size.transitions;
+    for (std::vector<Block>& slice : next_in) {
+      const Block size = slice[q];
+      slice[q] = total;
+      total.pairs += size.pairs;
+      total.choices += size.choices;
+      total.transitions += size.transitions;
+    }
   }
   const size_t num_choices = total.choices;
   const size_t num_transitions = total.transitions;
@@ -538,6 +559,33 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
                                                      " transitions and ", num_choices,
                                                      " choices (at most 2^32 - 1 each)"));
   }
+  // Each pair's number, and where its choices and transitions begin.
+  WriteOnceVector<mdp::StateIndex> number(num_pairs);  // model-state order -> number
+  WriteOnceVector<uint32_t> first_transition(num_pairs);
+  p.model_state.resize(num_pairs);
+  p.automaton_state.resize(num_pairs);
+  p.choice_begin.resize(num_pairs + 1);
+  ParallelFor(slices, threads, [&](size_t i) {
+    std::vector<Block>& next = next_in[i];
+    for (mdp::StateIndex s = slice_begin[i]; s < slice_begin[i + 1]; ++s) {
+      size_t k = pair_begin[s] + slice_pairs[i];
+      pair_begin[s] = static_cast<uint32_t>(k);
+      const size_t choices = model.choice_end(s) - model.choice_begin(s);
+      const size_t transitions = model.transition_begin(model.choice_end(s)) -
+                                 model.transition_begin(model.choice_begin(s));
+      pairs.ForEachOf(s, [&](uint32_t q) {
+        Block& at = next[q];
+        const auto v = static_cast<mdp::StateIndex>(at.pairs++);
+        number[k++] = v;
+        p.model_state[v] = s;
+        p.choice_begin[v] = static_cast<mdp::ChoiceIndex>(at.choices);
+        first_transition[v] = static_cast<uint32_t>(at.transitions);
+        at.choices += choices;
+        at.transitions += transitions;
+      });
+    }
+  });
+  pair_begin[n] = static_cast<uint32_t>(num_pairs);
   // The (label, automaton state) pairs that a transition from another automaton state
   // enters: every product transition stepped the automaton through the table.
   std::vector<uint8_t> entered_from_elsewhere(table.size() * width, 0);
@@ -547,33 +595,23 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
       if (to != kUnknown && to != from) entered_from_elsewhere[l * width + to] = 1;
     }
   }
+  // Per product state, in runs of whole bit words: its automaton state, and whether
+  // only its own block enters it.
   p.own_block_predecessors = Bitset(num_pairs);
-  // Each pair's number, and where its choices and transitions begin.
-  WriteOnceVector<mdp::StateIndex> number(num_pairs);  // model-state order -> number
-  WriteOnceVector<uint32_t> first_transition(num_pairs);
-  p.model_state.resize(num_pairs);
-  p.automaton_state.resize(num_pairs);
-  p.choice_begin.resize(num_pairs + 1);
-  for (mdp::StateIndex s = 0; s < n; ++s) {
-    uint32_t k = pair_begin[s];
-    const size_t choices = model.choice_end(s) - model.choice_begin(s);
-    const size_t transitions = model.transition_begin(model.choice_end(s)) -
-                               model.transition_begin(model.choice_begin(s));
-    pairs.ForEachOf(s, [&](uint32_t q) {
-      Block& at = next_in[q];
-      const auto v = static_cast<mdp::StateIndex>(at.pairs++);
-      number[k++] = v;
-      p.model_state[v] = s;
-      p.automaton_state[v] = global_of_local[q];
-      if (entered_from_elsewhere[size_t{label_of_state[s]} * width + q] == 0) {
+  const size_t run = (num_pairs / slices + 64) / 64 * 64;
+  ParallelFor(slices, threads, [&](size_t i) {
+    const size_t end = std::min(num_pairs, (i + 1) * run);
+    size_t block = 0;
+    for (size_t v = i * run; v < end; ++v) {
+      while (block + 1 < p.blocks.size() && v >= p.blocks[block + 1].first) ++block;
+      const uint32_t q = local_of_block[block];
+      p.automaton_state[v] = p.blocks[block].automaton_state;
+      if (entered_from_elsewhere[size_t{label_of_state[p.model_state[v]]} * width + q] ==
+          0) {
         p.own_block_predecessors.Set(v);
       }
-      p.choice_begin[v] = static_cast<mdp::ChoiceIndex>(at.choices);
-      first_transition[v] = static_cast<uint32_t>(at.transitions);
-      at.choices += choices;
-      at.transitions += transitions;
-    });
-  }
+    }
+  });
   auto id = [&](mdp::StateIndex s, uint32_t q) {
     return number[pair_begin[s] + pairs.Rank(s, q)];
   };
@@ -590,17 +628,17 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   p.transition_begin.resize(num_choices + 1);
   p.successor.resize(num_transitions);
   p.state_of_choice.resize(num_choices);
-  std::vector<mdp::StateIndex> slice_begin;
+  std::vector<mdp::StateIndex> written_begin;  // per thread: its run of model states
   for (int i = 0; i <= threads; ++i) {
-    slice_begin.push_back(static_cast<mdp::StateIndex>(
+    written_begin.push_back(static_cast<mdp::StateIndex>(
         std::lower_bound(pair_begin.begin(), pair_begin.end() - 1,
                          num_pairs * size_t(i) / size_t(threads)) -
         pair_begin.begin()));
   }
-  slice_begin.back() = static_cast<mdp::StateIndex>(n);
+  written_begin.back() = static_cast<mdp::StateIndex>(n);
   std::atomic<bool> cancelled{false};
   ParallelFor(size_t(threads), threads, [&](size_t i) {
-    for (mdp::StateIndex s = slice_begin[i]; s < slice_begin[i + 1]; ++s) {
+    for (mdp::StateIndex s = written_begin[i]; s < written_begin[i + 1]; ++s) {
       if (i == 0 && stopped(size_t{s} + 1)) cancelled = true;  // one thread polls
       if (cancelled) return;
       uint32_t k = pair_begin[s];

@@ -14,10 +14,10 @@
 //
 // Built in two sweeps: the reachable pairs first (a bit per automaton state and model
 // state; threads own ranges of model states and hand each other the pairs they find
-// at the end of every round), then the arrays, written once in order with sizes known
-// beforehand, by threads in slices. The automaton is stepped through a table per
-// distinct model label, filled on first use (between rounds); its entries are then
-// exactly the automaton steps that some product transition takes.
+// at the end of every round), then the pairs' numbers and the arrays, written once in
+// order with sizes known beforehand, by threads in slices. The automaton is stepped
+// through a table per distinct model label, filled on first use (between rounds); its
+// entries are then exactly the automaton steps that some product transition takes.
 #ifndef OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
