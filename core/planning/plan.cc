@@ -8,6 +8,7 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/preferences/preference_export.h"
+#include "core/util/parallel_for.h"
 
 namespace opportune::planning {
 
@@ -44,7 +45,7 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   const Product& p = plan->product_;
 
   phase("predecessors", 0.2);
-  const Predecessors pred(p.graph());
+  const Predecessors pred(p.graph(), ResolveThreads(options.threads));
   phase("node regions", 0.3);
   NodeRegionOptions region_options;
   region_options.should_stop = options.should_stop;

@@ -1,17 +1,72 @@
 #include "core/planning/qualitative.h"
 
+#include <algorithm>
+
+#include "core/util/parallel_for.h"
+
 namespace opportune::planning {
 
-Predecessors::Predecessors(mdp::GraphView m) : begin_(m.num_states() + 1, 0) {
-  for (size_t t = 0; t < m.num_transitions(); ++t) ++begin_[m.successor(t) + 1];
-  for (size_t s = 0; s < m.num_states(); ++s) begin_[s + 1] += begin_[s];
+Predecessors::Predecessors(mdp::GraphView m, int threads)
+    : begin_(m.num_states() + 1, 0) {
+  const size_t n = m.num_states();
   choices_.resize(m.num_transitions());
-  HugeVector<uint32_t> fill(begin_.begin(), begin_.end() - 1);
-  for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
-    for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-      choices_[fill[m.successor(t)]++] = c;
+  // Threads take runs of choices with about equal numbers of transitions. Each counts
+  // its run's entries per state, then writes them from where its part of the state's
+  // list begins, so the lists come out as on one thread, in increasing choice order.
+  const auto parts = static_cast<size_t>(std::max(1, threads));
+  if (parts == 1 || m.num_transitions() < (size_t{1} << 16)) {
+    for (size_t t = 0; t < m.num_transitions(); ++t) ++begin_[m.successor(t) + 1];
+    for (size_t s = 0; s < n; ++s) begin_[s + 1] += begin_[s];
+    HugeVector<uint32_t> fill(begin_.begin(), begin_.end() - 1);
+    for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
+      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+        choices_[fill[m.successor(t)]++] = c;
+      }
     }
+    return;
   }
+  std::vector<ChoiceIndex> part_begin(parts + 1, ChoiceIndex(m.num_choices()));
+  for (size_t i = 0; i < parts; ++i) {
+    // The first choice whose transitions begin at or past i / parts of them.
+    const size_t goal = m.num_transitions() * i / parts;
+    size_t lo = 0;
+    size_t hi = m.num_choices();
+    while (lo < hi) {
+      const size_t mid = (lo + hi) / 2;
+      if (m.transition_begin(ChoiceIndex(mid)) < goal) {
+        lo = mid + 1;
+      } else {
+        hi = mid;
+      }
+    }
+    part_begin[i] = ChoiceIndex(lo);
+  }
+  // Per part: its entries per state, then where its next entry for the state goes.
+  std::vector<HugeVector<uint32_t>> fill(parts);
+  ParallelFor(parts, threads, [&](size_t i) {
+    fill[i].assign(n, 0);
+    const size_t end = m.transition_begin(part_begin[i + 1]);
+    for (size_t t = m.transition_begin(part_begin[i]); t < end; ++t) {
+      ++fill[i][m.successor(t)];
+    }
+  });
+  for (size_t s = 0; s < n; ++s) {
+    uint32_t at = begin_[s];
+    for (HugeVector<uint32_t>& f : fill) {
+      const uint32_t count = f[s];
+      f[s] = at;
+      at += count;
+    }
+    begin_[s + 1] = at;
+  }
+  ParallelFor(parts, threads, [&](size_t i) {
+    HugeVector<uint32_t>& next = fill[i];
+    for (ChoiceIndex c = part_begin[i]; c < part_begin[i + 1]; ++c) {
+      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
+        choices_[next[m.successor(t)]++] = c;
+      }
+    }
+  });
 }
 
 namespace {

@@ -29,7 +29,8 @@ namespace opportune::planning {
 // reaches a state twice is listed twice). Build once, reuse for every query.
 class Predecessors {
  public:
-  explicit Predecessors(mdp::GraphView m);
+  // On `threads` threads (at least one); the lists do not depend on it.
+  explicit Predecessors(mdp::GraphView m, int threads = 1);
   const ChoiceIndex* begin(StateIndex s) const { return choices_.data() + begin_[s]; }
   const ChoiceIndex* end(StateIndex s) const { return choices_.data() + begin_[s + 1]; }
   // Hints that s's list will be read soon: a search that knows its queue asks for the

@@ -375,20 +375,24 @@ TEST(Product, ParallelSweepStopsAtTheLimitAndWhenAsked) {
 }
 
 // Predecessor lists are the definition's: for each state, the choices with a
-// transition into it, in increasing order, once per such transition.
+// transition into it, in increasing order, once per such transition; on any number of
+// threads.
 TEST(Predecessors, AreTheDefinitions) {
   std::mt19937_64 rng(8);
-  const mdp::Mdp m = RandomWideMdp(rng, 20000);
+  const mdp::Mdp m = RandomWideMdp(rng, 30000);
+  ASSERT_GE(m.num_transitions(), size_t{1} << 16);  // large enough for threads
   std::vector<std::vector<mdp::ChoiceIndex>> expected(m.num_states());
   for (mdp::ChoiceIndex c = 0; c < m.num_choices(); ++c) {
     for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
       expected[m.successor(t)].push_back(c);
     }
   }
-  const Predecessors pred(m);
-  for (mdp::StateIndex v = 0; v < m.num_states(); ++v) {
-    ASSERT_EQ(std::vector<mdp::ChoiceIndex>(pred.begin(v), pred.end(v)), expected[v])
-        << "state " << v;
+  for (int threads : {1, 2, 3, 7}) {
+    const Predecessors pred(m, threads);
+    for (mdp::StateIndex v = 0; v < m.num_states(); ++v) {
+      ASSERT_EQ(std::vector<mdp::ChoiceIndex>(pred.begin(v), pred.end(v)), expected[v])
+          << "state " << v << ", " << threads << " threads";
+    }
   }
 }
 
