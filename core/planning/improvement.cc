@@ -9,14 +9,6 @@
 
 namespace opportune::planning {
 
-bool NonWorsening(mdp::GraphView product, const NodeRegions& regions, ChoiceIndex c) {
-  const StateIndex v = product.state_of_choice(c);
-  for (size_t t = product.transition_begin(c); t < product.transition_end(c); ++t) {
-    if (regions.Improves(product.successor(t), v)) return false;
-  }
-  return true;
-}
-
 absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
                                                      const NodeRegions& regions,
                                                      const Predecessors& pred,
@@ -32,19 +24,31 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
   const size_t num_choices = m.num_choices();
   const size_t slice = (num_choices / size_t(threads) / 64 + 1) * 64;
   s.enabled = Bitset(num_choices);
+  const HugeVector<uint32_t>& class_of = regions.class_of_state;
+  const std::vector<uint8_t>& improves = regions.improves;
+  const size_t classes = regions.num_classes();
   std::vector<std::vector<std::pair<ChoiceIndex, StateIndex>>> improving_in(
       static_cast<size_t>(threads));
   ParallelFor(size_t(threads), threads, [&](size_t i) {
     const size_t end = std::min(num_choices, (i + 1) * slice);
+    std::vector<std::pair<ChoiceIndex, StateIndex>>& out = improving_in[i];
     for (auto c = static_cast<ChoiceIndex>(std::min(num_choices, i * slice)); c < end;
          ++c) {
-      if (!NonWorsening(m, regions, c)) continue;
-      s.enabled.Set(c);
-      const StateIndex v = m.state_of_choice(c);
-      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-        if (exits.Exits(v, m.successor(t))) {
-          improving_in[i].emplace_back(c, m.successor(t));
-        }
+      // Whether c is non-worsening (no successor is a worsening: the state is not an
+      // improvement over any successor), and its improving transitions, in one look
+      // at each successor's class.
+      const size_t from = class_of[m.state_of_choice(c)];
+      const size_t kept = out.size();
+      bool worsening = false;
+      for (size_t t = m.transition_begin(c); t < m.transition_end(c) && !worsening; ++t) {
+        const size_t to = class_of[m.successor(t)];
+        worsening = improves[to * classes + from] != 0;
+        if (improves[from * classes + to] != 0) out.emplace_back(c, m.successor(t));
+      }
+      if (worsening) {
+        out.resize(kept);
+      } else {
+        s.enabled.Set(c);
       }
     }
   });

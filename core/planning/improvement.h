@@ -44,9 +44,6 @@ struct ImprovementSolution {
   int max_rank = 0;
 };
 
-// Whether choice c of product state v is enabled in the improvement MDP.
-bool NonWorsening(mdp::GraphView product, const NodeRegions& regions, ChoiceIndex c);
-
 absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
                                                      const NodeRegions& regions,
                                                      const Predecessors& pred,
