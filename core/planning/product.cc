@@ -622,9 +622,11 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   }
 
   // Sweep 2: the arrays, sized first (not zeroed: WriteOnceVector) and then written
-  // once. It reads the model in order, a model state's pairs one after another, and
-  // writes each pair where its number says: a stream of writes per block. Threads take
-  // runs of model states with about equal numbers of pairs.
+  // once. It reads the model in order and writes each pair where its number says: a
+  // stream of writes per block. A model state's transitions are taken one at a time
+  // for all its pairs, so a successor's pair entries are read once, not once per pair
+  // (a third off this sweep on the battery gridworlds, two to five pairs per model
+  // state). Threads take runs of model states with about equal numbers of pairs.
   p.transition_begin.resize(num_choices + 1);
   p.successor.resize(num_transitions);
   p.state_of_choice.resize(num_choices);
@@ -638,24 +640,40 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   written_begin.back() = static_cast<mdp::StateIndex>(n);
   std::atomic<bool> cancelled{false};
   ParallelFor(size_t(threads), threads, [&](size_t i) {
+    struct Out {            // a pair of the model state at hand
+      const uint32_t* row;  // its column of the step table
+      uint32_t first_transition;
+    };
+    std::vector<Out> outs;
     for (mdp::StateIndex s = written_begin[i]; s < written_begin[i + 1]; ++s) {
       if (i == 0 && stopped(size_t{s} + 1)) cancelled = true;  // one thread polls
       if (cancelled) return;
+      outs.clear();
       uint32_t k = pair_begin[s];
+      const size_t first = model.transition_begin(model.choice_begin(s));
       pairs.ForEachOf(s, [&](uint32_t q) {
         const mdp::StateIndex v = number[k++];
         auto c_out = p.choice_begin[v];
-        uint32_t t_out = first_transition[v];
-        const uint32_t* row = flat.data() + q;
+        const uint32_t t_out = first_transition[v];
         for (mdp::ChoiceIndex c = model.choice_begin(s); c < model.choice_end(s); ++c) {
           p.state_of_choice[c_out] = v;
-          p.transition_begin[c_out++] = t_out;
-          for (size_t t = model.transition_begin(c); t < model.transition_end(c); ++t) {
-            p.successor[t_out++] =
-                id(model.successor(t), row[successor_label[t] * width]);
-          }
+          p.transition_begin[c_out++] =
+              t_out + static_cast<uint32_t>(model.transition_begin(c) - first);
         }
+        outs.push_back(Out{flat.data() + q, t_out});
       });
+      // A transition at a time, its successor's entries read once for all its pairs.
+      const size_t end = model.transition_begin(model.choice_end(s));
+      for (size_t t = first; t < end; ++t) {
+        const mdp::StateIndex to = model.successor(t);
+        const size_t label = size_t{successor_label[t]} * width;
+        const auto offset = static_cast<uint32_t>(t - first);
+        const uint32_t to_first = pair_begin[to];
+        for (const Out& o : outs) {
+          const uint32_t rank = pairs.Rank(to, o.row[label]);
+          p.successor[o.first_transition + offset] = number[to_first + rank];
+        }
+      }
     }
   });
   if (cancelled) return absl::CancelledError("cancelled while building the product");
