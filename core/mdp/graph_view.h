@@ -8,6 +8,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "core/util/prefetch.h"
+
 namespace opportune::mdp {
 
 using StateIndex = uint32_t;
@@ -43,13 +45,13 @@ class GraphView {
   // Hints that an entry will be read soon: a search that knows which states come next
   // asks for their rows ahead, so that the cache misses overlap.
   void PrefetchStateOfChoice(ChoiceIndex c) const {
-    __builtin_prefetch(state_of_choice_ + c);
+    PrefetchForRead(state_of_choice_ + c);
   }
-  void PrefetchChoiceBegin(StateIndex s) const { __builtin_prefetch(choice_begin_ + s); }
+  void PrefetchChoiceBegin(StateIndex s) const { PrefetchForRead(choice_begin_ + s); }
   void PrefetchTransitionBegin(ChoiceIndex c) const {
-    __builtin_prefetch(transition_begin_ + c);
+    PrefetchForRead(transition_begin_ + c);
   }
-  void PrefetchSuccessor(size_t t) const { __builtin_prefetch(successor_ + t); }
+  void PrefetchSuccessor(size_t t) const { PrefetchForRead(successor_ + t); }
 
  private:
   size_t num_states_;

@@ -22,6 +22,7 @@
 #include "core/planning/region_strategy.h"
 #include "core/util/bitset.h"
 #include "core/util/huge_page_allocator.h"
+#include "core/util/prefetch.h"
 
 namespace opportune::planning {
 
@@ -35,8 +36,8 @@ class Predecessors {
   const ChoiceIndex* end(StateIndex s) const { return choices_.data() + begin_[s + 1]; }
   // Hints that s's list will be read soon: a search that knows its queue asks for the
   // list's offset well ahead (PrefetchOffset), then for the list itself.
-  void PrefetchOffset(StateIndex s) const { __builtin_prefetch(&begin_[s]); }
-  void PrefetchList(StateIndex s) const { __builtin_prefetch(begin(s)); }
+  void PrefetchOffset(StateIndex s) const { PrefetchForRead(&begin_[s]); }
+  void PrefetchList(StateIndex s) const { PrefetchForRead(begin(s)); }
 
  private:
   HugeVector<uint32_t> begin_;
