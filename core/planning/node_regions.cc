@@ -98,9 +98,15 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
   // Classes of equal Z_v, their MP sets and the improvement table.
   // Up to 64 nodes (the usual case) a state's Z is one word, a cheaper key.
   r.class_of_state.resize(n);
+  // Neighbouring states mostly share their Z (a gridworld cell's battery levels),
+  // which saves most of the lookups.
   if (words == 1) {
     absl::flat_hash_map<uint64_t, uint32_t> class_index;
     for (StateIndex v = 0; v < n; ++v) {
+      if (v > 0 && z[v] == z[v - 1]) {
+        r.class_of_state[v] = r.class_of_state[v - 1];
+        continue;
+      }
       auto [it, inserted] = class_index.try_emplace(z[v], r.num_classes());
       if (inserted) r.class_z.push_back(NodeSet{z[v]});
       r.class_of_state[v] = it->second;
@@ -108,6 +114,10 @@ absl::StatusOr<NodeRegions> ComputeNodeRegions(
   } else {
     absl::flat_hash_map<absl::Span<const uint64_t>, uint32_t> class_index;
     for (StateIndex v = 0; v < n; ++v) {
+      if (v > 0 && std::equal(&z[v * words], &z[(v + 1) * words], &z[(v - 1) * words])) {
+        r.class_of_state[v] = r.class_of_state[v - 1];
+        continue;
+      }
       const absl::Span<const uint64_t> key(&z[v * words], words);
       auto [it, inserted] = class_index.try_emplace(key, r.num_classes());
       if (inserted) r.class_z.emplace_back(key.begin(), key.end());
