@@ -24,8 +24,10 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
   const size_t num_choices = m.num_choices();
   const size_t slice = (num_choices / size_t(threads) / 64 + 1) * 64;
   s.enabled = Bitset(num_choices);
-  const HugeVector<uint32_t>& class_of = regions.class_of_state;
-  const std::vector<uint8_t>& improves = regions.improves;
+  // Raw pointers: the compiler cannot tell that `out` grows without touching the
+  // vectors, and would reload them per transition.
+  const uint32_t* const class_of = regions.class_of_state.data();
+  const uint8_t* const improves = regions.improves.data();
   const size_t classes = regions.num_classes();
   std::vector<std::vector<std::pair<ChoiceIndex, StateIndex>>> improving_in(
       static_cast<size_t>(threads));
@@ -36,12 +38,14 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
          ++c) {
       // Whether c is non-worsening (no successor is a worsening: the state is not an
       // improvement over any successor), and its improving transitions, in one look
-      // at each successor's class.
+      // at each successor's class. A step within a class neither improves nor
+      // worsens: MP(Z) is an antichain, so no node of it beats another.
       const size_t from = class_of[m.state_of_choice(c)];
       const size_t kept = out.size();
       bool worsening = false;
       for (size_t t = m.transition_begin(c); t < m.transition_end(c) && !worsening; ++t) {
         const size_t to = class_of[m.successor(t)];
+        if (to == from) continue;
         worsening = improves[to * classes + from] != 0;
         if (improves[from * classes + to] != 0) out.emplace_back(c, m.successor(t));
       }
