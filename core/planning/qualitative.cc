@@ -80,8 +80,12 @@ bool Avoided(const ReachabilityQuery& q, StateIndex s) {
 
 // A search's queue says which predecessor lists come next: their offsets are fetched
 // 16 states ahead, the lists 8 ahead and the lists' choices' states 4 ahead, so that
-// the cache misses of a search overlap instead of coming one after another (5-10% off
-// a node's regions on the large battery products).
+// the cache misses of a search overlap instead of coming one after another: on one
+// thread, 4% off the node regions and 10% off the improvement MDP of the 16.7 M-
+// transition battery-100 product, 10% off the battery-100 model's region. Smaller
+// graphs stay mostly in the caches, and there the prefetches only cost (10-20% on the
+// battery products of 0.3-1.8 M transitions), so they are made from 2^22 transitions.
+constexpr size_t kPrefetchFromTransitions = size_t{1} << 22;
 void PrefetchAhead(mdp::GraphView m, const Predecessors& pred,
                    const HugeVector<StateIndex>& work, size_t head) {
   if (head + 16 < work.size()) pred.PrefetchOffset(work[head + 16]);
@@ -120,8 +124,9 @@ void BackwardSearch(mdp::GraphView m, const Predecessors& pred, const Bitset& ta
     strategy[s] = c;
     queue.push_back(s);
   }
+  const bool prefetch = m.num_transitions() >= kPrefetchFromTransitions;
   for (size_t head = 0; head < queue.size(); ++head) {
-    PrefetchAhead(m, pred, queue, head);
+    if (prefetch) PrefetchAhead(m, pred, queue, head);
     const StateIndex t = queue[head];
     for (const ChoiceIndex* c = pred.begin(t); c != pred.end(t); ++c) {
       const StateIndex s = m.state_of_choice(*c);
