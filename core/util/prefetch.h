@@ -8,11 +8,12 @@
 
 namespace opportune {
 
-// Hints that the cache line holding p will be read soon. Any address will do: a
-// prefetch never faults, and the asm only names the byte, it does not read it.
+// Hints that the cache line holding p will be read soon. Any address will do (one past
+// an array's end, null): a prefetch never faults, and the address goes to the asm as a
+// register, so nothing is dereferenced in C++ either.
 inline void PrefetchForRead(const void* p) {
 #if defined(__x86_64__) || defined(__i386__)
-  asm volatile("prefetcht0 %0" : : "m"(*static_cast<const char*>(p)));
+  asm volatile("prefetcht0 (%0)" : : "r"(p));
 #else
   __builtin_prefetch(p);
 #endif
