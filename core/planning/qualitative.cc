@@ -10,21 +10,13 @@ Predecessors::Predecessors(mdp::GraphView m, int threads)
     : begin_(m.num_states() + 1, 0) {
   const size_t n = m.num_states();
   choices_.resize(m.num_transitions());
-  // Threads take runs of choices with about equal numbers of transitions. Each counts
-  // its run's entries per state, then writes them from where its part of the state's
-  // list begins, so the lists come out as on one thread, in increasing choice order.
-  const auto parts = static_cast<size_t>(std::max(1, threads));
-  if (parts == 1 || m.num_transitions() < (size_t{1} << 16)) {
-    for (size_t t = 0; t < m.num_transitions(); ++t) ++begin_[m.successor(t) + 1];
-    for (size_t s = 0; s < n; ++s) begin_[s + 1] += begin_[s];
-    HugeVector<uint32_t> fill(begin_.begin(), begin_.end() - 1);
-    for (ChoiceIndex c = 0; c < m.num_choices(); ++c) {
-      for (size_t t = m.transition_begin(c); t < m.transition_end(c); ++t) {
-        choices_[fill[m.successor(t)]++] = c;
-      }
-    }
-    return;
-  }
+  // Threads take runs of choices with about equal numbers of transitions (one run on
+  // small graphs, where starting a thread costs more). Each counts its run's entries
+  // per state, then writes them from where its part of the state's list begins, so the
+  // lists come out as on one thread, in increasing choice order.
+  const size_t parts = m.num_transitions() < (size_t{1} << 16)
+                           ? 1
+                           : static_cast<size_t>(std::max(1, threads));
   std::vector<ChoiceIndex> part_begin(parts + 1, ChoiceIndex(m.num_choices()));
   for (size_t i = 0; i < parts; ++i) {
     // The first choice whose transitions begin at or past i / parts of them.
