@@ -664,16 +664,14 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
         }
         outs.push_back(Out{flat.data() + q, t_out});
       });
-      // A transition at a time, its successor's entries read once for all its pairs.
+      // A transition at a time, its successor and label read once for all its pairs.
       const size_t end = model.transition_begin(model.choice_end(s));
       for (size_t t = first; t < end; ++t) {
         const mdp::StateIndex to = model.successor(t);
         const size_t label = size_t{successor_label[t]} * width;
         const auto offset = static_cast<uint32_t>(t - first);
-        const uint32_t to_first = pair_begin[to];
         for (const Out& o : outs) {
-          const uint32_t rank = pairs.Rank(to, o.row[label]);
-          p.successor[o.first_transition + offset] = number[to_first + rank];
+          p.successor[o.first_transition + offset] = id(to, o.row[label]);
         }
       }
     }
