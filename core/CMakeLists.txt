@@ -25,6 +25,7 @@ add_library(opportune_core
   mdp/gridworld.cc
   mdp/model_files.cc
   util/text_file.cc
+  util/bounded_text.cc
   util/huge_page_allocator.cc
   planning/qualitative.cc
   planning/product.cc

@@ -22,5 +22,5 @@ target_include_directories(opportune_proto SYSTEM PUBLIC ${generated_dir})
 target_include_directories(opportune_proto PUBLIC ${PROJECT_SOURCE_DIR})
 # Generated code is not ours to keep warning-free.
 set_source_files_properties(${generated_sources} PROPERTIES COMPILE_OPTIONS -w)
-target_link_libraries(opportune_proto PUBLIC protobuf::libprotobuf gRPC::grpc++ absl::status
+target_link_libraries(opportune_proto PUBLIC opportune_core protobuf::libprotobuf gRPC::grpc++ absl::status
                       absl::strings absl::cord)

@@ -3,6 +3,7 @@
 #include "absl/strings/cord.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::rpc {
 namespace {
@@ -10,6 +11,8 @@ namespace {
 constexpr absl::string_view kFieldUrl = "opportune/field";
 constexpr absl::string_view kReasonUrl = "opportune/reason";
 constexpr absl::string_view kMetadataPrefix = "opportune/metadata/";
+// Field paths, reasons and metadata are short by nature; a long one quotes input.
+constexpr size_t kMaxFieldBytes = 256;
 
 std::string PayloadOf(const absl::Status& status, absl::string_view url) {
   absl::optional<absl::Cord> payload = status.GetPayload(url);
@@ -37,27 +40,32 @@ absl::Status WithReason(
 std::string ReasonOf(const absl::Status& status) { return PayloadOf(status, kReasonUrl); }
 std::string FieldOf(const absl::Status& status) { return PayloadOf(status, kFieldUrl); }
 
+// Every string of the status is bounded and valid UTF-8 here, whatever its producer
+// quoted: protobuf refuses invalid UTF-8 and gRPC refuses trailers above its metadata
+// limit, and either failure would replace the error the client needs by another.
 google::rpc::Status ToRpcStatus(const absl::Status& status) {
   google::rpc::Status rpc;
   rpc.set_code(static_cast<int>(status.code()));
-  rpc.set_message(std::string(status.message()));
+  const std::string message = BoundedText(status.message(), kMaxMessageBytes);
+  rpc.set_message(message);
   if (status.ok()) return rpc;
   const std::string field = FieldOf(status);
   if (!field.empty()) {
     google::rpc::BadRequest bad_request;
     google::rpc::BadRequest::FieldViolation* violation =
         bad_request.add_field_violations();
-    violation->set_field(field);
-    violation->set_description(std::string(status.message()));
+    violation->set_field(BoundedText(field, kMaxFieldBytes));
+    violation->set_description(message);
     rpc.add_details()->PackFrom(bad_request);
   }
   google::rpc::ErrorInfo info;
   info.set_domain(std::string(kErrorDomain));
-  info.set_reason(ReasonOf(status));
+  info.set_reason(BoundedText(ReasonOf(status), kMaxFieldBytes));
   status.ForEachPayload([&](absl::string_view url, const absl::Cord& value) {
     if (absl::StartsWith(url, kMetadataPrefix)) {
-      (*info.mutable_metadata())[std::string(url.substr(kMetadataPrefix.size()))] =
-          std::string(value);
+      (*info.mutable_metadata())[BoundedText(url.substr(kMetadataPrefix.size()),
+                                             kMaxFieldBytes)] =
+          BoundedText(std::string(value), kMaxFieldBytes);
     }
   });
   if (!info.reason().empty()) rpc.add_details()->PackFrom(info);

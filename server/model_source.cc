@@ -102,7 +102,7 @@ absl::StatusOr<ResolvedModel> ResolveModel(const v1::ModelSource& source,
 
 absl::StatusOr<mdp::Mdp> ParseModel(const ResolvedModel& model,
                                     const std::function<absl::Status()>& stop,
-                                    const std::string& field) {
+                                    uint64_t max_bytes, const std::string& field) {
   absl::Status stopped;
   std::function<bool()> should_stop;
   if (stop) {
@@ -115,26 +115,29 @@ absl::StatusOr<mdp::Mdp> ParseModel(const ResolvedModel& model,
   std::string where = field;
   if (model.format == "json") {
     where += ".json";
-    m = mdp::ParseMdpJson(model.tra_or_text, "model.json", should_stop);
+    m = mdp::ParseMdpJson(model.tra_or_text, "model.json", should_stop, max_bytes);
   } else if (model.format == "gridworld") {
     where += ".gridworld";
     absl::StatusOr<mdp::GridworldSpec> spec =
         mdp::ParseGridworld(model.tra_or_text, "model.grid");
-    m = spec.ok() ? mdp::BuildGridworld(*spec, should_stop)
+    m = spec.ok() ? mdp::BuildGridworld(*spec, should_stop, max_bytes)
                   : absl::StatusOr<mdp::Mdp>(spec.status());
   } else {
     where += ".prism";
-    m = mdp::ParsePrismExplicit(model.tra_or_text, model.lab, model.sta, should_stop);
+    m = mdp::ParsePrismExplicit(model.tra_or_text, model.lab, model.sta, should_stop,
+                                max_bytes);
   }
   if (!stopped.ok()) {
     return absl::Status(stopped.code(),
                         absl::StrCat(stopped.message(), " (while building the model)"));
   }
   if (!m.ok()) {
-    absl::Status s = m.status().code() == absl::StatusCode::kResourceExhausted
-                         ? m.status()
-                         : absl::InvalidArgumentError(m.status().message());
-    return WithReason(WithField(s, where), "BAD_MODEL");
+    if (m.status().code() == absl::StatusCode::kResourceExhausted) {
+      return WithReason(WithField(m.status(), where), "MODEL_TOO_LARGE",
+                        {{"max_memory_bytes", absl::StrCat(max_bytes)}});
+    }
+    return WithReason(WithField(absl::InvalidArgumentError(m.status().message()), where),
+                      "BAD_MODEL");
   }
   if (m->initial_states().empty()) {
     return WithReason(

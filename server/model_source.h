@@ -31,9 +31,11 @@ absl::StatusOr<ResolvedModel> ResolveModel(const v1::ModelSource& source,
                                            const std::string& field = "model");
 
 // `stop` is polled while parsing and building; its status ends the parse, marked
-// "(while building the model)".
+// "(while building the model)". A model that would take more than `max_bytes` of
+// memory is RESOURCE_EXHAUSTED / MODEL_TOO_LARGE before it is built.
 absl::StatusOr<mdp::Mdp> ParseModel(const ResolvedModel& model,
                                     const std::function<absl::Status()>& stop = nullptr,
+                                    uint64_t max_bytes = mdp::kDefaultModelMemoryBytes,
                                     const std::string& field = "model");
 
 }  // namespace opportune::server

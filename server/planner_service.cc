@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "core/util/bounded_text.h"
 #include "proto/robot_update.h"
 #include "proto/status_details.h"
 #include "server/content_hash.h"
@@ -20,6 +21,9 @@ using rpc::WithReason;
 namespace {
 
 std::string CodeName(absl::StatusCode code) { return absl::StatusCodeToString(code); }
+
+// Logs quote at most this much of a request's identifiers (they may be megabytes).
+constexpr size_t kIdBytes = 80;
 
 }  // namespace
 
@@ -77,8 +81,10 @@ grpc::Status PlannerService::Finish(const char* method, absl::Time start,
                                status.code() == absl::StatusCode::kDataLoss
                            ? spdlog::level::err
                            : spdlog::level::info;
-    spdlog::log(level, "{} session={} robot={} -> {} [{}] {}", method, session, robot,
-                CodeName(status.code()), ReasonOf(status), std::string(status.message()));
+    spdlog::log(level, "{} session={} robot={} -> {} [{}] {}", method,
+                QuoteExcerpt(session, kIdBytes), QuoteExcerpt(robot, kIdBytes),
+                CodeName(status.code()), QuoteExcerpt(ReasonOf(status), kIdBytes),
+                BoundedText(status.message()));
   } else {
     spdlog::debug("{} session={} robot={} -> OK in {:.3f} ms", method, session, robot,
                   seconds * 1e3);
@@ -89,7 +95,8 @@ grpc::Status PlannerService::Finish(const char* method, absl::Time start,
 grpc::Status PlannerService::UploadBlob(grpc::ServerContext* context,
                                         grpc::ServerReader<v1::UploadBlobRequest>* reader,
                                         v1::Blob* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   auto run = [&]() -> absl::Status {
     absl::StatusOr<std::string> tenant = Admit(context);
     if (!tenant.ok()) return tenant.status();
@@ -167,7 +174,8 @@ grpc::Status PlannerService::UploadBlob(grpc::ServerContext* context,
 grpc::Status PlannerService::ValidateSpecification(
     grpc::ServerContext* context, const v1::ValidateSpecificationRequest* request,
     v1::ValidateSpecificationResponse* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   if (tenant.ok()) *response = manager_->ValidateSpecification(request->specification());
   return Finish("ValidateSpecification", start, tenant.status());
@@ -176,7 +184,8 @@ grpc::Status PlannerService::ValidateSpecification(
 grpc::Status PlannerService::CreateSession(
     grpc::ServerContext* context, const v1::CreateSessionRequest* request,
     grpc::ServerWriter<v1::CreateSessionResponse>* writer) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   if (!tenant.ok()) return Finish("CreateSession", start, tenant.status());
   auto progress = [&](const v1::Progress& p) {
@@ -203,7 +212,8 @@ grpc::Status PlannerService::CreateSession(
 grpc::Status PlannerService::GetSession(grpc::ServerContext* context,
                                         const v1::GetSessionRequest* request,
                                         v1::Session* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<v1::Session> s =
       tenant.ok() ? manager_->GetSession(*tenant, request->session_id())
@@ -216,7 +226,8 @@ grpc::Status PlannerService::GetSession(grpc::ServerContext* context,
 grpc::Status PlannerService::ListSessions(grpc::ServerContext* context,
                                           const v1::ListSessionsRequest* /*request*/,
                                           v1::ListSessionsResponse* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<std::vector<v1::Session>> sessions =
       tenant.ok() ? manager_->ListSessions(*tenant)
@@ -230,7 +241,8 @@ grpc::Status PlannerService::ListSessions(grpc::ServerContext* context,
 grpc::Status PlannerService::DeleteSession(grpc::ServerContext* context,
                                            const v1::DeleteSessionRequest* request,
                                            v1::DeleteSessionResponse* /*response*/) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   const absl::Status s = tenant.ok()
                              ? manager_->DeleteSession(*tenant, request->session_id())
@@ -241,7 +253,8 @@ grpc::Status PlannerService::DeleteSession(grpc::ServerContext* context,
 grpc::Status PlannerService::CreateRobot(grpc::ServerContext* context,
                                          const v1::CreateRobotRequest* request,
                                          v1::Robot* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<v1::Robot> r =
       tenant.ok() ? manager_->CreateRobot(*tenant, *request, StopFor(context))
@@ -255,7 +268,8 @@ grpc::Status PlannerService::CreateRobot(grpc::ServerContext* context,
 grpc::Status PlannerService::GetRobot(grpc::ServerContext* context,
                                       const v1::GetRobotRequest* request,
                                       v1::Robot* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<v1::Robot> r =
       tenant.ok()
@@ -269,7 +283,8 @@ grpc::Status PlannerService::GetRobot(grpc::ServerContext* context,
 grpc::Status PlannerService::ListRobots(grpc::ServerContext* context,
                                         const v1::ListRobotsRequest* request,
                                         v1::ListRobotsResponse* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<std::vector<v1::Robot>> r =
       tenant.ok() ? manager_->ListRobots(*tenant, request->session_id())
@@ -283,7 +298,8 @@ grpc::Status PlannerService::ListRobots(grpc::ServerContext* context,
 grpc::Status PlannerService::DeleteRobot(grpc::ServerContext* context,
                                          const v1::DeleteRobotRequest* request,
                                          v1::DeleteRobotResponse* /*response*/) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   const absl::Status s =
       tenant.ok()
@@ -295,7 +311,8 @@ grpc::Status PlannerService::DeleteRobot(grpc::ServerContext* context,
 grpc::Status PlannerService::GetAction(grpc::ServerContext* context,
                                        const v1::GetActionRequest* request,
                                        v1::ActionResponse* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<v1::ActionResponse> a =
       tenant.ok() ? manager_->Act(*tenant, *request, StopFor(context))
@@ -328,15 +345,17 @@ void PlannerService::Report(const v1::RobotUpdate& update,
   }
   *out.mutable_error() = ToRpcStatus(result.status());
   spdlog::info("stream update session={} robot={} seq={} -> {} [{}] {}",
-               update.session_id(), update.robot_id(), update.seq(),
+               QuoteExcerpt(update.session_id(), kIdBytes),
+               QuoteExcerpt(update.robot_id(), kIdBytes), update.seq(),
                CodeName(result.status().code()), ReasonOf(result.status()),
-               std::string(result.status().message()));
+               BoundedText(result.status().message()));
 }
 
 grpc::Status PlannerService::StreamActions(
     grpc::ServerContext* context,
     grpc::ServerReaderWriter<v1::StreamActionsResponse, v1::RobotUpdate>* stream) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   if (!tenant.ok()) return Finish("StreamActions", start, tenant.status());
   const StopFn stop = StopFor(context);
@@ -362,7 +381,8 @@ grpc::Status PlannerService::StreamActions(
 grpc::Status PlannerService::StreamActionBatches(
     grpc::ServerContext* context,
     grpc::ServerReaderWriter<v1::ActionBatch, v1::RobotUpdateBatch>* stream) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   if (!tenant.ok()) return Finish("StreamActionBatches", start, tenant.status());
   const StopFn stop = StopFor(context);
@@ -412,7 +432,8 @@ grpc::Status PlannerService::StreamActionBatches(
 grpc::Status PlannerService::ExportAutomaton(grpc::ServerContext* context,
                                              const v1::ExportAutomatonRequest* request,
                                              v1::ExportAutomatonResponse* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<v1::ExportAutomatonResponse> e =
       tenant.ok() ? manager_->ExportAutomaton(*tenant, *request)
@@ -425,7 +446,8 @@ grpc::Status PlannerService::ExportAutomaton(grpc::ServerContext* context,
 grpc::Status PlannerService::CompareOutcomes(grpc::ServerContext* context,
                                              const v1::CompareOutcomesRequest* request,
                                              v1::CompareOutcomesResponse* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<v1::CompareOutcomesResponse> c =
       tenant.ok() ? manager_->CompareOutcomes(*tenant, *request)
@@ -438,7 +460,8 @@ grpc::Status PlannerService::CompareOutcomes(grpc::ServerContext* context,
 grpc::Status PlannerService::GetServerStatus(
     grpc::ServerContext* context, const v1::GetServerStatusRequest* /*request*/,
     v1::ServerStatus* response) {
-  const absl::Time start = absl::Now();
+  const CallScope scope(this);
+  const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   if (tenant.ok()) {
     *response = manager_->Status();

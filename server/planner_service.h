@@ -8,6 +8,8 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "opportune/v1/opportune.grpc.pb.h"
 #include "server/metrics.h"
 #include "server/session_manager.h"
@@ -22,6 +24,9 @@ class PlannerService final : public v1::Planner::Service {
   // From now on every new call is UNAVAILABLE and long calls stop.
   void StartDraining() { draining_ = true; }
   bool draining() const { return draining_; }
+  // Calls whose handler is running (streams until they end): the drain waits for
+  // these to finish, within its window.
+  int calls_in_flight() const { return in_flight_.load(); }
 
   grpc::Status UploadBlob(grpc::ServerContext* context,
                           grpc::ServerReader<v1::UploadBlobRequest>* reader,
@@ -72,6 +77,23 @@ class PlannerService final : public v1::Planner::Service {
                                v1::ServerStatus* response) override;
 
  private:
+  // Counts a handler as running from its first line to its return.
+  class CallScope {
+   public:
+    explicit CallScope(const PlannerService* service)
+        : service_(service), start_(absl::Now()) {
+      ++service_->in_flight_;
+    }
+    ~CallScope() { --service_->in_flight_; }
+    CallScope(const CallScope&) = delete;
+    CallScope& operator=(const CallScope&) = delete;
+    absl::Time start() const { return start_; }
+
+   private:
+    const PlannerService* service_;
+    absl::Time start_;
+  };
+
   // Draining and authentication; the caller's tenant.
   absl::StatusOr<std::string> Admit(grpc::ServerContext* context) const;
   // CANCELLED, DEADLINE_EXCEEDED or UNAVAILABLE (draining) once the call must stop.
@@ -88,6 +110,7 @@ class PlannerService final : public v1::Planner::Service {
   const Tenants* tenants_;
   Metrics* metrics_;
   std::atomic<bool> draining_{false};
+  mutable std::atomic<int> in_flight_{0};
 };
 
 }  // namespace opportune::server

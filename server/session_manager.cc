@@ -15,6 +15,7 @@
 #include "core/automata/dfa_export.h"
 #include "core/preferences/preference_export.h"
 #include "core/preferences/specification.h"
+#include "core/util/bounded_text.h"
 #include "proto/status_details.h"
 #include "server/content_hash.h"
 #include "server/decision_proto.h"
@@ -48,7 +49,8 @@ absl::Status BadField(absl::Status s, absl::string_view field, absl::string_view
 
 absl::Status NotFoundSession(const std::string& id) {
   return WithReason(
-      WithField(absl::NotFoundError(absl::StrCat("no session `", id, "`")), "session_id"),
+      WithField(absl::NotFoundError(absl::StrCat("no session `", QuoteExcerpt(id), "`")),
+                "session_id"),
       "SESSION_NOT_FOUND");
 }
 
@@ -230,7 +232,7 @@ v1::ValidateSpecificationResponse SessionManager::ValidateSpecification(
     int column = 0;
     ErrorPosition(c.status().message(), SpecName(spec), line, column);
     out.set_valid(false);
-    out.set_error(std::string(c.status().message()));
+    out.set_error(BoundedText(c.status().message()));
     out.set_line(line);
     out.set_column(column);
     return out;
@@ -358,7 +360,8 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
 absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::SolvePlan(
     ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
     uint64_t max_states, int threads, const ReportFn& report, const StopFn& stop) {
-  absl::StatusOr<mdp::Mdp> parsed = ParseModel(resolved, stop);
+  absl::StatusOr<mdp::Mdp> parsed =
+      ParseModel(resolved, stop, limits_.max_model_memory_bytes);
   if (!parsed.ok()) return parsed.status();
   auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
   resolved = ResolvedModel();  // the text is parsed: free it before the product grows
@@ -677,11 +680,11 @@ absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::FindRobot
     }
     if (stored.status().code() != absl::StatusCode::kNotFound) return stored.status();
   }
-  return WithReason(
-      WithField(absl::NotFoundError(absl::StrCat("session ", session.id,
-                                                 " has no robot `", robot_id, "`")),
-                "robot_id"),
-      "ROBOT_NOT_FOUND");
+  return WithReason(WithField(absl::NotFoundError(
+                                  absl::StrCat("session ", session.id, " has no robot `",
+                                               QuoteExcerpt(robot_id), "`")),
+                              "robot_id"),
+                    "ROBOT_NOT_FOUND");
 }
 
 absl::StatusOr<SessionManager::FreshStart> SessionManager::StartAt(
@@ -749,10 +752,10 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
     absl::MutexLock lock(&session.mu);
     if (session.deleted) return NotFoundSession(session.id);
     if (session.robots.count(robot_id) != 0) {
-      return BadField(
-          absl::AlreadyExistsError(absl::StrCat("session ", session.id,
-                                                " already has a robot `", robot_id, "`")),
-          "robot_id", "ROBOT_EXISTS");
+      return BadField(absl::AlreadyExistsError(absl::StrCat("session ", session.id,
+                                                            " already has a robot `",
+                                                            QuoteExcerpt(robot_id), "`")),
+                      "robot_id", "ROBOT_EXISTS");
     }
     if (session.robots.size() >= limits_.max_robots_per_session) {
       return WithReason(absl::ResourceExhaustedError(
@@ -831,11 +834,11 @@ absl::Status SessionManager::DeleteRobot(const std::string& tenant,
   if (!session.ok()) return session.status();
   absl::MutexLock lock(&(*session)->mu);
   if ((*session)->robots.count(robot_id) == 0) {
-    return WithReason(
-        WithField(absl::NotFoundError(absl::StrCat("session ", session_id,
-                                                   " has no robot `", robot_id, "`")),
-                  "robot_id"),
-        "ROBOT_NOT_FOUND");
+    return WithReason(WithField(absl::NotFoundError(absl::StrCat(
+                                    "session ", session_id, " has no robot `",
+                                    QuoteExcerpt(robot_id), "`")),
+                                "robot_id"),
+                      "ROBOT_NOT_FOUND");
   }
   if (absl::Status s = store_->DeleteRobot(session_id, robot_id); !s.ok()) return s;
   (*session)->robots.erase(robot_id);

@@ -35,7 +35,8 @@
 namespace opportune::server {
 
 struct ServerLimits {
-  uint64_t max_model_bytes = uint64_t{512} << 20;
+  uint64_t max_model_bytes = uint64_t{512} << 20;       // the input's bytes
+  uint64_t max_model_memory_bytes = uint64_t{8} << 30;  // the parsed model's memory
   uint64_t max_product_states = uint64_t{1} << 27;
   uint64_t max_sessions = 1000;
   uint64_t max_robots_per_session = 100000;
@@ -151,7 +152,7 @@ class SessionManager {
   using ReportFn =
       std::function<void(absl::string_view phase, double fraction, std::string detail)>;
   // Parses the model and solves the product (Solve's cache miss).
-  static absl::StatusOr<std::shared_ptr<const planning::Plan>> SolvePlan(
+  absl::StatusOr<std::shared_ptr<const planning::Plan>> SolvePlan(
       ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
       uint64_t max_states, int threads, const ReportFn& report, const StopFn& stop);
   // The session's plan, solving it again if needed (after a restart).

@@ -12,7 +12,8 @@ add_library(opportune_test_support support/lasso.cc support/random_formula.cc
 target_include_directories(opportune_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_test_support PUBLIC opportune_core)
 
-opportune_test(logic_test logic/parser_test.cc logic/formula_test.cc logic/bad_input_test.cc)
+opportune_test(logic_test logic/parser_test.cc logic/formula_test.cc logic/bad_input_test.cc
+  util/bounded_text_test.cc)
 opportune_test(automata_test
   automata/bdd_test.cc
   automata/state_count_test.cc
@@ -34,7 +35,7 @@ opportune_test(preferences_test preferences/preference_order_test.cc
 target_link_libraries(preferences_test PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 opportune_test(mdp_test mdp/prism_explicit_test.cc mdp/json_format_test.cc mdp/build_stop_test.cc
-  mdp/gridworld_test.cc)
+  mdp/gridworld_test.cc mdp/hostile_input_test.cc)
 opportune_test(planning_test planning/qualitative_oracle_test.cc planning/qvbs_test.cc
   planning/product_test.cc planning/improvement_oracle_test.cc
   planning/running_example_test.cc planning/storage_test.cc planning/parallel_solve_test.cc)

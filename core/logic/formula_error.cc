@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/types/optional.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::logic {
 namespace {
@@ -52,21 +53,46 @@ std::string SourceErrorMessage(absl::string_view source, size_t offset, size_t l
   }();
   size_t line_end = source.find('\n', offset);
   if (line_end == absl::string_view::npos) line_end = source.size();
-  const int line =
-      1 + static_cast<int>(std::count(source.begin(), source.begin() + offset, '\n'));
-  const int column = 1 + static_cast<int>(offset - line_start);
+  const int64_t line =
+      1 +
+      std::count(source.begin(), source.begin() + static_cast<ptrdiff_t>(offset), '\n');
+  const int64_t column = 1 + static_cast<int64_t>(offset - line_start);
   length =
       std::max<size_t>(1, std::min(length, line_end > offset ? line_end - offset : 1));
-  std::string excerpt(source.substr(line_start, line_end - line_start));
+  // A bounded window of the line around the fault: a megabyte-long line quotes a few
+  // dozen bytes on either side, cut at character boundaries.
+  auto is_continuation = [&](size_t i) {
+    return i < source.size() && (static_cast<unsigned char>(source[i]) & 0xC0) == 0x80;
+  };
+  size_t begin = offset - std::min(offset - line_start, kExcerptBytes);
+  while (begin < offset && is_continuation(begin)) ++begin;
+  size_t end = offset + std::min(line_end - offset, kExcerptBytes);
+  while (end > offset && end < line_end && is_continuation(end)) --end;
+  std::string before = EscapeToUtf8(source.substr(begin, offset - begin));
+  std::string after = EscapeToUtf8(source.substr(offset, end - offset));
   // Tabs would misalign the caret; show them as single spaces.
-  std::replace(excerpt.begin(), excerpt.end(), '\t', ' ');
-  std::string caret(offset - line_start, ' ');
+  std::replace(before.begin(), before.end(), '\t', ' ');
+  std::replace(after.begin(), after.end(), '\t', ' ');
+  const absl::string_view lead = begin > line_start ? "..." : "";
+  const absl::string_view trail = end < line_end ? "..." : "";
+  // The caret goes under characters, not bytes.
+  auto width = [](absl::string_view s) {
+    return static_cast<size_t>(std::count_if(s.begin(), s.end(), [](char c) {
+      return (static_cast<unsigned char>(c) & 0xC0) != 0x80;
+    }));
+  };
+  std::string caret(lead.size() + width(before), ' ');
   caret += '^';
-  if (length > 1) caret.append(length - 1, '~');
-  if (line_out != nullptr) *line_out = line;
-  if (column_out != nullptr) *column_out = column;
-  return absl::StrCat(line, ":", column, ": error: ", what, "\n  ", excerpt, "\n  ",
-                      caret);
+  const size_t shown = std::max<size_t>(1, std::min(length, width(after)));
+  if (shown > 1) caret.append(shown - 1, '~');
+  if (line_out != nullptr)
+    *line_out = static_cast<int>(std::min<int64_t>(line, INT32_MAX));
+  if (column_out != nullptr) {
+    *column_out = static_cast<int>(std::min<int64_t>(column, INT32_MAX));
+  }
+  return absl::StrCat(line, ":", column,
+                      ": error: ", BoundedText(what, kMaxMessageBytes / 2), "\n  ", lead,
+                      before, after, trail, "\n  ", caret);
 }
 
 absl::string_view ErrorWhat(absl::string_view message) {

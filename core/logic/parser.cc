@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/logic/formula_error.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::logic {
 namespace {
@@ -46,7 +47,7 @@ bool IsNameChar(char c) { return IsNameStart(c) || (c >= '0' && c <= '9'); }
 
 std::string Describe(const Token& t, absl::string_view source) {
   if (t.kind == Tok::kEnd) return "end of input";
-  return absl::StrCat("`", source.substr(t.offset, t.length), "`");
+  return absl::StrCat("`", QuoteExcerpt(source.substr(t.offset, t.length)), "`");
 }
 
 class Lexer {

@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/logic/formula_error.h"
 #include "core/logic/parser.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::logic {
 namespace {
@@ -43,7 +44,7 @@ class NnfConverter {
           return MakeFormulaError(
               FormulaErrorKind::kTooManyPropositions, tree_.source, n.begin,
               n.end - n.begin,
-              absl::StrCat("proposition `", n.name, "` is the ", prop + 1,
+              absl::StrCat("proposition `", QuoteExcerpt(n.name), "` is the ", prop + 1,
                            "th distinct one; a formula may use at most ",
                            kMaxPropositions));
         }
@@ -120,9 +121,10 @@ class NnfConverter {
     return MakeFormulaError(
         FormulaErrorKind::kNotCoSafe, tree_.source, n.begin, n.end - n.begin,
         absl::StrCat(
-            "`", text, "`", negated ? " (under a negation)" : "",
+            "`", QuoteExcerpt(text), "`", negated ? " (under a negation)" : "",
             " is not syntactically co-safe: with negations pushed inward it is `",
-            store_.ToString(nnf), "`, ", is_g ? "and G (always) " : "and R (release) ",
+            QuoteExcerpt(store_.ToString(nnf)), "`, ",
+            is_g ? "and G (always) " : "and R (release) ",
             "cannot be decided on a finite prefix; scLTL allows only !, &, |, X, "
             "F and U once negations reach the propositions"));
   }

@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::mdp {
 namespace {
@@ -119,7 +120,7 @@ class Parser {
 
   // "x,y" where x and y are numbers or ranges a..b.
   absl::Status Cells(const std::vector<absl::string_view>& t, size_t from, size_t to,
-                     std::vector<Cell>& out) const {
+                     std::vector<Cell>& out) {
     if (from >= to) return Error("expected at least one cell `x,y`");
     for (size_t i = from; i < to; ++i) {
       std::vector<absl::string_view> xy = absl::StrSplit(t[i], ',');
@@ -142,12 +143,21 @@ class Parser {
                          "found `",
                          t[i], "`"));
       }
-      if (int64_t{range[0][1] - range[0][0] + 1} * (range[1][1] - range[1][0] + 1) >
-          kMaxGridStates) {
-        return Error(absl::StrCat("the range `", t[i], "` is too large"));
+      // In 64 bits: a range may span all of int32 (and its end may be INT32_MAX, which
+      // a 32-bit loop counter would overflow past).
+      const int64_t w = int64_t{range[0][1]} - range[0][0] + 1;
+      const int64_t h = int64_t{range[1][1]} - range[1][0] + 1;
+      if (w > kMaxGridStates || h > kMaxGridStates ||
+          w * h > kMaxGridStates - listed_cells_) {
+        return Error(absl::StrCat("the range `", QuoteExcerpt(t[i]),
+                                  "` is too large (a file may list at most ",
+                                  kMaxGridStates, " cells in all)"));
       }
-      for (int32_t y = range[1][0]; y <= range[1][1]; ++y) {
-        for (int32_t x = range[0][0]; x <= range[0][1]; ++x) out.push_back(Cell{x, y});
+      listed_cells_ += w * h;
+      for (int64_t y = range[1][0]; y <= range[1][1]; ++y) {
+        for (int64_t x = range[0][0]; x <= range[0][1]; ++x) {
+          out.push_back(Cell{static_cast<int32_t>(x), static_cast<int32_t>(y)});
+        }
       }
     }
     return absl::OkStatus();
@@ -171,8 +181,13 @@ class Parser {
       double p = 0;
       if (explicit_probabilities) {
         if (i + 1 >= t.size() || !ParseNumber(t[i + 1], p)) {
-          return Error(absl::StrCat("expected a probability after `", t[i],
+          return Error(absl::StrCat("expected a probability after `", QuoteExcerpt(t[i]),
                                     "` (give every direction a probability, or none)"));
+        }
+        // from_chars reads nan and inf too; neither is a probability.
+        if (!(p >= 0 && p <= 1)) {
+          return Error(absl::StrCat("the probability `", QuoteExcerpt(t[i + 1]), "` of `",
+                                    QuoteExcerpt(t[i]), "` is not in [0, 1]"));
         }
       }
       if (explicit_probabilities && absl::AsciiStrToLower(t[i]) == "stay") {
@@ -181,8 +196,8 @@ class Parser {
       } else {
         const std::optional<Direction> d = ParseDirection(t[i]);
         if (!d.has_value()) {
-          return Error(
-              absl::StrCat("expected a direction (N, E, S, W) but found `", t[i], "`"));
+          return Error(absl::StrCat("expected a direction (N, E, S, W) but found `",
+                                    QuoteExcerpt(t[i]), "`"));
         }
         pushes.push_back(Push{*d, p});
       }
@@ -218,6 +233,7 @@ class Parser {
 
   std::string name_;
   int line_ = 0;
+  int64_t listed_cells_ = 0;  // cells of every list so far (each costs memory)
   GridworldSpec spec_;
 };
 
@@ -237,7 +253,7 @@ struct Grid {
   bool Free(Cell c) const { return Inside(c) && rank[Index(c)] >= 0; }
 };
 
-absl::StatusOr<Grid> Validate(const GridworldSpec& spec) {
+absl::StatusOr<Grid> Validate(const GridworldSpec& spec, size_t max_bytes) {
   if (spec.width < 1 || spec.height < 1) {
     return absl::InvalidArgumentError(absl::StrCat(
         "the grid is ", spec.width, " x ", spec.height, "; both sides must be >= 1"));
@@ -245,7 +261,8 @@ absl::StatusOr<Grid> Validate(const GridworldSpec& spec) {
   if (spec.battery_capacity < -1 || spec.move_cost < 0) {
     return absl::InvalidArgumentError("battery capacity and cost must be >= 0");
   }
-  const int64_t levels = spec.battery_capacity < 0 ? 1 : spec.battery_capacity + 1;
+  const int64_t levels =
+      spec.battery_capacity < 0 ? 1 : int64_t{spec.battery_capacity} + 1;
   if (int64_t{spec.width} * spec.height * levels > kMaxGridStates) {
     return absl::InvalidArgumentError(absl::StrCat(
         "the gridworld would have more than ", kMaxGridStates, " states (", spec.width,
@@ -253,6 +270,25 @@ absl::StatusOr<Grid> Validate(const GridworldSpec& spec) {
   }
   if (spec.regions.size() > 64) {
     return absl::InvalidArgumentError("at most 64 regions are supported");
+  }
+  {
+    // Checked before the grid's own arrays are allocated: every cell a state per level
+    // with four choices, one transition each, and up to four more per choice that
+    // enters a stochastic cell (from each of its four neighbours).
+    const size_t cells = size_t(spec.width) * size_t(spec.height);
+    const size_t states = cells * size_t(levels);
+    const size_t transitions = 4 * states + 16 * spec.stochastic.size() * size_t(levels);
+    const size_t grid_bytes =
+        cells * (sizeof(int32_t) * 2 + sizeof(Label) + sizeof(Cell));
+    if (absl::Status s = CheckMemoryBudget(
+            grid_bytes + EstimateMdpBytes(states, 4 * states, transitions,
+                                          spec.battery_capacity < 0 ? 2 : 3),
+            max_bytes,
+            absl::StrCat("the ", spec.width, " x ", spec.height, " gridworld with ",
+                         levels, " battery level", levels == 1 ? "" : "s"));
+        !s.ok()) {
+      return s;
+    }
   }
   Grid g{spec.width, spec.height, {}, {}, {}, {}};
   const size_t cells = size_t(spec.width) * size_t(spec.height);
@@ -407,8 +443,8 @@ std::string GridworldToText(const GridworldSpec& spec) {
 }
 
 absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec,
-                                   std::function<bool()> should_stop) {
-  absl::StatusOr<Grid> grid = Validate(spec);
+                                   std::function<bool()> should_stop, size_t max_bytes) {
+  absl::StatusOr<Grid> grid = Validate(spec, max_bytes);
   if (!grid.ok()) return grid.status();
   const Grid& g = *grid;
   const bool has_battery = spec.battery_capacity >= 0;
@@ -420,12 +456,20 @@ absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec,
   for (const Region& r : spec.regions) props.push_back(r.name);
   MdpBuilder::Options options;
   options.should_stop = std::move(should_stop);
+  options.max_bytes = max_bytes;
   MdpBuilder builder(std::move(props), options);
   std::vector<std::string> variables = {"x", "y"};
   if (has_battery) variables.emplace_back("battery");
+  const size_t num_variables = variables.size();
   builder.SetVariables(std::move(variables));
   const size_t num_states = g.free_cells.size() * size_t(levels);
-  builder.Reserve(num_states, 4 * num_states, 8 * num_states);
+  if (absl::Status s =
+          builder.Reserve(num_states, 4 * num_states,
+                          4 * num_states + 16 * spec.stochastic.size() * size_t(levels),
+                          num_variables, "the gridworld");
+      !s.ok()) {
+    return s;
+  }
 
   std::array<std::pair<StateIndex, double>, 5> outcomes{};
   for (Cell c : g.free_cells) {

@@ -87,9 +87,12 @@ std::string GridworldToText(const GridworldSpec& spec);
 // are x, y and battery. Errors: cells outside the grid, obstacles that are also
 // stochastic, regions or starts, probabilities outside (0, 1] or summing above 1,
 // repeated directions, cells or region names, and models too large to index.
-// `should_stop` is polled while building (CANCELLED once it answers true).
+// `should_stop` is polled while building (CANCELLED once it answers true). A model
+// whose memory (EstimateMdpBytes, plus the grid's own arrays) would exceed `max_bytes`
+// is RESOURCE_EXHAUSTED before anything is allocated.
 absl::StatusOr<Mdp> BuildGridworld(const GridworldSpec& spec,
-                                   std::function<bool()> should_stop = nullptr);
+                                   std::function<bool()> should_stop = nullptr,
+                                   size_t max_bytes = kDefaultModelMemoryBytes);
 
 }  // namespace opportune::mdp
 

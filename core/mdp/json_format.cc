@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/bounded_text.h"
 #include "nlohmann/json.hpp"
 
 namespace opportune::mdp {
@@ -18,13 +19,20 @@ absl::Status Bad(absl::string_view name, absl::string_view path, absl::string_vi
 }  // namespace
 
 absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name,
-                                 std::function<bool()> should_stop) {
+                                 std::function<bool()> should_stop, size_t max_bytes) {
   json doc;
   try {
     doc = json::parse(text.begin(), text.end());
   } catch (const json::parse_error& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(name, ": byte ", e.byte, ": not valid JSON (", e.what(), ")"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        name, ": byte ", e.byte, ": not valid JSON (", QuoteExcerpt(e.what(), 160), ")"));
+  } catch (const json::exception& e) {
+    // out_of_range: a number beyond double's range (1e309); nlohmann refuses it.
+    return absl::InvalidArgumentError(absl::StrCat(name, ": not a usable JSON model (",
+                                                   QuoteExcerpt(e.what(), 160), ")"));
+  } catch (const std::bad_alloc&) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat(name, ": the JSON document does not fit in memory"));
   }
   if (!doc.is_object()) return Bad(name, "(top level)", "expected an object");
   std::vector<std::string> props;
@@ -39,7 +47,7 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name,
       for (size_t j = 0; j < i; ++j) {
         if (props[j] == props[i]) {
           return Bad(name, absl::StrCat("propositions[", i, "]"),
-                     absl::StrCat("`", props[i], "` is declared twice"));
+                     absl::StrCat("`", QuoteExcerpt(props[i]), "` is declared twice"));
         }
       }
     }
@@ -51,6 +59,7 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name,
   const json& states = doc["states"];
   MdpBuilder::Options options;
   options.should_stop = std::move(should_stop);
+  options.max_bytes = max_bytes;
   MdpBuilder builder(props, options);
   size_t num_variables = 0;
   if (doc.contains("variables")) {
@@ -65,6 +74,11 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name,
     }
     num_variables = names.size();
     builder.SetVariables(std::move(names));
+  }
+  if (absl::Status s = builder.Reserve(states.size(), states.size(), states.size(),
+                                       num_variables, name);
+      !s.ok()) {
+    return s;
   }
   std::vector<int32_t> values;
   for (size_t s = 0; s < states.size() && !builder.stopped(); ++s) {
@@ -85,8 +99,9 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name,
           if (props[i] == l) index = static_cast<int>(i);
         }
         if (index < 0) {
-          return Bad(name, lpath,
-                     absl::StrCat("`", l, "` is not a declared proposition"));
+          return Bad(
+              name, lpath,
+              absl::StrCat("`", QuoteExcerpt(l), "` is not a declared proposition"));
         }
         label |= Label{1} << index;
       }

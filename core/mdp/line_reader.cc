@@ -95,8 +95,15 @@ absl::StatusOr<bool> LineReader::Next(absl::string_view& line) {
   if ((line_number_ & 0xFFFF) == 0xFFFF && should_stop_ && should_stop_()) {
     return absl::CancelledError(absl::StrCat("stopped while reading ", name_));
   }
+  size_t scanned = pos_;  // bytes before this hold no newline: never scanned twice
   while (true) {
-    const size_t nl = buffer_.find('\n', pos_);
+    const size_t nl = buffer_.find('\n', scanned);
+    const size_t end = nl != std::string::npos ? nl : buffer_.size();
+    if (end - pos_ > kMaxLineBytes) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(name_, ":", line_number_ + 1, ": the line is longer than ",
+                       kMaxLineBytes, " bytes (no format here has such lines)"));
+    }
     if (nl != std::string::npos) {
       line = absl::string_view(buffer_).substr(pos_, nl - pos_);
       if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
@@ -111,7 +118,9 @@ absl::StatusOr<bool> LineReader::Next(absl::string_view& line) {
       ++line_number_;
       return true;
     }
+    const size_t consumed = pos_;
     if (absl::Status s = Fill(); !s.ok()) return s;
+    scanned = end - consumed;  // Fill dropped the consumed bytes: positions moved down
   }
 }
 

@@ -15,6 +15,10 @@ namespace opportune::mdp {
 
 class LineReader {
  public:
+  // Longer lines are an error: no format read here has them, and a hostile file (one
+  // 1 GiB comment line in a small .xz) must not be buffered whole.
+  static constexpr size_t kMaxLineBytes = size_t{1} << 20;
+
   static absl::StatusOr<std::unique_ptr<LineReader>> Open(const std::string& path);
   static std::unique_ptr<LineReader> FromString(std::string text, std::string name);
   ~LineReader();

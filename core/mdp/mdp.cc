@@ -7,9 +7,11 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::mdp {
 
@@ -61,14 +63,15 @@ absl::StatusOr<StateIndex> ParseState(const Mdp& m, absl::string_view text) {
     uint64_t index = 0;
     if (!absl::SimpleAtoi(text, &index) || index >= m.num_states()) {
       return absl::InvalidArgumentError(absl::StrCat(
-          "`", text, "` is not a state index below ", m.num_states(),
+          "`", QuoteExcerpt(text), "` is not a state index below ", m.num_states(),
           m.variables().empty() ? "" : " (or give the state's variables: x=..,y=..)"));
     }
     return static_cast<StateIndex>(index);
   }
   if (m.variables().empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "`", text, "`: this model has no state variables; give a state index"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("`", QuoteExcerpt(text),
+                     "`: this model has no state variables; give a state index"));
   }
   std::vector<int32_t> values(m.variables().size());
   std::vector<bool> given(values.size(), false);
@@ -80,23 +83,23 @@ absl::StatusOr<StateIndex> ParseState(const Mdp& m, absl::string_view text) {
       const absl::string_view name = absl::StripAsciiWhitespace(item.substr(0, eq));
       auto it = std::find(m.variables().begin(), m.variables().end(), name);
       if (it == m.variables().end()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat("`", name, "` is not a state variable (the model has ",
-                         absl::StrJoin(m.variables(), ", "), ")"));
+        return absl::InvalidArgumentError(absl::StrCat(
+            "`", QuoteExcerpt(name), "` is not a state variable (the model has ",
+            absl::StrJoin(m.variables(), ", "), ")"));
       }
       var = static_cast<size_t>(it - m.variables().begin());
       item = absl::StripAsciiWhitespace(item.substr(eq + 1));
     }
     if (var >= values.size() || given[var] || !absl::SimpleAtoi(item, &values[var])) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("`", text, "`: expected one integer per state variable (",
-                       absl::StrJoin(m.variables(), ", "), ")"));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "`", QuoteExcerpt(text), "`: expected one integer per state variable (",
+          absl::StrJoin(m.variables(), ", "), ")"));
     }
     given[var] = true;
   }
   if (std::find(given.begin(), given.end(), false) != given.end()) {
     return absl::InvalidArgumentError(
-        absl::StrCat("`", text, "`: give every state variable (",
+        absl::StrCat("`", QuoteExcerpt(text), "`: give every state variable (",
                      absl::StrJoin(m.variables(), ", "), ")"));
   }
   return m.FindState(values);
@@ -108,7 +111,39 @@ MdpBuilder::MdpBuilder(std::vector<std::string> propositions, Options options)
   action_ids_[""] = 0;
 }
 
-void MdpBuilder::Reserve(size_t states, size_t choices, size_t transitions) {
+size_t EstimateMdpBytes(size_t states, size_t choices, size_t transitions,
+                        size_t variables) {
+  // Counts from hostile headers are clamped first: 2^40 of anything is over any budget
+  // and keeps every product below inside 64 bits.
+  constexpr size_t kClamp = size_t{1} << 40;
+  states = std::min(states, kClamp);
+  choices = std::min(choices, kClamp);
+  transitions = std::min(transitions, kClamp);
+  variables = std::min<size_t>(variables, 64);
+  const size_t per_state = sizeof(ChoiceIndex) + sizeof(Label) +
+                           (variables > 0 ? sizeof(StateIndex) : 0) +
+                           variables * sizeof(int32_t);
+  const size_t per_choice = sizeof(uint32_t) + sizeof(StateIndex) + sizeof(uint32_t);
+  const size_t per_transition = sizeof(StateIndex) + sizeof(double);
+  return states * per_state + choices * per_choice + transitions * per_transition;
+}
+
+absl::Status CheckMemoryBudget(size_t bytes, size_t budget, absl::string_view what) {
+  if (bytes <= budget) return absl::OkStatus();
+  constexpr double kMiB = 1 << 20;
+  return absl::ResourceExhaustedError(absl::StrFormat(
+      "%s needs about %.0f MiB, more than the memory budget of %.0f MiB", what,
+      static_cast<double>(bytes) / kMiB, static_cast<double>(budget) / kMiB));
+}
+
+absl::Status MdpBuilder::Reserve(size_t states, size_t choices, size_t transitions,
+                                 size_t variables, absl::string_view what) {
+  if (absl::Status s =
+          CheckMemoryBudget(EstimateMdpBytes(states, choices, transitions, variables),
+                            options_.max_bytes, what);
+      !s.ok()) {
+    return s;
+  }
   m_.choice_begin_.reserve(states + 1);
   m_.label_.reserve(states);
   m_.transition_begin_.reserve(choices + 1);
@@ -116,6 +151,7 @@ void MdpBuilder::Reserve(size_t states, size_t choices, size_t transitions) {
   m_.action_.reserve(choices);
   m_.successor_.reserve(transitions);
   m_.probability_.reserve(transitions);
+  return absl::OkStatus();
 }
 
 void MdpBuilder::AddState(Label label) {

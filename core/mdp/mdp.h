@@ -94,6 +94,19 @@ inline GraphView::GraphView(const Mdp& m) : GraphView(m.graph()) {}
 // (values in variable order) or "17" (an index). Errors say which form was expected.
 absl::StatusOr<StateIndex> ParseState(const Mdp& m, absl::string_view text);
 
+// The memory a model may take unless its caller says otherwise: checked before the
+// model's arrays are allocated, so that a few bytes of header or configuration cannot
+// ask for more memory than the machine has (the server's --max-model-memory-mb, the
+// CLI's --memory-budget-mb).
+inline constexpr size_t kDefaultModelMemoryBytes = size_t{8} << 30;
+
+// The bytes an Mdp of these sizes holds: its arrays, valuations and their index.
+size_t EstimateMdpBytes(size_t states, size_t choices, size_t transitions,
+                        size_t variables);
+// OK when `bytes` fit in `budget`; else RESOURCE_EXHAUSTED saying that `what` needs
+// about so many MiB, more than the budget.
+absl::Status CheckMemoryBudget(size_t bytes, size_t budget, absl::string_view what);
+
 // Builds an Mdp state by state: for each state in order, its choices, each with its
 // transitions. Errors name the state, the choice and what is wrong.
 class MdpBuilder {
@@ -106,12 +119,18 @@ class MdpBuilder {
     // counting (`stopped()`), and Build fails with CANCELLED. For long builds whose
     // caller has a deadline.
     std::function<bool()> should_stop;
+    // Reserve refuses sizes whose EstimateMdpBytes exceeds this.
+    size_t max_bytes = kDefaultModelMemoryBytes;
   };
   explicit MdpBuilder(std::vector<std::string> propositions, Options options);
   explicit MdpBuilder(std::vector<std::string> propositions)
       : MdpBuilder(std::move(propositions), Options()) {}
 
-  void Reserve(size_t states, size_t choices, size_t transitions);
+  // Checks the sizes against Options::max_bytes (RESOURCE_EXHAUSTED naming `what`),
+  // then reserves them. Loaders call it with the sizes their input announces, before
+  // reading the rest of it.
+  absl::Status Reserve(size_t states, size_t choices, size_t transitions,
+                       size_t variables, absl::string_view what);
   // Starts the next state (states are numbered from 0 in call order).
   void AddState(Label label);
   // Starts a choice of the current state.

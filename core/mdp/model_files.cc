@@ -9,7 +9,7 @@
 
 namespace opportune::mdp {
 
-absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files) {
+absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files, size_t max_bytes) {
   const bool json = absl::EndsWith(files.model, ".json") || files.model == "-";
   const bool grid = absl::EndsWith(files.model, ".grid");
   if ((json || grid) && (!files.lab.empty() || !files.sta.empty())) {
@@ -21,13 +21,13 @@ absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files) {
   if (json || grid) {
     std::string text;
     if (absl::Status s = ReadTextFile(files.model, text); !s.ok()) return s;
-    if (json) return ParseMdpJson(text, files.model);
+    if (json) return ParseMdpJson(text, files.model, nullptr, max_bytes);
     absl::StatusOr<GridworldSpec> spec = ParseGridworld(text, files.model);
     if (!spec.ok()) return spec.status();
-    absl::StatusOr<Mdp> m = BuildGridworld(*spec);
+    absl::StatusOr<Mdp> m = BuildGridworld(*spec, nullptr, max_bytes);
     if (!m.ok()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(files.model, ": ", m.status().message()));
+      return absl::Status(m.status().code(),
+                          absl::StrCat(files.model, ": ", m.status().message()));
     }
     return m;
   }
@@ -37,7 +37,7 @@ absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files) {
         "` is neither a .json model nor a .grid gridworld; a PRISM transition file "
         "needs its label file (--lab FILE)"));
   }
-  return ReadPrismExplicit(files.model, files.lab, files.sta);
+  return ReadPrismExplicit(files.model, files.lab, files.sta, max_bytes);
 }
 
 }  // namespace opportune::mdp

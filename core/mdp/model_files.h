@@ -18,7 +18,9 @@ struct ModelFiles {
   std::string sta;    // PRISM only, optional
 };
 
-absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files);
+// `max_bytes` bounds the memory of the model (RESOURCE_EXHAUSTED before building).
+absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files,
+                                   size_t max_bytes = kDefaultModelMemoryBytes);
 
 }  // namespace opportune::mdp
 

@@ -9,7 +9,9 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "absl/types/span.h"
 #include "core/mdp/line_reader.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::mdp {
 namespace {
@@ -42,7 +44,8 @@ absl::Status SplitStateLine(const LineReader& r, absl::string_view line,
                             absl::string_view& rest) {
   const size_t colon = line.find(':');
   if (colon == absl::string_view::npos || !ParseNumber(line.substr(0, colon), s)) {
-    return At(r, absl::StrCat("expected `", form, "` but found `", line, "`"));
+    return At(r, absl::StrCat("expected `", QuoteExcerpt(form), "` but found `",
+                              QuoteExcerpt(line), "`"));
   }
   if (s >= num_states) {
     return At(r, absl::StrCat("state ", s, " is out of range (the model has ", num_states,
@@ -54,7 +57,7 @@ absl::Status SplitStateLine(const LineReader& r, absl::string_view line,
 
 struct Labels {
   std::vector<std::string> names;
-  std::vector<std::vector<int>> of_state;  // label indices per state (sparse)
+  std::vector<Label> of_state;  // bit i: label i holds
 };
 
 absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
@@ -72,7 +75,7 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
         index != static_cast<int>(labels.names.size()) || item.size() < eq + 3 ||
         item[eq + 1] != '"' || item.back() != '"') {
       return At(r, absl::StrCat("expected `", labels.names.size(),
-                                "=\"name\"` but found `", item, "`"));
+                                "=\"name\"` but found `", QuoteExcerpt(item), "`"));
     }
     labels.names.emplace_back(item.substr(eq + 2, item.size() - eq - 3));
   }
@@ -94,10 +97,10 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
       int index = -1;
       if (!ParseNumber(item, index) || index < 0 ||
           index >= static_cast<int>(labels.names.size())) {
-        return At(r, absl::StrCat("unknown label `", item, "` (the header declares ",
-                                  labels.names.size(), ")"));
+        return At(r, absl::StrCat("unknown label `", QuoteExcerpt(item),
+                                  "` (the header declares ", labels.names.size(), ")"));
       }
-      labels.of_state[s].push_back(index);
+      labels.of_state[s] |= Label{1} << index;
     }
   }
   return labels;
@@ -116,7 +119,8 @@ absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
   };
   std::vector<absl::string_view> items;
   if (!tuple(line, items) || items.empty() || items[0].empty()) {
-    return At(r, absl::StrCat("expected `(var1,var2,...)` but found `", line, "`"));
+    return At(r, absl::StrCat("expected `(var1,var2,...)` but found `",
+                              QuoteExcerpt(line), "`"));
   }
   builder.SetVariables(std::vector<std::string>(items.begin(), items.end()));
   const size_t k = items.size();
@@ -134,7 +138,8 @@ absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
       return st;
     }
     if (!tuple(rest, items)) {
-      return At(r, absl::StrCat("expected `state:(value,...)` but found `", line, "`"));
+      return At(r, absl::StrCat("expected `state:(value,...)` but found `",
+                                QuoteExcerpt(line), "`"));
     }
     if (seen[s]) return At(r, absl::StrCat("state ", s, " is listed twice"));
     seen[s] = true;
@@ -146,7 +151,7 @@ absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
       if (items[i] == "true" || items[i] == "false") {
         values[i] = items[i] == "true" ? 1 : 0;
       } else if (!ParseNumber(items[i], values[i])) {
-        return At(r, absl::StrCat("value `", items[i], "` of state ", s,
+        return At(r, absl::StrCat("value `", QuoteExcerpt(items[i]), "` of state ", s,
                                   " is not an integer or a boolean"));
       }
     }
@@ -161,7 +166,8 @@ absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta) {
+absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta,
+                         size_t max_bytes) {
   absl::string_view line;
   absl::StatusOr<bool> more = NextContent(tra, line);
   if (!more.ok()) return more.status();
@@ -176,25 +182,44 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta) {
   }
   const auto [num_states, num_choices, num_transitions] =
       std::tuple(counts[0], counts[1], counts[2]);
+  // The counts drive allocation: they must be consistent (every state has a choice,
+  // every choice a transition) and affordable before anything is allocated.
   if (num_states == 0 || num_states > (size_t{1} << 31) ||
-      num_transitions > (size_t{1} << 31)) {
-    return At(tra, "the header's counts are out of range");
+      num_choices > (size_t{1} << 32) - 1 || num_transitions > (size_t{1} << 31)) {
+    return At(tra, absl::StrCat("the header's counts (", num_states, " states, ",
+                                num_choices, " choices, ", num_transitions,
+                                " transitions) are out of range"));
+  }
+  if (num_choices < num_states || num_transitions < num_choices) {
+    return At(tra, absl::StrCat("the header announces ", num_states, " states, ",
+                                num_choices, " choices and ", num_transitions,
+                                " transitions; every state needs a choice and every "
+                                "choice a transition"));
+  }
+  MdpBuilder::Options options;
+  options.allow_duplicate_actions = true;
+  options.max_bytes = max_bytes;
+  const size_t variables = sta != nullptr ? 8 : 0;  // a guess; the .sta says later
+  if (absl::Status s = CheckMemoryBudget(
+          EstimateMdpBytes(num_states, num_choices, num_transitions, variables) +
+              num_states * sizeof(Label),
+          max_bytes, absl::StrCat(tra.name(), ": the model its header announces"));
+      !s.ok()) {
+    return s;
   }
   absl::StatusOr<Labels> labels = ReadLabels(lab, num_states);
   if (!labels.ok()) return labels.status();
 
-  MdpBuilder::Options options;
-  options.allow_duplicate_actions = true;
   MdpBuilder builder(labels->names, options);
-  builder.Reserve(num_states, num_choices, num_transitions);
+  if (absl::Status s =
+          builder.Reserve(num_states, num_choices, num_transitions, 0, tra.name());
+      !s.ok()) {
+    return s;
+  }
   if (sta != nullptr) {
     if (absl::Status s = ReadStates(*sta, num_states, builder); !s.ok()) return s;
   }
-  auto label_of = [&](size_t s) {
-    Label l = 0;
-    for (int i : labels->of_state[s]) l |= Label{1} << i;
-    return l;
-  };
+  auto label_of = [&](size_t s) { return labels->of_state[s]; };
   size_t states = 0;
   size_t choices = 0;
   size_t transitions = 0;
@@ -204,7 +229,14 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta) {
     more = NextContent(tra, line);
     if (!more.ok()) return more.status();
     if (!*more) break;
-    std::vector<absl::string_view> f = absl::StrSplit(line, ' ', absl::SkipEmpty());
+    // At most 5 fields; a sixth means the line is malformed. No allocation per line.
+    std::array<absl::string_view, 6> fields;
+    size_t count = 0;
+    for (absl::string_view field : absl::StrSplit(line, ' ', absl::SkipEmpty())) {
+      fields[count++] = field;
+      if (count == fields.size()) break;
+    }
+    const absl::Span<const absl::string_view> f(fields.data(), count);
     StateIndex source = 0;
     int64_t choice = 0;
     StateIndex target = 0;
@@ -215,7 +247,7 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta) {
       return At(tra,
                 absl::StrCat("expected `source choice target probability [action]` but "
                              "found `",
-                             line, "`"));
+                             QuoteExcerpt(line), "`"));
     }
     if (source >= num_states || target >= num_states) {
       return At(tra, absl::StrCat("state ", source >= num_states ? source : target,
@@ -261,15 +293,15 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta) {
   for (int i = 0; i < static_cast<int>(labels->names.size()); ++i) {
     if (labels->names[i] != "init") continue;
     for (size_t s = 0; s < num_states; ++s) {
-      for (int l : labels->of_state[s]) {
-        if (l == i) builder.AddInitialState(static_cast<StateIndex>(s));
+      if (((labels->of_state[s] >> i) & 1) != 0) {
+        builder.AddInitialState(static_cast<StateIndex>(s));
       }
     }
   }
   absl::StatusOr<Mdp> mdp = std::move(builder).Build();
-  if (!mdp.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(tra.name(), ": ", mdp.status().message()));
+  if (!mdp.ok()) {  // keeps the code: CANCELLED stays CANCELLED
+    return absl::Status(mdp.status().code(),
+                        absl::StrCat(tra.name(), ": ", mdp.status().message()));
   }
   return mdp;
 }
@@ -278,7 +310,7 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta) {
 
 absl::StatusOr<Mdp> ReadPrismExplicit(const std::string& tra_path,
                                       const std::string& lab_path,
-                                      const std::string& sta_path) {
+                                      const std::string& sta_path, size_t max_bytes) {
   absl::StatusOr<std::unique_ptr<LineReader>> tra = LineReader::Open(tra_path);
   if (!tra.ok()) return tra.status();
   absl::StatusOr<std::unique_ptr<LineReader>> lab = LineReader::Open(lab_path);
@@ -289,13 +321,14 @@ absl::StatusOr<Mdp> ReadPrismExplicit(const std::string& tra_path,
     if (!opened.ok()) return opened.status();
     sta = *std::move(opened);
   }
-  return Read(**tra, **lab, sta.get());
+  return Read(**tra, **lab, sta.get(), max_bytes);
 }
 
 absl::StatusOr<Mdp> ParsePrismExplicit(const std::string& tra_text,
                                        const std::string& lab_text,
                                        const std::string& sta_text,
-                                       const std::function<bool()>& should_stop) {
+                                       const std::function<bool()>& should_stop,
+                                       size_t max_bytes) {
   std::unique_ptr<LineReader> tra = LineReader::FromString(tra_text, "model.tra");
   std::unique_ptr<LineReader> lab = LineReader::FromString(lab_text, "model.lab");
   std::unique_ptr<LineReader> sta;
@@ -303,7 +336,7 @@ absl::StatusOr<Mdp> ParsePrismExplicit(const std::string& tra_text,
   tra->set_should_stop(should_stop);
   lab->set_should_stop(should_stop);
   if (sta != nullptr) sta->set_should_stop(should_stop);
-  return Read(*tra, *lab, sta.get());
+  return Read(*tra, *lab, sta.get(), max_bytes);
 }
 
 PrismFiles MdpToPrismExplicit(const Mdp& m) {

@@ -19,14 +19,17 @@ namespace opportune::mdp {
 // Errors are "FILE:LINE: what" (INVALID_ARGUMENT) or NOT_FOUND for missing files.
 absl::StatusOr<Mdp> ReadPrismExplicit(const std::string& tra_path,
                                       const std::string& lab_path,
-                                      const std::string& sta_path = "");
+                                      const std::string& sta_path = "",
+                                      size_t max_bytes = kDefaultModelMemoryBytes);
 
 // The same from the files' contents (plain text), for tests and uploads; an empty
 // sta_text means no state file.
 // `should_stop` is polled while reading (CANCELLED once it answers true).
-absl::StatusOr<Mdp> ParsePrismExplicit(
-    const std::string& tra_text, const std::string& lab_text,
-    const std::string& sta_text = "", const std::function<bool()>& should_stop = nullptr);
+absl::StatusOr<Mdp> ParsePrismExplicit(const std::string& tra_text,
+                                       const std::string& lab_text,
+                                       const std::string& sta_text = "",
+                                       const std::function<bool()>& should_stop = nullptr,
+                                       size_t max_bytes = kDefaultModelMemoryBytes);
 
 // The model in PRISM's explicit format. Label 0 is "init" (the initial states; a
 // proposition named init is folded into it); .sta is empty without state variables.

@@ -10,6 +10,7 @@
 #include "absl/strings/str_join.h"
 #include "core/logic/formula_error.h"
 #include "core/logic/scltl.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::preferences {
 
@@ -233,7 +234,7 @@ class Builder {
   }
 
   std::string Name(int outcome) const {
-    return absl::StrCat("`", spec_.outcomes[outcome].name, "`");
+    return absl::StrCat("`", QuoteExcerpt(spec_.outcomes[outcome].name), "`");
   }
 
   absl::Status CheckFormula(int i) {
@@ -342,7 +343,7 @@ class Builder {
         const OutcomeDecl& second = spec_.outcomes[members[order[i + 1]][0]];
         return Error(
             second.position.offset,
-            absl::StrCat("outcomes `", a.names[0], "` and `", b.names[0],
+            absl::StrCat("outcomes `", QuoteExcerpt(a.names[0]), "` and `", b.names[0],
                          "` have the same formula but are not indifferent; state `",
                          a.names[0], " ~ ", b.names[0], "` or remove one"));
       }

@@ -11,6 +11,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 #include "core/logic/formula_error.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::preferences {
 
@@ -120,17 +121,21 @@ class Parser {
         logic::SourceErrorMessage(text_, offset, length, what, nullptr, nullptr)));
   }
 
+  // Positions are asked for in increasing offsets, line after line: resuming from the
+  // last one keeps a specification of many lines linear, not quadratic.
   SourcePosition PositionOf(size_t offset) const {
-    SourcePosition p{1, 1, offset};
-    for (size_t i = 0; i < offset && i < text_.size(); ++i) {
+    offset = std::min(offset, text_.size());
+    if (offset < cursor_.offset) cursor_ = SourcePosition{1, 1, 0};
+    for (size_t i = cursor_.offset; i < offset; ++i) {
       if (text_[i] == '\n') {
-        ++p.line;
-        p.column = 1;
+        ++cursor_.line;
+        cursor_.column = 1;
       } else {
-        ++p.column;
+        ++cursor_.column;
       }
     }
-    return p;
+    cursor_.offset = offset;
+    return cursor_;
   }
 
   // Offset of s (a view into text_) in text_.
@@ -180,7 +185,8 @@ class Parser {
         absl::string_view formula = absl::StripLeadingAsciiWhitespace(rest.substr(1));
         if (formula.empty()) {
           return Error(OffsetOf(rest), 1,
-                       absl::StrCat("outcome `", name, "` has no formula after `=`"));
+                       absl::StrCat("outcome `", QuoteExcerpt(name),
+                                    "` has no formula after `=`"));
         }
         if (absl::Status s = AddOutcome(name, formula); !s.ok()) return s;
         continue;
@@ -213,9 +219,9 @@ class Parser {
       }
       rest = absl::StripLeadingAsciiWhitespace(rest.substr(left.size()));
       if (rest.empty()) {
-        return Error(
-            OffsetOf(left) + left.size(), 1,
-            absl::StrCat("expected a relation (>, >=, ~, <> or ||) after `", left, "`"));
+        return Error(OffsetOf(left) + left.size(), 1,
+                     absl::StrCat("expected a relation (>, >=, ~, <> or ||) after `",
+                                  QuoteExcerpt(left), "`"));
       }
       while (!rest.empty()) {
         Relation relation;
@@ -257,9 +263,9 @@ class Parser {
       absl::StatusOr<int> b = Resolve(r.right);
       if (!b.ok()) return b.status();
       if (*a == *b) {
-        return Error(OffsetOf(r.left),
-                     OffsetOf(r.right) + r.right.size() - OffsetOf(r.left),
-                     absl::StrCat("outcome `", r.left, "` is related to itself"));
+        return Error(
+            OffsetOf(r.left), OffsetOf(r.right) + r.right.size() - OffsetOf(r.left),
+            absl::StrCat("outcome `", QuoteExcerpt(r.left), "` is related to itself"));
       }
       spec_.relations.push_back({r.relation, *a, *b, PositionOf(r.op_offset)});
     }
@@ -270,8 +276,8 @@ class Parser {
     auto it = index_.find(std::string(name));
     if (it == index_.end()) {
       return Error(OffsetOf(name), name.size(),
-                   absl::StrCat("unknown outcome `", name, "` (declare it with `outcome ",
-                                name, " = FORMULA`)"));
+                   absl::StrCat("unknown outcome `", QuoteExcerpt(name),
+                                "` (declare it with `outcome ", name, " = FORMULA`)"));
     }
     return it->second;
   }
@@ -296,7 +302,8 @@ class Parser {
       return Error(
           count_text.empty() ? OffsetOf(head) + keyword.size() : OffsetOf(count_text),
           std::max<size_t>(1, count_text.size()),
-          absl::StrCat("expected the number of formulas after `", keyword, "`"));
+          absl::StrCat("expected the number of formulas after `", QuoteExcerpt(keyword),
+                       "`"));
     }
     ++i;
     for (int k = 0; k < count; ++i) {
@@ -341,9 +348,9 @@ class Parser {
       } else if (fields[0] == "<>") {
         relation = Relation::kIncomparable;
       } else {
-        return Error(
-            OffsetOf(fields[0]), std::max<size_t>(1, fields[0].size()),
-            absl::StrCat("unknown relation `", fields[0], "` (expected >, >=, ~ or <>)"));
+        return Error(OffsetOf(fields[0]), std::max<size_t>(1, fields[0].size()),
+                     absl::StrCat("unknown relation `", QuoteExcerpt(fields[0]),
+                                  "` (expected >, >=, ~ or <>)"));
       }
       std::array<int, 2> ends{};
       for (int e = 0; e < 2; ++e) {
@@ -351,7 +358,7 @@ class Parser {
         if (!absl::SimpleAtoi(f, &ends[e]) || ends[e] < 0 || ends[e] >= count) {
           return Error(OffsetOf(f), std::max<size_t>(1, f.size()),
                        absl::StrCat("expected a formula index from 0 to ", count - 1,
-                                    " instead of `", f, "`"));
+                                    " instead of `", QuoteExcerpt(f), "`"));
         }
       }
       if (ends[0] == ends[1]) {
@@ -366,6 +373,7 @@ class Parser {
 
   absl::string_view text_;
   Specification spec_;
+  mutable SourcePosition cursor_{1, 1, 0};
   absl::flat_hash_map<std::string, int> index_;
 };
 

@@ -64,7 +64,10 @@ TEST(PrismExplicit, MalformedFilesAreRejectedPrecisely) {
        "model.tra:3: transitions are not sorted"},
       {"choice gap", "3 3 3\n0 0 1 1\n0 2 1 1\n2 0 2 1\n", lab,
        "model.tra:3: state 0: choice 2 follows choice 0"},
-      {"no choice", "3 2 2\n0 0 1 1\n2 0 2 1\n", lab, "state 1 has no choice"},
+      {"no choice", "3 3 3\n0 0 1 1\n0 1 1 1\n2 0 2 1\n", lab, "state 1 has no choice"},
+      {"fewer choices than states", "3 2 2\n0 0 1 1\n2 0 2 1\n", lab,
+       "model.tra:1: the header announces 3 states, 2 choices and 2 transitions; every "
+       "state needs a choice"},
       {"fields", "3 3 3\n0 0 1\n", lab,
        "model.tra:2: expected `source choice target probability"},
       {"label header", kTra, "0=init 1=\"goal\"\n", "model.lab:1: expected `0=\"name\"`"},
