@@ -15,6 +15,8 @@ add_library(opportune_server
   tenants.cc
   model_source.cc
   decision_proto.cc
+  stored_answer.cc
+  undecodable_request.cc
   session_manager.cc
   planner_service.cc
 )

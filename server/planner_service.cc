@@ -177,8 +177,11 @@ grpc::Status PlannerService::ValidateSpecification(
   const CallScope scope(this);
   const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
-  if (tenant.ok()) *response = manager_->ValidateSpecification(request->specification());
-  return Finish("ValidateSpecification", start, tenant.status());
+  if (!tenant.ok()) return Finish("ValidateSpecification", start, tenant.status());
+  absl::StatusOr<v1::ValidateSpecificationResponse> validated =
+      manager_->ValidateSpecification(request->specification(), StopFor(context));
+  if (validated.ok()) *response = *std::move(validated);
+  return Finish("ValidateSpecification", start, validated.status());
 }
 
 grpc::Status PlannerService::CreateSession(

@@ -1,9 +1,7 @@
 // opportune-server: the planning service (proto/opportune/v1/opportune.proto).
 //
 // Every flag has an environment override (OPPORTUNE_<FLAG>, e.g. OPPORTUNE_LISTEN);
-// a flag given on the command line wins. SIGTERM and SIGINT drain: the health status
-// turns NOT_SERVING, new calls get UNAVAILABLE, running calls get --drain-seconds to
-// finish, then the server stops.
+// a flag given on the command line wins. SIGTERM and SIGINT drain (DrainThenStop).
 #include <array>
 #include <csignal>
 #include <cstdio>
@@ -16,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/synchronization/notification.h"
 #include "core/util/text_file.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
@@ -25,6 +24,7 @@
 #include "server/session_manager.h"
 #include "server/session_store.h"
 #include "server/tenants.h"
+#include "server/undecodable_request.h"
 #include "spdlog/pattern_formatter.h"
 #include "spdlog/sinks/stdout_sinks.h"
 #include "spdlog/spdlog.h"
@@ -48,6 +48,7 @@ struct Flags {
   std::string tls_client_ca;
   std::string metrics_listen = "127.0.0.1:9464";
   uint64_t max_model_mb = 512;
+  uint64_t max_model_memory_mb = 8192;
   uint64_t max_product_states = uint64_t{1} << 27;
   uint64_t max_sessions = 1000;
   uint64_t max_robots = 100000;
@@ -58,6 +59,7 @@ struct Flags {
   int keepalive_time_ms = 30000;
   int keepalive_timeout_ms = 10000;
   double drain_seconds = 10;
+  double drain_linger_seconds = 1;
   int solver_threads = 0;
   std::string log_level = "info";
   bool log_json = false;
@@ -152,6 +154,11 @@ void AddFlags(CLI::App& app, Flags& f) {
                      "Largest model accepted (all files)")
           ->capture_default_str(),
       "OPPORTUNE_MAX_MODEL_MB");
+  env(app.add_option("--max-model-memory-mb", f.max_model_memory_mb,
+                     "Memory one parsed model may take (checked before it is built)")
+          ->capture_default_str()
+          ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 24)),
+      "OPPORTUNE_MAX_MODEL_MEMORY_MB");
   env(app.add_option("--max-product-states", f.max_product_states,
                      "Largest product a session may build")
           ->capture_default_str(),
@@ -196,11 +203,53 @@ void AddFlags(CLI::App& app, Flags& f) {
                      "On SIGTERM, how long running calls may go on")
           ->capture_default_str(),
       "OPPORTUNE_DRAIN_SECONDS");
+  env(app.add_option("--drain-linger-seconds", f.drain_linger_seconds,
+                     "On SIGTERM, how long to keep answering DRAINING when no call "
+                     "runs (at most --drain-seconds)")
+          ->capture_default_str()
+          ->check(CLI::NonNegativeNumber),
+      "OPPORTUNE_DRAIN_LINGER_SECONDS");
   env(app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error")
           ->capture_default_str()
           ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"})),
       "OPPORTUNE_LOG_LEVEL");
   env(app.add_flag("--log-json", f.log_json, "Logs as JSON lines"), "OPPORTUNE_LOG_JSON");
+}
+
+// The drain: the listener stays open for the window, so that health probes see
+// NOT_SERVING and new calls get UNAVAILABLE / DRAINING (retry elsewhere) rather than a
+// refused connection, while running calls finish (long ones poll the drain and stop).
+// Once none runs and `linger` seconds have passed (clients racing the signal), or the
+// window ends, the server shuts down; calls still running then are cancelled, and a
+// handler that does not return within a second more does not keep the process: the
+// store has every acknowledged write, as after kill -9.
+void DrainThenStop(opportune::server::PlannerService& service, grpc::Server& server,
+                   double window_seconds, double linger_seconds) {
+  using Clock = std::chrono::steady_clock;
+  const auto begin = Clock::now();
+  const auto window_end =
+      begin + std::chrono::milliseconds(int64_t(window_seconds * 1000));
+  const auto linger_end =
+      begin +
+      std::chrono::milliseconds(int64_t(std::min(linger_seconds, window_seconds) * 1000));
+  service.StartDraining();
+  server.GetHealthCheckService()->SetServingStatus(false);
+  while (Clock::now() < window_end &&
+         (service.calls_in_flight() > 0 || Clock::now() < linger_end)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  const int left = service.calls_in_flight();
+  if (left > 0) spdlog::warn("drain window over: cancelling {} running calls", left);
+  absl::Notification stopped;
+  std::thread watchdog([&stopped] {
+    if (stopped.WaitForNotificationWithTimeout(absl::Seconds(1))) return;
+    spdlog::error("calls did not return within a second of their cancellation: exiting");
+    spdlog::shutdown();
+    std::_Exit(0);
+  });
+  server.Shutdown(std::chrono::system_clock::now());
+  stopped.Notify();
+  watchdog.join();
 }
 
 std::shared_ptr<grpc::ServerCredentials> Credentials(const Flags& f, std::string& error) {
@@ -264,6 +313,7 @@ int Main(int argc, char** argv) {
   Metrics metrics;
   ServerLimits limits;
   limits.max_model_bytes = flags.max_model_mb << 20;
+  limits.max_model_memory_bytes = flags.max_model_memory_mb << 20;
   limits.max_product_states = flags.max_product_states;
   limits.max_sessions = flags.max_sessions;
   limits.max_robots_per_session = flags.max_robots;
@@ -282,6 +332,10 @@ int Main(int argc, char** argv) {
   int grpc_port = 0;
   builder.AddListeningPort(flags.listen, credentials, &grpc_port);
   builder.RegisterService(&service);
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
+      interceptors;
+  interceptors.push_back(opportune::server::UndecodableRequestInterceptorFactory());
+  builder.experimental().SetInterceptorCreators(std::move(interceptors));
   builder.SetMaxReceiveMessageSize(flags.max_message_mb << 20);
   builder.SetMaxSendMessageSize(flags.max_message_mb << 20);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, flags.keepalive_time_ms);
@@ -337,14 +391,15 @@ int Main(int argc, char** argv) {
       flags.tls_client_ca.empty() ? "" : ", client certificates required", metrics_port,
       flags.store, (*manager)->num_sessions());
 
+  // Probes (Kubernetes' gRPC probe among them) ask for the service by name.
+  server->GetHealthCheckService()->SetServingStatus(
+      opportune::v1::Planner::service_full_name(), true);
+
   std::thread drainer([&] {
     int signal = 0;
     sigwait(&signals, &signal);
     spdlog::info("signal {}: draining for at most {} s", signal, flags.drain_seconds);
-    service.StartDraining();
-    server->GetHealthCheckService()->SetServingStatus(false);
-    server->Shutdown(std::chrono::system_clock::now() +
-                     std::chrono::milliseconds(int64_t(flags.drain_seconds * 1000)));
+    DrainThenStop(service, *server, flags.drain_seconds, flags.drain_linger_seconds);
   });
   server->Wait();
   drainer.join();

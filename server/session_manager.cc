@@ -20,6 +20,7 @@
 #include "server/content_hash.h"
 #include "server/decision_proto.h"
 #include "server/model_source.h"
+#include "server/stored_answer.h"
 
 namespace opportune::server {
 
@@ -175,10 +176,13 @@ absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::RobotFrom
     StoredRobot stored) {
   auto robot = std::make_shared<Robot>();
   absl::MutexLock lock(&robot->mu);
-  if (!robot->last.ParseFromString(stored.last_response)) {
+  absl::StatusOr<StoredAnswer> last = DecodeStoredAnswer(stored.last_response);
+  if (!last.ok()) {
     return absl::DataLossError(
-        absl::StrCat("stored robot ", stored.robot_id, " is unreadable"));
+        absl::StrCat("stored robot ", QuoteExcerpt(stored.robot_id), " is unreadable"));
   }
+  robot->last = std::move(last->response);
+  robot->last_update = std::move(last->update);
   robot->stored = std::move(stored);
   return robot;
 }
@@ -192,15 +196,22 @@ absl::Status SessionManager::PutBlob(const std::string& sha256, const std::strin
 }
 
 absl::StatusOr<SessionManager::Compiled> SessionManager::Compile(
-    const v1::Specification& spec, const std::string& field) {
+    const v1::Specification& spec, const std::string& field, const StopFn& stop) {
   const std::string name = SpecName(spec);
+  // Limits of the implementation (propositions, automaton states, BDD nodes) are
+  // RESOURCE_EXHAUSTED / SPECIFICATION_TOO_LARGE; everything else the text's fault.
+  auto rejected = [&](const absl::Status& s) {
+    return BadField(s, field + ".text",
+                    s.code() == absl::StatusCode::kResourceExhausted
+                        ? "SPECIFICATION_TOO_LARGE"
+                        : "BAD_SPECIFICATION");
+  };
   absl::StatusOr<preferences::Specification> parsed =
       preferences::ParseSpecification(spec.text(), name);
-  if (!parsed.ok())
-    return BadField(parsed.status(), field + ".text", "BAD_SPECIFICATION");
+  if (!parsed.ok()) return rejected(parsed.status());
   absl::StatusOr<preferences::PreferenceOrder> order =
       preferences::BuildPreferenceOrder(*parsed);
-  if (!order.ok()) return BadField(order.status(), field + ".text", "BAD_SPECIFICATION");
+  if (!order.ok()) return rejected(order.status());
   const std::string key = SpecificationKey(*order);
   Compiled c;
   c.automaton = automata_.Find(key);
@@ -209,10 +220,25 @@ absl::StatusOr<SessionManager::Compiled> SessionManager::Compile(
     c.cache_hit = true;
     return c;
   }
+  // Translation and minimization poll the call's stop: a deadline bounds them too.
+  absl::Status stopped;
+  automata::TranslateOptions translate;
+  if (stop) {
+    translate.should_stop = [&] {
+      stopped = stop();
+      return !stopped.ok();
+    };
+  }
   absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> built =
       PreferenceAutomaton::Build(
-          std::make_shared<const preferences::PreferenceOrder>(*std::move(order)));
-  if (!built.ok()) return BadField(built.status(), field + ".text", "BAD_SPECIFICATION");
+          std::make_shared<const preferences::PreferenceOrder>(*std::move(order)),
+          translate);
+  if (!stopped.ok()) {
+    return absl::Status(
+        stopped.code(),
+        absl::StrCat(stopped.message(), " (while translating the outcomes)"));
+  }
+  if (!built.ok()) return rejected(built.status());
   c.automaton = *built;
   // The DFAs dominate an automaton's size; the lazily expanded tuples grow with use.
   uint64_t bytes = 4096;
@@ -223,10 +249,11 @@ absl::StatusOr<SessionManager::Compiled> SessionManager::Compile(
   return c;
 }
 
-v1::ValidateSpecificationResponse SessionManager::ValidateSpecification(
-    const v1::Specification& spec) {
+absl::StatusOr<v1::ValidateSpecificationResponse> SessionManager::ValidateSpecification(
+    const v1::Specification& spec, const StopFn& stop) {
   v1::ValidateSpecificationResponse out;
-  absl::StatusOr<Compiled> c = Compile(spec, "specification");
+  absl::StatusOr<Compiled> c = Compile(spec, "specification", stop);
+  if (!c.ok() && rpc::ReasonOf(c.status()).empty()) return c.status();  // stopped
   if (!c.ok()) {
     int line = 0;
     int column = 0;
@@ -298,7 +325,8 @@ absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
   if (!resolved.ok()) return resolved.status();
   if (absl::Status s = stop(); !s.ok()) return s;
   report("compiling specification", 0.05, "");
-  absl::StatusOr<Compiled> compiled = Compile(request.specification(), "specification");
+  absl::StatusOr<Compiled> compiled =
+      Compile(request.specification(), "specification", stop);
   if (!compiled.ok()) return compiled.status();
 
   Solved out;
@@ -369,6 +397,17 @@ absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::SolvePlan(
          absl::StrCat(model->num_states(), " states, ", model->num_transitions(),
                       " transitions"));
 
+  // A proposition the model lacks is the specification's mismatch with this model.
+  for (const std::string& p : compiled.automaton->propositions()) {
+    if (model->proposition_index(p) < 0) {
+      return BadField(
+          absl::InvalidArgumentError(absl::StrCat(
+              "the specification uses proposition `", QuoteExcerpt(p),
+              "`, which the model does not declare (it has ",
+              QuoteExcerpt(absl::StrJoin(model->propositions(), ", "), 200), ")")),
+          "specification.text", "UNKNOWN_PROPOSITION");
+    }
+  }
   planning::SolveOptions solve;
   for (int i = 0; i < options.starts_size(); ++i) {
     absl::StatusOr<mdp::StateIndex> s = mdp::ParseState(*model, options.starts(i));
@@ -746,7 +785,7 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
   robot->last.set_robot_id(robot_id);
   robot->last.set_seq(0);
   *robot->last.mutable_decision() = DecisionToProto(*plan, d);
-  r.last_response = robot->last.SerializeAsString();
+  r.last_response = EncodeStoredAnswer(robot->last, "");
   robot->executor = std::make_unique<planning::Executor>(std::move(start->executor));
   {
     absl::MutexLock lock(&session.mu);
@@ -953,13 +992,14 @@ absl::Status SessionManager::RefreshRobot(Session& session, Robot& robot) {
     return fresh.status();
   }
   if (fresh->seq == robot.stored.seq) return absl::OkStatus();
-  v1::ActionResponse last;
-  if (!last.ParseFromString(fresh->last_response)) {
+  absl::StatusOr<StoredAnswer> last = DecodeStoredAnswer(fresh->last_response);
+  if (!last.ok()) {
     return absl::DataLossError(
-        absl::StrCat("stored robot ", fresh->robot_id, " is unreadable"));
+        absl::StrCat("stored robot ", QuoteExcerpt(fresh->robot_id), " is unreadable"));
   }
   robot.stored = *std::move(fresh);
-  robot.last = std::move(last);
+  robot.last = std::move(last->response);
+  robot.last_update = std::move(last->update);
   robot.executor.reset();  // restored from the fresh state when next needed
   return absl::OkStatus();
 }
@@ -974,6 +1014,16 @@ absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
         {"current_seq", absl::StrCat(current)}};
   };
   if (request.seq() == current) {  // a retry of the last update: the same answer
+    if (!robot.last_update.empty() && robot.last_update != UpdateFingerprint(request)) {
+      return WithReason(
+          WithField(absl::FailedPreconditionError(absl::StrCat(
+                        "update ", current, " of robot ", robot.stored.robot_id,
+                        " was applied with another state, action or resync flag: a "
+                        "retry repeats the update exactly; a new update takes seq ",
+                        current + 1)),
+                    "seq"),
+          "SEQUENCE_REUSED", expected());
+    }
     v1::ActionResponse replay = robot.last;
     replay.set_replayed(true);
     return replay;
@@ -1032,7 +1082,8 @@ absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
   out.set_robot_id(r.robot_id);
   out.set_seq(r.seq);
   *out.mutable_decision() = DecisionToProto(plan, *d);
-  r.last_response = out.SerializeAsString();
+  std::string fingerprint = UpdateFingerprint(request);
+  r.last_response = EncodeStoredAnswer(out, fingerprint);
   if (absl::Status s = store_->UpdateRobot(r, current); !s.ok()) {
     return s.code() == absl::StatusCode::kAborted ? WithReason(s, "CONCURRENT_UPDATE")
                                                   : s;
@@ -1040,6 +1091,7 @@ absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
   robot.stored = std::move(r);
   *robot.executor = std::move(stepped);
   robot.last = out;
+  robot.last_update = std::move(fingerprint);
   return out;
 }
 

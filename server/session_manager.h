@@ -63,7 +63,10 @@ class SessionManager {
   absl::Status PutBlob(const std::string& sha256, const std::string& data);
   const ServerLimits& limits() const { return limits_; }
 
-  v1::ValidateSpecificationResponse ValidateSpecification(const v1::Specification& spec);
+  // A rejected specification is a response with its error; a stopped call (deadline,
+  // cancellation, drain) is that status.
+  absl::StatusOr<v1::ValidateSpecificationResponse> ValidateSpecification(
+      const v1::Specification& spec, const StopFn& stop = nullptr);
 
   absl::StatusOr<v1::Session> CreateSession(const std::string& tenant,
                                             const v1::CreateSessionRequest& request,
@@ -114,6 +117,7 @@ class SessionManager {
     StoredRobot stored ABSL_GUARDED_BY(mu);
     std::unique_ptr<planning::Executor> executor ABSL_GUARDED_BY(mu);  // null until used
     v1::ActionResponse last ABSL_GUARDED_BY(mu);
+    std::string last_update ABSL_GUARDED_BY(mu);  // its UpdateFingerprint, or ""
   };
   struct Session {
     std::string id;
@@ -143,7 +147,8 @@ class SessionManager {
                  Metrics* metrics);
 
   absl::StatusOr<Compiled> Compile(const v1::Specification& spec,
-                                   const std::string& field);
+                                   const std::string& field,
+                                   const StopFn& stop = nullptr);
   // The automaton of a session's specification (from the cache, or compiled again).
   absl::StatusOr<std::shared_ptr<const preferences::PreferenceAutomaton>>
   SessionAutomaton(const std::string& tenant, const std::string& session_id);

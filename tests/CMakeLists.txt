@@ -57,7 +57,7 @@ target_compile_definitions(opportune_server_test_support PUBLIC
 add_dependencies(opportune_server_test_support opportune-server)
 opportune_test(server_test server/service_test.cc server/bad_input_test.cc
   server/crash_test.cc server/concurrency_test.cc server/tls_test.cc
-  server/long_solve_test.cc)
+  server/long_solve_test.cc server/hostile_request_test.cc)
 target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
                       nlohmann_json::nlohmann_json)
 opportune_test(server_parts_test server/store_test.cc server/single_flight_test.cc

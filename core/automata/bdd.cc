@@ -42,7 +42,9 @@ BddManager::Ref BddManager::MakeNode(int var, Ref low, Ref high) {
     if (n.var == var && n.low == low && n.high == high) return unique_[i];
     i = (i + 1) & mask;
   }
-  if (nodes_.size() >= max_nodes_) {
+  if (nodes_.size() >= max_nodes_ ||
+      ((nodes_.size() & 0xFFFF) == 0 && should_stop_ && should_stop_())) {
+    stopped_ = nodes_.size() < max_nodes_;
     exhausted_ = true;
     return kFalse;
   }

@@ -7,12 +7,16 @@
 //
 // Variables are numbered from 0 (the top of the order). No complement edges.
 // Node growth is bounded: past `max_nodes` the manager stops creating nodes, marks
-// itself exhausted and returns kFalse; callers check exhausted() after each step.
+// itself exhausted and returns kFalse; callers check exhausted() after each step. The
+// same happens once `should_stop` (polled every 65,536 new nodes, so a single huge
+// operation stops too) answers true; stopped() then tells the two apart.
 #ifndef OPPORTUNE_CORE_AUTOMATA_BDD_H_
 #define OPPORTUNE_CORE_AUTOMATA_BDD_H_
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <utility>
 #include <vector>
 
 #include "core/automata/label.h"
@@ -50,6 +54,10 @@ class BddManager {
   int num_vars() const { return num_vars_; }
   size_t node_count() const { return nodes_.size(); }
   bool exhausted() const { return exhausted_; }
+  bool stopped() const { return stopped_; }
+  void set_should_stop(std::function<bool()> should_stop) {
+    should_stop_ = std::move(should_stop);
+  }
 
  private:
   struct Node {
@@ -70,6 +78,8 @@ class BddManager {
   int num_vars_;
   size_t max_nodes_;
   bool exhausted_ = false;
+  bool stopped_ = false;
+  std::function<bool()> should_stop_;
   std::vector<Node> nodes_;
   std::vector<Ref> unique_;  // open addressing, 0 = empty slot (node 0 is a terminal)
   std::vector<CacheEntry> cache_;  // lossy, direct-mapped ITE cache

@@ -1,12 +1,14 @@
 #include "core/automata/minimize.h"
 
 #include <algorithm>
+#include <functional>
 #include <memory>
 #include <utility>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::automata {
 namespace {
@@ -61,7 +63,9 @@ class Refiner {
 
   // Returns the class of every state; table() then holds each state's successor
   // function (canon()[q]) over those classes.
-  void Run() {
+  // False when `should_stop` answered true (polled once per round and every 4096
+  // states within one).
+  bool Run(const std::function<bool()>& should_stop) {
     const size_t n = r_.step.size();
     class_.resize(n);
     canon_.resize(n);
@@ -82,6 +86,7 @@ class Refiner {
       table_.Reset(num_classes);
       signatures.clear();
       for (size_t q = 0; q < n; ++q) {
+        if ((q & 0xFFF) == 0 && should_stop && should_stop()) return false;
         canon_[q] = Canon(r_.step[q]);
         next[q] = signatures
                       .try_emplace(std::make_pair(class_[q], canon_[q]),
@@ -95,6 +100,7 @@ class Refiner {
       class_.swap(next);
     }
     num_classes_ = num_classes;
+    return true;
   }
 
   const std::vector<uint32_t>& classes() const { return class_; }
@@ -133,7 +139,9 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
                                       std::vector<std::string> propositions,
                                       const TranslateOptions& options, size_t* rounds) {
   Refiner refiner(residuals);
-  refiner.Run();
+  if (!refiner.Run(options.should_stop)) {
+    return absl::CancelledError("minimization cancelled");
+  }
   if (rounds != nullptr) *rounds = refiner.rounds();
   const std::vector<uint32_t>& cls = refiner.classes();
   const ClassFunctionTable& table = refiner.table();
@@ -162,6 +170,7 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
   std::unique_ptr<BddManager> covers;
   auto fresh_covers = [&] {
     covers = std::make_unique<BddManager>(residuals.num_props, options.max_bdd_nodes);
+    covers->set_should_stop(options.should_stop);
   };
   fresh_covers();
   std::vector<std::pair<uint32_t, Cube>> paths;
@@ -219,9 +228,10 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
       if (!table.IsLeaf(id)) continue;
       for (const Cube& c : bdd.IrredundantCover(g)) paths.emplace_back(id, c);
     }
+    if (bdd.stopped()) return absl::CancelledError("minimization cancelled");
     if (bdd.exhausted()) {
       return absl::ResourceExhaustedError(
-          absl::StrCat("the guards of `", formula, "` need more than ",
+          absl::StrCat("the guards of `", QuoteExcerpt(formula, 200), "` need more than ",
                        options.max_bdd_nodes, " BDD nodes"));
     }
     return absl::OkStatus();
@@ -266,6 +276,9 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
   parts.propositions = std::move(propositions);
   parts.initial = 0;
   for (size_t i = 0; i < order.size(); ++i) {
+    if ((i & 0xFF) == 0 && options.should_stop && options.should_stop()) {
+      return absl::CancelledError("minimization cancelled");
+    }
     const uint32_t c = order[i];
     const StateId rep = representative[c];
     parts.accepting.push_back(residuals.accepting[rep]);
@@ -307,10 +320,11 @@ absl::StatusOr<Dfa> MinimizeResiduals(const ResidualAutomaton& residuals,
     }
   }
   parts.edge_begin.push_back(static_cast<uint32_t>(parts.edges.size()));
+  if (covers->stopped()) return absl::CancelledError("minimization cancelled");
   if (covers->exhausted()) {
     return absl::ResourceExhaustedError(
-        absl::StrCat("the guards of `", parts.formula, "` need more than ",
-                     options.max_bdd_nodes, " BDD nodes"));
+        absl::StrCat("the guards of `", QuoteExcerpt(parts.formula, 200),
+                     "` need more than ", options.max_bdd_nodes, " BDD nodes"));
   }
   return Dfa(std::move(parts));
 }

@@ -14,6 +14,7 @@
 #include "core/automata/residual_automaton.h"
 #include "core/logic/implication.h"
 #include "core/logic/scltl.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::automata {
 namespace {
@@ -35,6 +36,7 @@ class ResidualBuilder {
     out_.bdd = std::make_unique<BddManager>(num_props + static_cast<int>(atoms_.size()),
                                             options_.max_bdd_nodes);
     bdd_ = out_.bdd.get();
+    bdd_->set_should_stop(options_.should_stop);
     BuildImplicationConstraint();
     step_of_atom_.reserve(atoms_.size());
     for (Formula atom : atoms_) {
@@ -198,8 +200,8 @@ class ResidualBuilder {
 
   absl::Status Exhausted(absl::string_view what, size_t limit) const {
     return absl::ResourceExhaustedError(
-        absl::StrCat("the automaton of `", store_.ToString(root_), "` needs more than ",
-                     limit, " ", what, " (", residuals_.size(),
+        absl::StrCat("the automaton of `", QuoteExcerpt(store_.ToString(root_), 200),
+                     "` needs more than ", limit, " ", what, " (", residuals_.size(),
                      " states found so far); raise the limit or simplify the "
                      "formula"));
   }
@@ -215,6 +217,7 @@ class ResidualBuilder {
         return absl::CancelledError("translation cancelled");
       }
       const Ref t = Compose(residuals_[q]);
+      if (bdd_->stopped()) return absl::CancelledError("translation cancelled");
       if (bdd_->exhausted()) return Exhausted("BDD nodes", options_.max_bdd_nodes);
       out_.step.push_back(t);
       visit_stamp.resize(bdd_->node_count(), 0);

@@ -42,7 +42,7 @@ struct TranslateOptions {
   // Past these limits translation fails with RESOURCE_EXHAUSTED instead of exhausting
   // memory (the conjunction of n F's needs 2^n states).
   size_t max_states = size_t{1} << 20;
-  size_t max_bdd_nodes = size_t{1} << 26;
+  size_t max_bdd_nodes = size_t{1} << 24;  // about 60 bytes each with their tables
   size_t max_cubes = size_t{1} << 26;
   // Polled during long translations; returning true aborts with CANCELLED.
   std::function<bool()> should_stop;

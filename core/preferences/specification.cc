@@ -43,6 +43,9 @@ absl::string_view CompletionName(Completion c) {
 
 namespace {
 
+// Names travel in every decision (node names); a long one is a mistake or an attack.
+constexpr size_t kMaxOutcomeNameBytes = 128;
+
 bool IsNameStart(char c) {
   return std::isalpha(static_cast<unsigned char>(c)) != 0 || c == '_';
 }
@@ -176,11 +179,17 @@ class Parser {
         if (name.empty()) {
           return Error(OffsetOf(rest), 1, "expected an outcome name after `outcome`");
         }
+        if (name.size() > kMaxOutcomeNameBytes) {
+          return Error(OffsetOf(name), name.size(),
+                       absl::StrCat("the outcome name `", QuoteExcerpt(name), "` has ",
+                                    name.size(), " characters; at most ",
+                                    kMaxOutcomeNameBytes, " are allowed"));
+        }
         rest = absl::StripLeadingAsciiWhitespace(rest.substr(name.size()));
         if (rest.empty() || (rest[0] != '=' && rest[0] != ':')) {
-          return Error(
-              rest.empty() ? OffsetOf(name) + name.size() : OffsetOf(rest), 1,
-              absl::StrCat("expected `=` and a formula after `outcome ", name, "`"));
+          return Error(rest.empty() ? OffsetOf(name) + name.size() : OffsetOf(rest), 1,
+                       absl::StrCat("expected `=` and a formula after `outcome ",
+                                    QuoteExcerpt(name), "`"));
         }
         absl::string_view formula = absl::StripLeadingAsciiWhitespace(rest.substr(1));
         if (formula.empty()) {
@@ -277,7 +286,8 @@ class Parser {
     if (it == index_.end()) {
       return Error(OffsetOf(name), name.size(),
                    absl::StrCat("unknown outcome `", QuoteExcerpt(name),
-                                "` (declare it with `outcome ", name, " = FORMULA`)"));
+                                "` (declare it with `outcome ", QuoteExcerpt(name),
+                                " = FORMULA`)"));
     }
     return it->second;
   }

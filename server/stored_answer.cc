@@ -1,0 +1,64 @@
+#include "server/stored_answer.h"
+
+#include <cstdint>
+
+#include "absl/strings/str_cat.h"
+#include "google/protobuf/unknown_field_set.h"
+#include "server/content_hash.h"
+
+namespace opportune::server {
+namespace {
+
+constexpr int kFingerprintField = 100;
+
+void AppendVarint(uint64_t v, std::string& out) {
+  while (v >= 0x80) {
+    out += static_cast<char>((v & 0x7F) | 0x80);
+    v >>= 7;
+  }
+  out += static_cast<char>(v);
+}
+
+}  // namespace
+
+std::string UpdateFingerprint(const v1::GetActionRequest& update) {
+  Sha256 hash;
+  // Length-prefixed, so that no two payloads share a byte stream.
+  hash.Update(absl::StrCat(update.state().size(), ":"));
+  hash.Update(update.state());
+  hash.Update(absl::StrCat(":", update.action().size(), ":"));
+  hash.Update(update.action());
+  hash.Update(update.resync() ? ":resync" : ":observe");
+  return hash.HexDigest();
+}
+
+std::string EncodeStoredAnswer(const v1::ActionResponse& response,
+                               absl::string_view update_fingerprint) {
+  std::string out = response.SerializeAsString();
+  if (update_fingerprint.empty()) return out;
+  // A length-delimited field appended to a message's bytes is parsed as part of it.
+  AppendVarint((uint64_t{kFingerprintField} << 3) | 2, out);
+  AppendVarint(update_fingerprint.size(), out);
+  out.append(update_fingerprint.data(), update_fingerprint.size());
+  return out;
+}
+
+absl::StatusOr<StoredAnswer> DecodeStoredAnswer(absl::string_view bytes) {
+  StoredAnswer answer;
+  if (!answer.response.ParseFromArray(bytes.data(), static_cast<int>(bytes.size()))) {
+    return absl::DataLossError("a stored answer is unreadable");
+  }
+  google::protobuf::UnknownFieldSet* unknown =
+      answer.response.GetReflection()->MutableUnknownFields(&answer.response);
+  for (int i = 0; i < unknown->field_count(); ++i) {
+    const google::protobuf::UnknownField& f = unknown->field(i);
+    if (f.number() == kFingerprintField &&
+        f.type() == google::protobuf::UnknownField::TYPE_LENGTH_DELIMITED) {
+      answer.update = f.length_delimited();
+    }
+  }
+  unknown->DeleteByNumber(kFingerprintField);  // never sent to clients
+  return answer;
+}
+
+}  // namespace opportune::server

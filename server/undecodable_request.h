@@ -1,0 +1,20 @@
+// gRPC answers a request it cannot decode (bytes that are no protobuf message of the
+// method's type, or a string field holding invalid UTF-8) with INTERNAL and an empty
+// message before any handler runs. That is the client's fault, not the server's: this
+// interceptor rewrites such a status as INVALID_ARGUMENT / BAD_REQUEST naming the
+// method, with the usual details (proto/status_details.h).
+#ifndef OPPORTUNE_SERVER_UNDECODABLE_REQUEST_H_
+#define OPPORTUNE_SERVER_UNDECODABLE_REQUEST_H_
+
+#include <memory>
+
+#include "grpcpp/support/server_interceptor.h"
+
+namespace opportune::server {
+
+std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
+UndecodableRequestInterceptorFactory();
+
+}  // namespace opportune::server
+
+#endif  // OPPORTUNE_SERVER_UNDECODABLE_REQUEST_H_
