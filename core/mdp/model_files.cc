@@ -1,5 +1,7 @@
 #include "core/mdp/model_files.h"
 
+#include <algorithm>
+
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "core/mdp/gridworld.h"
@@ -9,7 +11,9 @@
 
 namespace opportune::mdp {
 
-absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files, size_t max_bytes) {
+absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files) {
+  const size_t max_bytes = std::min<uint64_t>(files.memory_budget_mb, uint64_t{1} << 40)
+                           << 20;
   const bool json = absl::EndsWith(files.model, ".json") || files.model == "-";
   const bool grid = absl::EndsWith(files.model, ".grid");
   if ((json || grid) && (!files.lab.empty() || !files.sta.empty())) {

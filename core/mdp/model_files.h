@@ -16,11 +16,11 @@ struct ModelFiles {
   std::string model;  // "-" reads JSON from stdin
   std::string lab;    // PRISM only
   std::string sta;    // PRISM only, optional
+  // The model's memory may not exceed this (RESOURCE_EXHAUSTED before building).
+  uint64_t memory_budget_mb = kDefaultModelMemoryBytes >> 20;
 };
 
-// `max_bytes` bounds the memory of the model (RESOURCE_EXHAUSTED before building).
-absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files,
-                                   size_t max_bytes = kDefaultModelMemoryBytes);
+absl::StatusOr<Mdp> LoadModelFiles(const ModelFiles& files);
 
 }  // namespace opportune::mdp
 

@@ -3,10 +3,13 @@
 #ifndef OPPORTUNE_TOOLS_OPPORTUNE_CLI_UTIL_H_
 #define OPPORTUNE_TOOLS_OPPORTUNE_CLI_UTIL_H_
 
+#include <cstdint>
 #include <iostream>
 
+#include "CLI/CLI.hpp"
 #include "absl/status/status.h"
 #include "absl/strings/string_view.h"
+#include "core/mdp/model_files.h"
 
 namespace opportune::cli {
 
@@ -16,6 +19,14 @@ inline constexpr int kExitInputError = 2;
 inline int Fail(absl::string_view command, const absl::Status& s) {
   std::cerr << "opportune " << command << ": " << s.message() << "\n";
   return kExitInputError;
+}
+
+// --memory-budget-mb for a command that loads a model.
+inline void AddMemoryBudgetOption(CLI::App* cmd, mdp::ModelFiles& files) {
+  cmd->add_option("--memory-budget-mb", files.memory_budget_mb,
+                  "Memory the model may take, checked before it is built")
+      ->capture_default_str()
+      ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 24));
 }
 
 }  // namespace opportune::cli

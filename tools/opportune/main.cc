@@ -123,6 +123,7 @@ int RunPref(const PrefArgs& args) {
 // The model options shared by every subcommand that reads a model.
 void AddModelOptions(CLI::App* cmd, opportune::mdp::ModelFiles& files) {
   cmd->add_option("--lab", files.lab, "PRISM label file (.lab or .lab.xz)");
+  opportune::cli::AddMemoryBudgetOption(cmd, files);
   cmd->add_option("--sta", files.sta,
                   "PRISM state file (.sta): names states by their variables");
 }
@@ -379,7 +380,9 @@ int Main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // CLI11 prints the message (or the help); its own codes (105, 106, ...) are not
+    // ours: a usage error exits with 1, as documented, and --help with 0.
+    return app.exit(e) == 0 ? 0 : 1;
   }
   if (dfa->parsed()) return RunDfa(dfa_args);
   if (pref->parsed()) return RunPref(pref_args);

@@ -86,6 +86,7 @@ CLI::App* AddPlanCommand(CLI::App& app, PlanArgs& args) {
       ->required();
   cmd->add_option("--lab", args.files.lab, "PRISM label file");
   cmd->add_option("--sta", args.files.sta, "PRISM state file");
+  AddMemoryBudgetOption(cmd, args.files);
   cmd->add_option("--spec", args.spec, "Preference specification (docs/preferences.md)")
       ->required();
   cmd->add_option("--state", args.states,
@@ -107,6 +108,7 @@ CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args) {
       ->required();
   cmd->add_option("--lab", args.files.lab, "PRISM label file");
   cmd->add_option("--sta", args.files.sta, "PRISM state file");
+  AddMemoryBudgetOption(cmd, args.files);
   cmd->add_option("--spec", args.spec, "Preference specification")->required();
   cmd->add_option("--state", args.states, "The start state (default: the first initial)");
   cmd->add_flag("--positive", args.positive, "Allow SPI when SASI is undefined");
