@@ -10,8 +10,18 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 option(OPPORTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(OPPORTUNE_BUILD_TESTS "Build the tests" ON)
 option(OPPORTUNE_BUILD_BENCH "Build the benchmarks" ON)
+# Coverage-guided fuzzing (scripts/fuzz.sh): clang with libFuzzer, ASan and UBSan.
+option(OPPORTUNE_FUZZ "Build the fuzz targets with libFuzzer (clang only)" OFF)
 
-add_compile_options(-Wall -Wextra -Wpedantic -Wold-style-cast -Werror)
+if(OPPORTUNE_FUZZ)
+  # clang's warnings differ from GCC's, which the code is kept clean for.
+  add_compile_options(-Wall -fsanitize=fuzzer-no-link,address,undefined
+                      -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(OPPORTUNE_SANITIZE=1)
+else()
+  add_compile_options(-Wall -Wextra -Wpedantic -Wold-style-cast -Werror)
+endif()
 # x86-64-v2 (every x86-64 server CPU since 2009): std::popcount becomes one
 # instruction instead of a library call. The product build and every bit-set count
 # use it.
@@ -53,6 +63,7 @@ add_subdirectory(clients/cpp)
 add_subdirectory(clients/python)
 add_subdirectory(clients/typescript)
 add_subdirectory(tools/opportune)
+add_subdirectory(fuzz)
 
 if(OPPORTUNE_BUILD_TESTS)
   find_package(GTest REQUIRED)

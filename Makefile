@@ -1,6 +1,6 @@
 # The two commands a new user needs: `make demo` and `make test`.
 # Both install what is missing (Debian 12 packages), build, and run.
-.PHONY: all deps build build-asan test test-release test-asan format-check demo bench lint clean
+.PHONY: all deps build build-asan test test-release test-asan format-check demo bench fuzz lint clean
 
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
@@ -41,6 +41,11 @@ demo: build
 bench: build
 	@bash scripts/bench.sh build
 
+# Coverage-guided fuzzing with libFuzzer (clang 14, ASan+UBSan) of every parser and of
+# whole requests, FUZZ_SECONDS per target (default 60), FUZZ_JOBS at a time.
+fuzz: deps
+	@bash scripts/fuzz.sh
+
 # clang-tidy over the library and tools (checks: .clang-tidy); fails on any warning.
 lint: build
 	@out=$$(for f in $$(git ls-files 'core/*.cc' 'tools/*.cc' 'server/*.cc' 'clients/cpp/*.cc' 'proto/*.cc'); do \
@@ -48,4 +53,4 @@ lint: build
 	 if [ -n "$$out" ]; then echo "$$out"; exit 1; fi; echo "clang-tidy: clean"
 
 clean:
-	rm -rf build build-asan
+	rm -rf build build-asan build-fuzz

@@ -29,6 +29,9 @@ fi
 
 # `--demo` adds what only the demo uses: Graphviz renders the preference graphs.
 if [ "${1:-}" = "--demo" ]; then packages+=(graphviz); fi
+# `--fuzz` adds clang 14 with libFuzzer (`make fuzz`); the tests replay the corpora
+# without it.
+if [ "${1:-}" = "--fuzz" ]; then packages+=(clang-14 libfuzzer-14-dev); fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -100,7 +100,7 @@ class Parser {
       } else if (key == "start") {
         s = Start(t);
       } else {
-        return Error(absl::StrCat("unknown keyword `", key,
+        return Error(absl::StrCat("unknown keyword `", QuoteExcerpt(key),
                                   "` (expected size, battery, cost, obstacle, "
                                   "stochastic, region or start)"));
       }
@@ -141,7 +141,7 @@ class Parser {
         return Error(
             absl::StrCat("expected a cell `x,y` (numbers or ranges a..b) but "
                          "found `",
-                         t[i], "`"));
+                         QuoteExcerpt(t[i]), "`"));
       }
       // In 64 bits: a range may span all of int32 (and its end may be INT32_MAX, which
       // a 32-bit loop counter would overflow past).

@@ -72,6 +72,9 @@ absl::StatusOr<Mdp> ParseMdpJson(absl::string_view text, absl::string_view name,
       }
       names.push_back(v[i].get<std::string>());
     }
+    if (absl::Status s = CheckVariableNames(names); !s.ok()) {
+      return Bad(name, "variables", s.message());
+    }
     num_variables = names.size();
     builder.SetVariables(std::move(names));
   }

@@ -128,6 +128,36 @@ size_t EstimateMdpBytes(size_t states, size_t choices, size_t transitions,
   return states * per_state + choices * per_choice + transitions * per_transition;
 }
 
+absl::Status CheckVariableNames(const std::vector<std::string>& names) {
+  constexpr size_t kMaxVariables = 64;
+  constexpr size_t kMaxNameBytes = 64;
+  if (names.size() > kMaxVariables) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        names.size(), " state variables; at most ", kMaxVariables, " are supported"));
+  }
+  for (size_t i = 0; i < names.size(); ++i) {
+    const std::string& n = names[i];
+    const bool identifier =
+        !n.empty() && n.size() <= kMaxNameBytes && !absl::ascii_isdigit(n[0]) &&
+        std::all_of(n.begin(), n.end(), [](char c) {
+          return absl::ascii_isalnum(static_cast<unsigned char>(c)) || c == '_';
+        });
+    if (!identifier) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "state variable `", QuoteExcerpt(n),
+          "` is not a name (letters, digits and _, not starting with a digit, at most ",
+          kMaxNameBytes, " characters)"));
+    }
+    for (size_t j = 0; j < i; ++j) {
+      if (names[j] == n) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("state variable `", n, "` is declared twice"));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
 absl::Status CheckMemoryBudget(size_t bytes, size_t budget, absl::string_view what) {
   if (bytes <= budget) return absl::OkStatus();
   constexpr double kMiB = 1 << 20;

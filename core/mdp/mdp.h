@@ -107,6 +107,11 @@ size_t EstimateMdpBytes(size_t states, size_t choices, size_t transitions,
 // about so many MiB, more than the budget.
 absl::Status CheckMemoryBudget(size_t bytes, size_t budget, absl::string_view what);
 
+// State variables are named like program variables: letters, digits and _, not
+// starting with a digit, at most 64 characters, at most 64 of them, no name twice.
+// Their names appear in every state name (and so in messages), hence the rule.
+absl::Status CheckVariableNames(const std::vector<std::string>& names);
+
 // Builds an Mdp state by state: for each state in order, its choices, each with its
 // transitions. Errors name the state, the choice and what is wrong.
 class MdpBuilder {

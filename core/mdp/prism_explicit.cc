@@ -122,7 +122,9 @@ absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
     return At(r, absl::StrCat("expected `(var1,var2,...)` but found `",
                               QuoteExcerpt(line), "`"));
   }
-  builder.SetVariables(std::vector<std::string>(items.begin(), items.end()));
+  std::vector<std::string> names(items.begin(), items.end());
+  if (absl::Status s = CheckVariableNames(names); !s.ok()) return At(r, s.message());
+  builder.SetVariables(std::move(names));
   const size_t k = items.size();
   std::vector<int32_t> values(k);
   std::vector<bool> seen(num_states);
@@ -177,8 +179,8 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta,
   std::array<size_t, 3> counts{};
   if (header.size() != 3 || !ParseNumber(header[0], counts[0]) ||
       !ParseNumber(header[1], counts[1]) || !ParseNumber(header[2], counts[2])) {
-    return At(tra, absl::StrCat("expected `states choices transitions` but found `", line,
-                                "`"));
+    return At(tra, absl::StrCat("expected `states choices transitions` but found `",
+                                QuoteExcerpt(line), "`"));
   }
   const auto [num_states, num_choices, num_transitions] =
       std::tuple(counts[0], counts[1], counts[2]);

@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "core/util/bounded_text.h"
 
 namespace opportune::planning {
 
@@ -99,13 +100,15 @@ absl::StatusOr<Decision> Executor::Observe(mdp::StateIndex next,
     }
   }
   if (!known) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("state ", m.StateName(s), " has no action `", action, "`"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "state ", m.StateName(s), " has no action `", QuoteExcerpt(action), "`"));
   }
   if (!possible) {
     return absl::FailedPreconditionError(absl::StrCat(
         "impossible observation: the model gives ", m.StateName(next),
-        " probability 0 after ", action.empty() ? "any action" : "`" + action + "`",
+        " probability 0 after ",
+        action.empty() ? std::string("any action")
+                       : absl::StrCat("`", QuoteExcerpt(action), "`"),
         " from ", m.StateName(s), " (re-synchronise the robot if it was moved)"));
   }
   const uint32_t q = plan_->Step(last_->automaton_state, next);

@@ -251,7 +251,7 @@ class Parser {
           return Error(
               OffsetOf(rest), 1,
               absl::StrCat("expected a relation (>, >=, ~, <> or ||) instead of `",
-                           rest.substr(0, 1), "`"));
+                           QuoteExcerpt(rest.substr(0, 1)), "`"));
         }
         const size_t op_offset = OffsetOf(rest);
         rest = absl::StripLeadingAsciiWhitespace(rest.substr(op_length));
