@@ -38,7 +38,8 @@ opportune_test(mdp_test mdp/prism_explicit_test.cc mdp/json_format_test.cc mdp/b
   mdp/gridworld_test.cc mdp/hostile_input_test.cc)
 opportune_test(planning_test planning/qualitative_oracle_test.cc planning/qvbs_test.cc
   planning/product_test.cc planning/improvement_oracle_test.cc
-  planning/running_example_test.cc planning/storage_test.cc planning/parallel_solve_test.cc)
+  planning/running_example_test.cc planning/storage_test.cc planning/parallel_solve_test.cc
+  planning/decision_targets_test.cc)
 target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

@@ -119,6 +119,17 @@ absl::StatusOr<Decision> Executor::Observe(mdp::StateIndex next,
   return *last_;
 }
 
+// Any node of MP(Z_v) is a sound aim; under completion `incomparable` "nothing
+// satisfied" can be one of them, beside nodes that satisfy something. The fallback
+// then aims at the first node that satisfies an outcome: securing something the user
+// named is the choice a user expects among incomparable options (architecture.md).
+int Executor::FallbackAim(const std::vector<int>& mp) const {
+  for (int n : mp) {
+    if (!plan_->automaton().node(plan_->regions().nodes[n]).IsBottom()) return n;
+  }
+  return mp.front();
+}
+
 Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
   const Plan& plan = *plan_;
   const NodeRegions& regions = plan.regions();
@@ -133,11 +144,17 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
   d.improved = improved;
   d.guaranteed = imp.guaranteed[v];
   d.possible = imp.possible[v];
-  for (int w2 = 0; w2 < regions.num_nodes(); ++w2) {
-    for (int w1 : d.mp) {
-      if (regions.Better(w2, w1)) {
-        d.improvement_targets.push_back(w2);
-        break;
+  // The nodes an improvement can actually reach: better than a node of MP(Z_v) and
+  // reachable with positive probability from here; none when no improvement is
+  // possible at all (imp.possible counts improvements that can still happen).
+  if (d.possible > 0) {
+    for (int w2 = 0; w2 < regions.num_nodes(); ++w2) {
+      if (!regions.positive[w2].Test(v)) continue;
+      for (int w1 : d.mp) {
+        if (regions.Better(w2, w1)) {
+          d.improvement_targets.push_back(w2);
+          break;
+        }
       }
     }
   }
@@ -173,7 +190,7 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
     // Keep aiming at the same node while it stays most preferred.
     const bool same = last_.has_value() && last_->aim != kNoLocalNode &&
                       std::find(d.mp.begin(), d.mp.end(), last_->aim) != d.mp.end();
-    d.aim = same ? last_->aim : d.mp.front();
+    d.aim = same ? last_->aim : FallbackAim(d.mp);
   } else {
     d.rule = Rule::kNoWinningAction;
   }

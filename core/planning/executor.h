@@ -45,10 +45,12 @@ struct Decision {
   // The almost-sure fallback's node, or kNoLocalNode for SASI / SPI (which aim at
   // any improvement: `improvement_targets`).
   int aim = kNoLocalNode;
-  std::vector<int> improvement_targets;  // nodes better than some node of MP(Z_v)
-  std::vector<int> mp;                   // MP(Z_v): the best securable nodes now
-  int node = kNoLocalNode;               // the node of the state itself
-  bool improved = false;                 // the step into this state was an improvement
+  // Nodes better than some node of MP(Z_v) that an improvement can reach from here
+  // (positive probability); empty when no improvement is possible.
+  std::vector<int> improvement_targets;
+  std::vector<int> mp;      // MP(Z_v): the best securable nodes now
+  int node = kNoLocalNode;  // the node of the state itself
+  bool improved = false;    // the step into this state was an improvement
   bool replanned = false;
   int guaranteed = 0;  // improvements guaranteed in sequence from here (almost surely)
   int possible = 0;    // improvements possible in sequence (positive probability)
@@ -79,6 +81,8 @@ class Executor {
 
  private:
   Decision Decide(StateIndex v, bool improved, bool force_replan);
+  // The almost-sure fallback's aim among MP(Z_v) (non-empty).
+  int FallbackAim(const std::vector<int>& mp) const;
 
   std::shared_ptr<const Plan> plan_;
   Mode mode_;

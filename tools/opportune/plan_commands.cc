@@ -191,9 +191,11 @@ int RunPlan(const PlanArgs& args) {
               << "  secured now: " << Names(plan, d->mp) << "\n";
     if (d->aim != planning::kNoLocalNode) {
       std::cout << "  aims at:     " << plan.NodeName(d->aim) << "\n";
-    } else if (!d->improvement_targets.empty()) {
-      std::cout << "  improves to: one of " << Names(plan, d->improvement_targets)
-                << "\n";
+    }
+    if (!d->improvement_targets.empty()) {  // as the service's improvement_targets
+      std::cout << (d->aim != planning::kNoLocalNode ? "  may improve: one of "
+                                                     : "  improves to: one of ")
+                << Names(plan, d->improvement_targets) << "\n";
     }
     std::cout << "  improvements in sequence: " << d->guaranteed << " guaranteed, "
               << d->possible << " possible\n"
