@@ -1,7 +1,9 @@
 #include "clients/cpp/opportune_client.h"
 
+#include <algorithm>
 #include <utility>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "core/mdp/line_reader.h"
@@ -15,6 +17,16 @@ namespace {
 using rpc::FromGrpcStatus;
 
 constexpr absl::string_view kSessionHeader = "x-opportune-session";
+
+// The routing header is for proxies; an id that no session can have (too long, or
+// bytes a header cannot carry) is not sent in it, so the server answers NOT_FOUND
+// instead of the transport refusing the call's metadata.
+bool IsRoutableSessionId(absl::string_view id) {
+  return !id.empty() && id.size() <= 128 && std::all_of(id.begin(), id.end(), [](char c) {
+    return absl::ascii_isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ||
+           c == '.';
+  });
+}
 
 // A file's bytes; `.xz` files are decompressed (the server reads plain text).
 absl::StatusOr<std::string> ReadModelFile(const std::string& path) {
@@ -76,7 +88,9 @@ void Client::Prepare(grpc::ClientContext& context, const std::string& session_id
   if (!options_.token.empty()) {
     context.AddMetadata("authorization", absl::StrCat("Bearer ", options_.token));
   }
-  if (!session_id.empty()) context.AddMetadata(std::string(kSessionHeader), session_id);
+  if (IsRoutableSessionId(session_id)) {
+    context.AddMetadata(std::string(kSessionHeader), session_id);
+  }
   context.set_deadline(std::chrono::system_clock::now() + deadline);
 }
 

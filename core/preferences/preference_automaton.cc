@@ -200,16 +200,19 @@ absl::StatusOr<ExplicitPreferenceDfa> Expand(const PreferenceAutomaton& automato
   std::vector<StateId> order{PreferenceAutomaton::initial()};
   local[PreferenceAutomaton::initial()] = 0;
   for (size_t i = 0; i < order.size(); ++i) {
-    if ((i + 1) * k > max_transitions) {
-      return absl::ResourceExhaustedError(absl::StrCat(
-          "expanding the preference automaton over ", k, " letters needs more than ",
-          max_transitions, " transitions (", order.size(), " states so far)"));
-    }
     for (size_t l = 0; l < k; ++l) {
       const StateId t = automaton.ComputeStep(order[i], out.letters[l]);
       auto [it, inserted] = local.try_emplace(t, static_cast<StateId>(order.size()));
       if (inserted) order.push_back(t);
       out.delta.push_back(it->second);
+    }
+    // Every state found will be expanded: refuse as soon as those found so far need
+    // too many transitions, not after expanding them (13 independent outcomes found
+    // 2^13 states in the first row and took 36 s to fill 2^26 entries).
+    if (order.size() * k > max_transitions) {
+      return absl::ResourceExhaustedError(absl::StrCat(
+          "expanding the preference automaton over ", k, " letters needs more than ",
+          max_transitions, " transitions (", order.size(), " states found so far)"));
     }
   }
   out.num_states = static_cast<int>(order.size());

@@ -134,10 +134,11 @@ struct ExplicitPreferenceDfa {
 // All 2^|AP| letters over the automaton's propositions (|AP| <= 20).
 absl::StatusOr<std::vector<Label>> AllLetters(const PreferenceAutomaton& automaton);
 
-// Breadth-first over `letters`; fails with RESOURCE_EXHAUSTED past max_transitions.
+// Breadth-first over `letters`; fails with RESOURCE_EXHAUSTED as soon as the states
+// found need more than max_transitions (4 bytes each) in all.
 absl::StatusOr<ExplicitPreferenceDfa> Expand(const PreferenceAutomaton& automaton,
                                              std::vector<Label> letters,
-                                             size_t max_transitions = size_t{1} << 27);
+                                             size_t max_transitions = size_t{1} << 25);
 
 // Minimization as a Moore machine whose output is the node: states with the same node
 // and the same future merge. States renumbered breadth-first (initial = 0).

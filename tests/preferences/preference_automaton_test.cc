@@ -344,3 +344,34 @@ TEST(PreferenceAutomaton, VerdictsOnWordsMatchDefSemantics) {
 
 }  // namespace
 }  // namespace opportune::preferences
+
+namespace opportune::preferences {
+namespace {
+
+TEST(PreferenceAutomaton, ExpansionRefusesAsSoonAsTheStatesFoundAreTooMany) {
+  // 13 independent outcomes: the first row already finds 2^13 states, which need 2^26
+  // transitions; the refusal comes after that one row, not after filling the table.
+  std::string spec;
+  for (int i = 0; i < 13; ++i) absl::StrAppend(&spec, "outcome O", i, " = F p", i, "\n");
+  absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> a =
+      CompileSpecification(spec);
+  ASSERT_TRUE(a.ok()) << a.status();
+  absl::StatusOr<std::vector<Label>> letters = AllLetters(**a);
+  ASSERT_TRUE(letters.ok());
+  absl::StatusOr<ExplicitPreferenceDfa> e = Expand(**a, *letters);
+  EXPECT_EQ(e.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(e.status().message().find("(8192 states found so far)"), std::string::npos)
+      << e.status();
+  // Below the bound the expansion completes: 8 outcomes, 2^8 states x 2^8 letters.
+  spec.clear();
+  for (int i = 0; i < 8; ++i) absl::StrAppend(&spec, "outcome O", i, " = F p", i, "\n");
+  a = CompileSpecification(spec);
+  ASSERT_TRUE(a.ok());
+  letters = AllLetters(**a);
+  e = Expand(**a, *letters);
+  ASSERT_TRUE(e.ok()) << e.status();
+  EXPECT_EQ(e->num_states, 256);
+}
+
+}  // namespace
+}  // namespace opportune::preferences

@@ -212,6 +212,11 @@ TEST_F(HostileRequestTest, HugeIdentifiersAndStatesGiveBoundedErrors) {
   v1::Session out;
   ExpectReadable(rpc::FromGrpcStatus(client_->stub().GetSession(&context, get, &out)),
                  C::kNotFound, "SESSION_NOT_FOUND");
+  // Through the client, which leaves such an id out of its routing header.
+  ExpectReadable(client_->GetSession(std::string(4 << 20, 's')).status(), C::kNotFound,
+                 "SESSION_NOT_FOUND");
+  ExpectReadable(client_->GetSession("\xff\xfe").status(), C::kInvalidArgument,
+                 "BAD_REQUEST");
   v1::GetActionRequest act;
   act.set_session_id(*session_);
   act.set_state(std::string(1 << 20, '7'));

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import re
 import time
 from typing import Callable, Dict, Iterable, Iterator, List, Optional, Sequence
 
@@ -14,6 +15,7 @@ from opportune.v1 import opportune_pb2 as pb
 from opportune.v1 import opportune_pb2_grpc as pb_grpc
 
 SESSION_HEADER = "x-opportune-session"
+_ROUTABLE_SESSION_ID = re.compile(r"[A-Za-z0-9._-]{1,128}")
 
 _MODES = {
     None: pb.MODE_UNSPECIFIED,
@@ -231,7 +233,9 @@ class Client:
         metadata = []
         if self._token:
             metadata.append(("authorization", f"Bearer {self._token}"))
-        if session_id:
+        # Only ids a session can have: a longer one, or bytes a header cannot carry,
+        # would make the transport refuse the call instead of the server answering.
+        if session_id and _ROUTABLE_SESSION_ID.fullmatch(session_id):
             metadata.append((SESSION_HEADER, session_id))
         return metadata
 

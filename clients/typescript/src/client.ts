@@ -246,7 +246,9 @@ export class Client {
   private metadata(sessionId = ""): grpc.Metadata {
     const m = new grpc.Metadata();
     if (this.options.token) m.set("authorization", `Bearer ${this.options.token}`);
-    if (sessionId) m.set(SESSION_HEADER, sessionId);
+    // Only ids a session can have: a longer one, or bytes a header cannot carry,
+    // would make the transport refuse the call instead of the server answering.
+    if (sessionId && /^[A-Za-z0-9._-]{1,128}$/.test(sessionId)) m.set(SESSION_HEADER, sessionId);
     return m;
   }
 
