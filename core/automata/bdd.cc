@@ -96,7 +96,10 @@ std::vector<Cube> BddManager::IrredundantCover(Ref f) {
 // Minato-Morreale: a cover c with lower <= c <= upper, appended as cubes. Recursion
 // depth is bounded by the number of variables.
 BddManager::Ref BddManager::Isop(Ref lower, Ref upper, std::vector<Cube>& cubes) {
-  if (lower == kFalse) return kFalse;
+  // Once the manager is exhausted its operations answer kFalse, which can break the
+  // invariant lower <= upper that bounds the recursion (a fuzzer found it recursing
+  // forever); the caller reports the exhaustion.
+  if (lower == kFalse || exhausted_) return kFalse;
   if (upper == kTrue) {
     cubes.push_back(Cube{});
     return kTrue;
