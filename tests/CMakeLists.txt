@@ -19,7 +19,8 @@ opportune_test(automata_test
   automata/state_count_test.cc
   automata/translate_oracle_test.cc
   automata/export_test.cc
-  automata/stepper_test.cc)
+  automata/stepper_test.cc
+  automata/limits_test.cc)
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
 # The container's runtime packages cover every library the binaries load (sanitizer

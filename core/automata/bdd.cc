@@ -42,6 +42,7 @@ BddManager::Ref BddManager::MakeNode(int var, Ref low, Ref high) {
     if (n.var == var && n.low == low && n.high == high) return unique_[i];
     i = (i + 1) & mask;
   }
+  if (exhausted_) return kFalse;  // stopped or full: no more nodes, no more polls
   if (nodes_.size() >= max_nodes_ ||
       ((nodes_.size() & 0xFFFF) == 0 && should_stop_ && should_stop_())) {
     stopped_ = nodes_.size() < max_nodes_;

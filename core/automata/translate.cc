@@ -1,6 +1,7 @@
 #include "core/automata/translate.h"
 
 #include <algorithm>
+#include <new>
 #include <string>
 #include <utility>
 #include <vector>
@@ -304,9 +305,30 @@ class ResidualBuilder {
 
 }  // namespace
 
+namespace {
+absl::StatusOr<Dfa> TranslateWithinLimits(const logic::FormulaStore& store,
+                                          logic::Formula formula,
+                                          const TranslateOptions& options);
+}  // namespace
+
 absl::StatusOr<Dfa> TranslateToDfa(const logic::FormulaStore& store,
                                    logic::Formula formula,
                                    const TranslateOptions& options) {
+  // The node and state limits bound memory in the usual case; a machine with less
+  // free memory than they allow still gets the documented RESOURCE_EXHAUSTED.
+  try {
+    return TranslateWithinLimits(store, formula, options);
+  } catch (const std::bad_alloc&) {
+    return absl::ResourceExhaustedError(absl::StrCat(
+        "the automaton of `", QuoteExcerpt(store.ToString(formula), 200),
+        "` does not fit in memory; lower the limits or simplify the formula"));
+  }
+}
+
+namespace {
+absl::StatusOr<Dfa> TranslateWithinLimits(const logic::FormulaStore& store,
+                                          logic::Formula formula,
+                                          const TranslateOptions& options) {
   const absl::Time start = absl::Now();
   ResidualBuilder builder(store, formula, options);
   absl::StatusOr<ResidualAutomaton> residuals = builder.Run();
@@ -327,6 +349,7 @@ absl::StatusOr<Dfa> TranslateToDfa(const logic::FormulaStore& store,
   }
   return dfa;
 }
+}  // namespace
 
 absl::StatusOr<Dfa> TranslateScLtl(absl::string_view text,
                                    const TranslateOptions& options) {
