@@ -37,6 +37,14 @@ absl::Status WithReason(
   return status;
 }
 
+absl::Status WithMessageSuffix(const absl::Status& status, absl::string_view suffix) {
+  if (status.ok()) return status;
+  absl::Status out(status.code(), absl::StrCat(status.message(), " ", suffix));
+  status.ForEachPayload(
+      [&](absl::string_view url, const absl::Cord& value) { out.SetPayload(url, value); });
+  return out;
+}
+
 std::string ReasonOf(const absl::Status& status) { return PayloadOf(status, kReasonUrl); }
 std::string FieldOf(const absl::Status& status) { return PayloadOf(status, kFieldUrl); }
 

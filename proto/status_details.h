@@ -26,6 +26,10 @@ absl::Status WithReason(
     absl::Status status, absl::string_view reason,
     const std::vector<std::pair<std::string, std::string>>& metadata = {});
 
+// The status with " SUFFIX" appended to its message, keeping code and payloads (the
+// field and reason travel as payloads).
+absl::Status WithMessageSuffix(const absl::Status& status, absl::string_view suffix);
+
 // The google.rpc.Status of an absl::Status (code, message, details).
 google::rpc::Status ToRpcStatus(const absl::Status& status);
 grpc::Status ToGrpcStatus(const absl::Status& status);

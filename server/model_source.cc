@@ -128,8 +128,7 @@ absl::StatusOr<mdp::Mdp> ParseModel(const ResolvedModel& model,
                                 max_bytes);
   }
   if (!stopped.ok()) {
-    return absl::Status(stopped.code(),
-                        absl::StrCat(stopped.message(), " (while building the model)"));
+    return rpc::WithMessageSuffix(stopped, "(while building the model)");
   }
   if (!m.ok()) {
     if (m.status().code() == absl::StatusCode::kResourceExhausted) {

@@ -47,6 +47,21 @@ absl::StatusOr<std::string> PlannerService::Admit(grpc::ServerContext* context) 
   return tenant;
 }
 
+StopFn PlannerService::StopWorkFor(grpc::ServerContext* context) const {
+  StopFn call = StopFor(context);
+  if (max_work_seconds_ <= 0) return call;
+  const absl::Time end = absl::Now() + absl::Seconds(max_work_seconds_);
+  return [call = std::move(call), end, limit = max_work_seconds_]() -> absl::Status {
+    if (absl::Now() > end) {
+      return WithReason(absl::DeadlineExceededError(absl::StrCat(
+                            "the work took longer than this server's limit of ", limit,
+                            " s (--max-solve-seconds)")),
+                        "SOLVE_TOO_LONG");
+    }
+    return call();
+  };
+}
+
 StopFn PlannerService::StopFor(grpc::ServerContext* context) const {
   return [this, context]() -> absl::Status {
     if (draining_) {
@@ -179,7 +194,7 @@ grpc::Status PlannerService::ValidateSpecification(
   absl::StatusOr<std::string> tenant = Admit(context);
   if (!tenant.ok()) return Finish("ValidateSpecification", start, tenant.status());
   absl::StatusOr<v1::ValidateSpecificationResponse> validated =
-      manager_->ValidateSpecification(request->specification(), StopFor(context));
+      manager_->ValidateSpecification(request->specification(), StopWorkFor(context));
   if (validated.ok()) *response = *std::move(validated);
   return Finish("ValidateSpecification", start, validated.status());
 }
@@ -197,7 +212,7 @@ grpc::Status PlannerService::CreateSession(
     writer->Write(message);  // a gone client shows up as cancellation
   };
   absl::StatusOr<v1::Session> session =
-      manager_->CreateSession(*tenant, *request, progress, StopFor(context));
+      manager_->CreateSession(*tenant, *request, progress, StopWorkFor(context));
   if (session.ok()) {
     v1::CreateSessionResponse message;
     *message.mutable_session() = *session;

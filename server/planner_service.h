@@ -27,6 +27,8 @@ class PlannerService final : public v1::Planner::Service {
   // Calls whose handler is running (streams until they end): the drain waits for
   // these to finish, within its window.
   int calls_in_flight() const { return in_flight_.load(); }
+  // Bounds the work of one call whatever its deadline (0: only the deadline does).
+  void set_max_work_seconds(double seconds) { max_work_seconds_ = seconds; }
 
   grpc::Status UploadBlob(grpc::ServerContext* context,
                           grpc::ServerReader<v1::UploadBlobRequest>* reader,
@@ -98,6 +100,9 @@ class PlannerService final : public v1::Planner::Service {
   absl::StatusOr<std::string> Admit(grpc::ServerContext* context) const;
   // CANCELLED, DEADLINE_EXCEEDED or UNAVAILABLE (draining) once the call must stop.
   StopFn StopFor(grpc::ServerContext* context) const;
+  // StopFor, and DEADLINE_EXCEEDED / SOLVE_TOO_LONG once the call's work (a solve, a
+  // translation) has run for --max-solve-seconds.
+  StopFn StopWorkFor(grpc::ServerContext* context) const;
   // One streamed update's result (action or error) into `out`, counted and logged.
   void Report(const v1::RobotUpdate& update, absl::StatusOr<v1::ActionResponse> result,
               v1::StreamActionsResponse& out) const;
@@ -111,6 +116,7 @@ class PlannerService final : public v1::Planner::Service {
   Metrics* metrics_;
   std::atomic<bool> draining_{false};
   mutable std::atomic<int> in_flight_{0};
+  double max_work_seconds_ = 0;
 };
 
 }  // namespace opportune::server

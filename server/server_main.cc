@@ -60,6 +60,7 @@ struct Flags {
   int keepalive_timeout_ms = 10000;
   double drain_seconds = 10;
   double drain_linger_seconds = 1;
+  double max_solve_seconds = 0;
   int solver_threads = 0;
   std::string log_level = "info";
   bool log_json = false;
@@ -203,6 +204,12 @@ void AddFlags(CLI::App& app, Flags& f) {
                      "On SIGTERM, how long running calls may go on")
           ->capture_default_str(),
       "OPPORTUNE_DRAIN_SECONDS");
+  env(app.add_option("--max-solve-seconds", f.max_solve_seconds,
+                     "Longest work of one call (solve, translation), whatever its "
+                     "deadline; 0: the deadline alone")
+          ->capture_default_str()
+          ->check(CLI::NonNegativeNumber),
+      "OPPORTUNE_MAX_SOLVE_SECONDS");
   env(app.add_option("--drain-linger-seconds", f.drain_linger_seconds,
                      "On SIGTERM, how long to keep answering DRAINING when no call "
                      "runs (at most --drain-seconds)")
@@ -325,6 +332,7 @@ int Main(int argc, char** argv) {
       SessionManager::Create(*std::move(store), limits, &metrics);
   if (!manager.ok()) return Fail(std::string(manager.status().message()));
   PlannerService service(manager->get(), &tenants, &metrics);
+  service.set_max_work_seconds(flags.max_solve_seconds);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();

@@ -234,9 +234,7 @@ absl::StatusOr<SessionManager::Compiled> SessionManager::Compile(
           std::make_shared<const preferences::PreferenceOrder>(*std::move(order)),
           translate);
   if (!stopped.ok()) {
-    return absl::Status(
-        stopped.code(),
-        absl::StrCat(stopped.message(), " (while translating the outcomes)"));
+    return rpc::WithMessageSuffix(stopped, "(while translating the outcomes)");
   }
   if (!built.ok()) return rejected(built.status());
   c.automaton = *built;

@@ -327,6 +327,28 @@ TEST_F(HostileRequestTest, TranslationStopsAtTheDeadline) {
   EXPECT_LT(Clock::now() - begin, std::chrono::seconds(60));
 }
 
+TEST(WorkLimitTest, MaxSolveSecondsBoundsWorkWhateverTheDeadline) {
+  auto server = ServerProcess::Start(MakeTempDir("work-limit"),
+                                     {"--store=memory", "--max-solve-seconds=1"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto c = (*server)->Connect();
+  ASSERT_TRUE(c.ok());
+  std::string big = "outcome A = F p0";
+  for (int i = 1; i < 24; ++i) absl::StrAppend(&big, " & F p", i);
+  v1::CreateSessionRequest r = RunningExampleRequest();
+  r.mutable_specification()->set_text(big);
+  grpc::ClientContext context;
+  Deadline(context, std::chrono::milliseconds(120000));  // the client would wait
+  auto reader = (*c)->stub().CreateSession(&context, r);
+  v1::CreateSessionResponse m;
+  while (reader->Read(&m)) {
+  }
+  ExpectReadable(rpc::FromGrpcStatus(reader->Finish()), C::kDeadlineExceeded,
+                 "SOLVE_TOO_LONG");
+  // Ordinary work is unaffected.
+  EXPECT_TRUE((*c)->CreateSession(RunningExampleRequest()).ok());
+}
+
 TEST(HealthTest, ThePlannerServiceReportsItsStatusByName) {
   auto server = ServerProcess::Start(MakeTempDir("health"), {"--store=memory"});
   ASSERT_TRUE(server.ok()) << server.status();
