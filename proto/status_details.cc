@@ -40,8 +40,9 @@ absl::Status WithReason(
 absl::Status WithMessageSuffix(const absl::Status& status, absl::string_view suffix) {
   if (status.ok()) return status;
   absl::Status out(status.code(), absl::StrCat(status.message(), " ", suffix));
-  status.ForEachPayload(
-      [&](absl::string_view url, const absl::Cord& value) { out.SetPayload(url, value); });
+  status.ForEachPayload([&](absl::string_view url, const absl::Cord& value) {
+    out.SetPayload(url, value);
+  });
   return out;
 }
 

@@ -36,6 +36,21 @@ void Deadline(grpc::ClientContext& context, std::chrono::milliseconds ms) {
   context.set_deadline(std::chrono::system_clock::now() + ms);
 }
 
+// The health status of `service` ("SERVING", ...), or "error CODE".
+std::string Health(const std::shared_ptr<grpc::Channel>& channel,
+                   const std::string& service) {
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  grpc::ClientContext context;
+  Deadline(context, std::chrono::milliseconds(3000));
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service(service);
+  grpc::health::v1::HealthCheckResponse response;
+  const grpc::Status s = health->Check(&context, request, &response);
+  return s.ok() ? grpc::health::v1::HealthCheckResponse::ServingStatus_Name(
+                      response.status())
+                : absl::StrCat("error ", s.error_code());
+}
+
 // The error as a default client sees it, checked for readability.
 void ExpectReadable(const absl::Status& s, absl::StatusCode code,
                     absl::string_view reason) {
@@ -352,18 +367,8 @@ TEST(WorkLimitTest, MaxSolveSecondsBoundsWorkWhateverTheDeadline) {
 TEST(HealthTest, ThePlannerServiceReportsItsStatusByName) {
   auto server = ServerProcess::Start(MakeTempDir("health"), {"--store=memory"});
   ASSERT_TRUE(server.ok()) << server.status();
-  auto health = grpc::health::v1::Health::NewStub(OwnConnection((*server)->target()));
-  auto check = [&](const std::string& service) {
-    grpc::ClientContext context;
-    Deadline(context, std::chrono::milliseconds(5000));
-    grpc::health::v1::HealthCheckRequest request;
-    request.set_service(service);
-    grpc::health::v1::HealthCheckResponse response;
-    const grpc::Status s = health->Check(&context, request, &response);
-    return s.ok() ? grpc::health::v1::HealthCheckResponse::ServingStatus_Name(
-                        response.status())
-                  : absl::StrCat("error ", s.error_code());
-  };
+  const auto channel = OwnConnection((*server)->target());
+  auto check = [&](const std::string& service) { return Health(channel, service); };
   EXPECT_EQ(check(""), "SERVING");
   EXPECT_EQ(check("opportune.v1.Planner"), "SERVING");
   EXPECT_EQ(check("no.such.Service"),
@@ -381,27 +386,16 @@ TEST(DrainTest, NewCallsDuringTheWindowSeeDrainingAndTheServerExitsWithinIt) {
   ASSERT_TRUE(session.ok()) << session.status();
   // An open stream that never sends: it must not keep the server beyond the window.
   std::unique_ptr<client::ActionStream> idle = (*c)->OpenActionStream(session->id());
-  auto health = grpc::health::v1::Health::NewStub((*c)->channel());
-  auto check = [&](const std::string& service) {
-    grpc::ClientContext context;
-    Deadline(context, std::chrono::milliseconds(2000));
-    grpc::health::v1::HealthCheckRequest request;
-    request.set_service(service);
-    grpc::health::v1::HealthCheckResponse response;
-    const grpc::Status s = health->Check(&context, request, &response);
-    return s.ok() ? static_cast<int>(response.status()) : -1;
-  };
-  ASSERT_EQ(check("opportune.v1.Planner"),
-            grpc::health::v1::HealthCheckResponse::SERVING);
+  auto check = [&](const std::string& service) { return Health((*c)->channel(), service); };
+  ASSERT_EQ(check("opportune.v1.Planner"), "SERVING");
 
   const auto begin = Clock::now();
   (*server)->Signal(SIGTERM);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   // Within the window: probes see NOT_SERVING, new calls DRAINING, on the open
   // channel and on a new connection alike.
-  EXPECT_EQ(check(""), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
-  EXPECT_EQ(check("opportune.v1.Planner"),
-            grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(check(""), "NOT_SERVING");
+  EXPECT_EQ(check("opportune.v1.Planner"), "NOT_SERVING");
   ExpectReadable((*c)->GetServerStatus().status(), C::kUnavailable, "DRAINING");
   client::ClientOptions fresh = (*server)->ClientOptionsFor();
   auto other = client::Client::Connect(fresh);
