@@ -29,7 +29,7 @@ spec:
             - {name: grpc, containerPort: 50051}
             - {name: metrics, containerPort: 9464}
           readinessProbe:  # NOT_SERVING while draining: taken out of the Service
-            grpc: {port: 50051}
+            grpc: {port: 50051, service: opportune.v1.Planner}
             periodSeconds: 5
           livenessProbe:
             grpc: {port: 50051}
