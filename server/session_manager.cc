@@ -251,7 +251,12 @@ absl::StatusOr<v1::ValidateSpecificationResponse> SessionManager::ValidateSpecif
     const v1::Specification& spec, const StopFn& stop) {
   v1::ValidateSpecificationResponse out;
   absl::StatusOr<Compiled> c = Compile(spec, "specification", stop);
-  if (!c.ok() && rpc::ReasonOf(c.status()).empty()) return c.status();  // stopped
+  // The text's faults are an answer; a stop (deadline, cancellation, drain, the work
+  // limit: some of which carry reasons of their own) is the call's status.
+  const std::string reason = c.ok() ? "" : rpc::ReasonOf(c.status());
+  if (!c.ok() && reason != "BAD_SPECIFICATION" && reason != "SPECIFICATION_TOO_LARGE") {
+    return c.status();
+  }
   if (!c.ok()) {
     int line = 0;
     int column = 0;

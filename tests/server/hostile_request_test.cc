@@ -360,6 +360,15 @@ TEST(WorkLimitTest, MaxSolveSecondsBoundsWorkWhateverTheDeadline) {
   }
   ExpectReadable(rpc::FromGrpcStatus(reader->Finish()), C::kDeadlineExceeded,
                  "SOLVE_TOO_LONG");
+  // A validation stopped by the limit is the call's error, not an invalid verdict.
+  grpc::ClientContext validate_context;
+  Deadline(validate_context, std::chrono::milliseconds(120000));
+  v1::ValidateSpecificationRequest validate;
+  validate.mutable_specification()->set_text(big);
+  v1::ValidateSpecificationResponse verdict;
+  ExpectReadable(rpc::FromGrpcStatus((*c)->stub().ValidateSpecification(
+                     &validate_context, validate, &verdict)),
+                 C::kDeadlineExceeded, "SOLVE_TOO_LONG");
   // Ordinary work is unaffected.
   EXPECT_TRUE((*c)->CreateSession(RunningExampleRequest()).ok());
 }
