@@ -107,7 +107,8 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
 }
 
 // .sta: "(x,y,b)", then "state:(v1,v2,v3)" for every state; booleans read as 1/0.
-absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
+absl::Status ReadStates(LineReader& r, size_t num_states, size_t num_choices,
+                        size_t num_transitions, size_t max_bytes, MdpBuilder& builder) {
   absl::string_view line;
   absl::StatusOr<bool> more = NextContent(r, line);
   if (!more.ok()) return more.status();
@@ -124,6 +125,13 @@ absl::Status ReadStates(LineReader& r, size_t num_states, MdpBuilder& builder) {
   }
   std::vector<std::string> names(items.begin(), items.end());
   if (absl::Status s = CheckVariableNames(names); !s.ok()) return At(r, s.message());
+  if (absl::Status s = CheckMemoryBudget(
+          EstimateMdpBytes(num_states, num_choices, num_transitions, names.size()) +
+              num_states * sizeof(Label),
+          max_bytes, absl::StrCat(r.name(), ": the model with its valuations"));
+      !s.ok()) {
+    return s;
+  }
   builder.SetVariables(std::move(names));
   const size_t k = items.size();
   std::vector<int32_t> values(k);
@@ -201,9 +209,10 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta,
   MdpBuilder::Options options;
   options.allow_duplicate_actions = true;
   options.max_bytes = max_bytes;
-  const size_t variables = sta != nullptr ? 8 : 0;  // a guess; the .sta says later
+  // The model and the label bitsets read beside it; a state file's valuations are
+  // checked once its header says how many variables it has (ReadStates).
   if (absl::Status s = CheckMemoryBudget(
-          EstimateMdpBytes(num_states, num_choices, num_transitions, variables) +
+          EstimateMdpBytes(num_states, num_choices, num_transitions, 0) +
               num_states * sizeof(Label),
           max_bytes, absl::StrCat(tra.name(), ": the model its header announces"));
       !s.ok()) {
@@ -219,7 +228,11 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta,
     return s;
   }
   if (sta != nullptr) {
-    if (absl::Status s = ReadStates(*sta, num_states, builder); !s.ok()) return s;
+    if (absl::Status s = ReadStates(*sta, num_states, num_choices, num_transitions,
+                                    max_bytes, builder);
+        !s.ok()) {
+      return s;
+    }
   }
   auto label_of = [&](size_t s) { return labels->of_state[s]; };
   size_t states = 0;

@@ -138,6 +138,19 @@ TEST(HostilePrism, HeaderCountsAreCheckedBeforeTheyDriveAllocation) {
   ExpectBoundedError(Prism("100000000 100000000 100000000\n"),
                      absl::StatusCode::kResourceExhausted, "memory budget of 64 MiB");
   EXPECT_TRUE(Prism("1 1 1\n0 0 0 1\n").ok());
+  // Within the budget alone, over it with the valuations of 64 variables per state.
+  std::string vars = "(v0";
+  for (int i = 1; i < 64; ++i) absl::StrAppend(&vars, ",v", i);
+  vars += ")\n";
+  const std::string header = "1000000 1000000 1000000\n";
+  EXPECT_EQ(ParsePrismExplicit(header, "0=\"init\"\n0: 0\n", "", nullptr, kSmallBudget)
+                .status()
+                .code(),
+            absl::StatusCode::kInvalidArgument);  // read, then short of transitions
+  ExpectBoundedError(
+      ParsePrismExplicit(header, "0=\"init\"\n0: 0\n", vars, nullptr, kSmallBudget)
+          .status(),
+      absl::StatusCode::kResourceExhausted, "model.sta: the model with its valuations");
 }
 
 TEST(HostilePrism, LinesLongerThanAMebibyteAreErrors) {
