@@ -36,6 +36,17 @@ if(OPPORTUNE_SANITIZE)
   add_compile_definitions(OPPORTUNE_SANITIZE=1)
 endif()
 
+# How fast the tests run against how fast they build (docs/benchmarks.md, "the test
+# loop"). The sanitizer build compiles at the build type's level (the Makefile asks for
+# -O0: ASan and UBSan at -O2 take five times as long to compile); the solver, and the
+# tests whose oracles run it for seconds, get -O1 there so they still run in seconds.
+# Everything else keeps the build type's flags (-O3 in Release: what ships).
+function(opportune_compute_bound target)
+  if(OPPORTUNE_SANITIZE)
+    target_compile_options(${target} PRIVATE -O1)
+  endif()
+endfunction()
+
 find_package(absl REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -57,6 +68,24 @@ if(OPPORTUNE_BUILD_TESTS)
   enable_testing()  # before the folders that add tests (clients/python)
 endif()
 add_subdirectory(core)
+# Every build checks the include graph: core's stages against their dependency lists
+# (core/CMakeLists.txt), core against the service, the tests against the benchmarks.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+file(GLOB_RECURSE layered_files CONFIGURE_DEPENDS
+     ${PROJECT_SOURCE_DIR}/core/*.h ${PROJECT_SOURCE_DIR}/core/*.cc
+     ${PROJECT_SOURCE_DIR}/server/*.h ${PROJECT_SOURCE_DIR}/server/*.cc
+     ${PROJECT_SOURCE_DIR}/tests/*.h ${PROJECT_SOURCE_DIR}/tests/*.cc)
+set(layering_stamp ${CMAKE_CURRENT_BINARY_DIR}/layering.stamp)
+add_custom_command(OUTPUT ${layering_stamp}
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layering.py
+          --root=${PROJECT_SOURCE_DIR} ${OPPORTUNE_LAYERING_ARGS}
+          --forbid=core:server,proto,clients,tools,tests,bench,fuzz,grpc,grpcpp,google,opportune
+          --forbid=server:tools,tests,bench,fuzz
+          --forbid=tests:bench
+  COMMAND ${CMAKE_COMMAND} -E touch ${layering_stamp}
+  DEPENDS ${layered_files} ${PROJECT_SOURCE_DIR}/scripts/check_layering.py
+  COMMENT "Checking the include graph against the libraries' dependencies")
+add_custom_target(layering ALL DEPENDS ${layering_stamp})
 add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(clients/cpp)

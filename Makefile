@@ -14,9 +14,12 @@ build: deps
 	@cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMANDS=ON $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build -j $(JOBS)
 
-# AddressSanitizer + UndefinedBehaviorSanitizer build of the same sources.
+# AddressSanitizer + UndefinedBehaviorSanitizer build of the same sources, with
+# assertions, at -O0 with line tables (the solver and its oracle tests at -O1: see
+# opportune_compute_bound in CMakeLists.txt).
 build-asan: deps
-	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOPPORTUNE_SANITIZE=ON $(CMAKE_FLAGS) >/dev/null
+	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 \
+	  -DOPPORTUNE_SANITIZE=ON $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build-asan -j $(JOBS)
 
 format-check: deps

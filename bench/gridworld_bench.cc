@@ -14,12 +14,12 @@
 
 #include "absl/strings/str_cat.h"
 #include "bench/bench_util.h"
-#include "bench/gridworld_families.h"
 #include "core/mdp/gridworld.h"
 #include "core/planning/product.h"
 #include "core/planning/qualitative.h"
 #include "core/preferences/preference_automaton.h"
 #include "core/preferences/specification.h"
+#include "tests/support/gridworld_families.h"
 
 namespace opportune::bench {
 namespace {
@@ -111,15 +111,15 @@ int main() {
       "rnd", "mB/tr", "pkB/tr", "prod_st", "prod_tr", "prod_s", "p_as_s", "as/pa");
   for (int32_t n : {250, 500, 1000}) {
     if (bench::InChild([&] {
-          return bench::Run(absl::StrCat("slippery-", n), bench::Slippery(n),
+          return bench::Run(absl::StrCat("slippery-", n), testing::Slippery(n),
                             **automaton);
         }) != 0)
       return 1;
   }
   for (int32_t n : {32, 64, 100}) {
     if (bench::InChild([&] {
-          return bench::Run(absl::StrCat("battery-", n, "x", n), bench::WithBattery(n, n),
-                            **automaton);
+          return bench::Run(absl::StrCat("battery-", n, "x", n),
+                            testing::WithBattery(n, n), **automaton);
         }) != 0)
       return 1;
   }

@@ -21,9 +21,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
 #include "bench/bench_util.h"
-#include "bench/gridworld_families.h"
 #include "core/planning/plan.h"
 #include "core/preferences/preference_automaton.h"
+#include "tests/support/gridworld_families.h"
 
 namespace opportune::bench {
 namespace {
@@ -34,7 +34,7 @@ constexpr absl::string_view kSpec =
     "outcome E = F e\nB > A\nC > A\nD > B\nE > C\n";
 
 int Run(int32_t n, const std::shared_ptr<const preferences::PreferenceAutomaton>& a) {
-  absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(WithBattery(n, n, 5));
+  absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(testing::WithBattery(n, n, 5));
   if (!m.ok()) return 1;
   auto model = std::make_shared<const mdp::Mdp>(*std::move(m));
   planning::SolveOptions options;

@@ -15,11 +15,11 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
-#include "bench/gridworld_families.h"
 #include "bench/service_load.h"
 #include "core/mdp/gridworld.h"
 #include "proto/robot_update.h"
 #include "tests/server/server_process.h"
+#include "tests/support/gridworld_families.h"
 
 namespace opportune::bench {
 namespace {
@@ -231,7 +231,7 @@ int main() {
   const std::string po2 = opportune::testing::ReadExample("po2.pref");
   const std::string grid = opportune::testing::ReadExample("cleaning-robot.grid");
   const std::string big =
-      opportune::mdp::GridworldToText(opportune::bench::WithBattery(100, 99));
+      opportune::mdp::GridworldToText(opportune::testing::WithBattery(100, 99));
   std::printf("Service on loopback (server and client on this machine, %u cores)\n",
               std::thread::hardware_concurrency());
   opportune::bench::Run({"running example, PO2", grid, po2, false});

@@ -1,51 +1,80 @@
 include(GoogleTest)
 
+# A test executable: `opportune_test(NAME LABEL label LIBRARIES libs... SOURCES files...)`.
+# LABEL is what `ctest -L` selects: unit (in-process, seconds), integration (starts
+# servers, stores, proxies or the CLI), slow (whole client packages). Its files compile as
+# one unit (GoogleTest's and gRPC's headers are parsed once per executable, not once per
+# file: a quarter of the compile time), at -O1 in the optimized build (the code under
+# test keeps its own flags) and at the sanitizer build's -O0 unless compute-bound.
 function(opportune_test name)
-  add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE opportune_core opportune_test_support
+  cmake_parse_arguments(arg "" "LABEL" "LIBRARIES;SOURCES" ${ARGN})
+  add_executable(${name} ${arg_SOURCES})
+  target_link_libraries(${name} PRIVATE ${arg_LIBRARIES} opportune_test_support
                                          GTest::gtest GTest::gmock GTest::gtest_main)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  if(NOT OPPORTUNE_SANITIZE)
+    target_compile_options(${name} PRIVATE -O1)
+  endif()
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${arg_LABEL})
 endfunction()
 
-add_library(opportune_test_support support/lasso.cc support/random_formula.cc
+add_library(opportune_test_support support/lasso.cc support/random_formula.cc support/examples.cc
   support/running_example.cc)
 target_include_directories(opportune_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_test_support PUBLIC opportune_core)
+target_compile_definitions(opportune_test_support PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+opportune_compute_bound(opportune_test_support)
 
-opportune_test(logic_test logic/parser_test.cc logic/formula_test.cc logic/bad_input_test.cc
-  util/bounded_text_test.cc)
-opportune_test(automata_test
-  automata/bdd_test.cc
-  automata/state_count_test.cc
-  automata/translate_oracle_test.cc
-  automata/export_test.cc
-  automata/stepper_test.cc
-  automata/limits_test.cc)
+opportune_test(logic_test LABEL unit LIBRARIES opportune_logic opportune_automata opportune_util
+  SOURCES logic/parser_test.cc logic/formula_test.cc logic/bad_input_test.cc
+          util/bounded_text_test.cc)
+opportune_test(automata_test LABEL unit
+  LIBRARIES opportune_automata opportune_util nlohmann_json::nlohmann_json
+  SOURCES automata/bdd_test.cc automata/state_count_test.cc automata/translate_oracle_test.cc
+          automata/export_test.cc automata/stepper_test.cc automata/limits_test.cc)
+opportune_test(preferences_test LABEL unit
+  LIBRARIES opportune_preferences nlohmann_json::nlohmann_json
+  SOURCES preferences/preference_order_test.cc preferences/preference_automaton_test.cc
+          preferences/preference_export_test.cc)
+target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+opportune_test(mdp_test LABEL unit LIBRARIES opportune_mdp opportune_util
+  SOURCES mdp/prism_explicit_test.cc mdp/json_format_test.cc mdp/build_stop_test.cc
+          mdp/gridworld_test.cc mdp/hostile_input_test.cc)
+opportune_test(planning_test LABEL unit LIBRARIES opportune_planning
+  SOURCES planning/qualitative_oracle_test.cc planning/qvbs_test.cc planning/product_test.cc
+          planning/improvement_oracle_test.cc planning/running_example_test.cc
+          planning/storage_test.cc planning/parallel_solve_test.cc
+          planning/decision_targets_test.cc)
+target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+foreach(t logic_test automata_test preferences_test mdp_test planning_test)
+  opportune_compute_bound(${t})
+endforeach()
+
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
+set_tests_properties(cli_test PROPERTIES LABELS integration)
 # The container's runtime packages cover every library the binaries load (sanitizer
 # builds load their runtimes too, which no image ships).
 if(NOT OPPORTUNE_SANITIZE)
   add_test(NAME dockerfile_runtime_packages COMMAND bash
     ${CMAKE_CURRENT_SOURCE_DIR}/deploy/runtime_packages_test.sh ${PROJECT_SOURCE_DIR}/Dockerfile
     $<TARGET_FILE:opportune-server> $<TARGET_FILE:opportune>)
+  set_tests_properties(dockerfile_runtime_packages PROPERTIES LABELS unit)
 endif()
-target_link_libraries(automata_test PRIVATE nlohmann_json::nlohmann_json)
-opportune_test(preferences_test preferences/preference_order_test.cc
-  preferences/preference_automaton_test.cc preferences/preference_export_test.cc)
-target_link_libraries(preferences_test PRIVATE nlohmann_json::nlohmann_json)
-target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-opportune_test(mdp_test mdp/prism_explicit_test.cc mdp/json_format_test.cc mdp/build_stop_test.cc
-  mdp/gridworld_test.cc mdp/hostile_input_test.cc)
-opportune_test(planning_test planning/qualitative_oracle_test.cc planning/qvbs_test.cc
-  planning/product_test.cc planning/improvement_oracle_test.cc
-  planning/running_example_test.cc planning/storage_test.cc planning/parallel_solve_test.cc
-  planning/decision_targets_test.cc)
-target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
-  OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The build's include check refuses an include its dependency lists do not allow.
+add_test(NAME layering_check_refuses_wrong_includes
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/build/layering_test.sh ${PROJECT_SOURCE_DIR}
+          ${Python3_EXECUTABLE} ${OPPORTUNE_LAYERING_ARGS})
+set_tests_properties(layering_check_refuses_wrong_includes PROPERTIES LABELS unit)
 
 # Not a test: the search that found examples/cleaning-robot.grid.
-add_executable(layout_search support/layout_search.cc)
+# Built on request (`cmake --build build --target layout_search`) in sanitizer builds.
+if(OPPORTUNE_SANITIZE)
+  add_executable(layout_search EXCLUDE_FROM_ALL support/layout_search.cc)
+else()
+  add_executable(layout_search support/layout_search.cc)
+endif()
 target_link_libraries(layout_search PRIVATE opportune_test_support)
 target_compile_definitions(layout_search PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
@@ -57,21 +86,21 @@ target_compile_definitions(opportune_server_test_support PUBLIC
   OPPORTUNE_SERVER_BINARY="$<TARGET_FILE:opportune-server>"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(opportune_server_test_support opportune-server)
-opportune_test(server_test server/service_test.cc server/bad_input_test.cc
-  server/crash_test.cc server/concurrency_test.cc server/tls_test.cc
-  server/long_solve_test.cc server/hostile_request_test.cc)
-target_link_libraries(server_test PRIVATE opportune_server opportune_server_test_support
-                      nlohmann_json::nlohmann_json)
-opportune_test(server_parts_test server/store_test.cc server/single_flight_test.cc
-  server/batch_commit_test.cc)
-opportune_test(redis_store_test server/redis_test.cc)
-target_link_libraries(redis_store_test PRIVATE opportune_server opportune_server_test_support)
-opportune_test(failover_test server/failover_test.cc)
-target_link_libraries(failover_test PRIVATE opportune_server opportune_server_test_support)
-opportune_test(cli_remote_test server/cli_remote_test.cc)
-target_link_libraries(cli_remote_test PRIVATE opportune_server_test_support)
+opportune_test(server_test LABEL integration
+  LIBRARIES opportune_server opportune_server_test_support nlohmann_json::nlohmann_json
+  SOURCES server/service_test.cc server/bad_input_test.cc server/crash_test.cc
+          server/concurrency_test.cc server/tls_test.cc server/long_solve_test.cc
+          server/hostile_request_test.cc)
+opportune_test(server_parts_test LABEL unit
+  LIBRARIES opportune_server opportune_server_test_support
+  SOURCES server/store_test.cc server/single_flight_test.cc server/batch_commit_test.cc)
+opportune_test(redis_store_test LABEL integration
+  LIBRARIES opportune_server opportune_server_test_support SOURCES server/redis_test.cc)
+opportune_test(failover_test LABEL integration
+  LIBRARIES opportune_server opportune_server_test_support SOURCES server/failover_test.cc)
+opportune_test(cli_remote_test LABEL integration LIBRARIES opportune_server_test_support
+  SOURCES server/cli_remote_test.cc)
 target_compile_definitions(cli_remote_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
-target_link_libraries(server_parts_test PRIVATE opportune_server opportune_server_test_support)
 
 # Test-only stubs of gRPC's reflection protocol (the server links gRPC's own copy).
 set(reflection_proto grpc/reflection/v1alpha/reflection)
@@ -91,6 +120,6 @@ add_library(reflection_test_proto STATIC ${reflection_dir}/${reflection_proto}.p
 target_include_directories(reflection_test_proto SYSTEM PUBLIC ${reflection_dir})
 target_compile_options(reflection_test_proto PRIVATE -w)
 target_link_libraries(reflection_test_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
-opportune_test(configuration_test server/configuration_test.cc)
-target_link_libraries(configuration_test PRIVATE opportune_server_test_support
-                      reflection_test_proto nlohmann_json::nlohmann_json)
+opportune_test(configuration_test LABEL integration
+  LIBRARIES opportune_server_test_support reflection_test_proto nlohmann_json::nlohmann_json
+  SOURCES server/configuration_test.cc)

@@ -30,5 +30,5 @@ if(OPPORTUNE_BUILD_TESTS)
     COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
   set_tests_properties(python_client_test PROPERTIES
     ENVIRONMENT "PYTHONPATH=${python_out};OPPORTUNE_SERVER_BINARY=$<TARGET_FILE:opportune-server>"
-    TIMEOUT 300)
+    TIMEOUT 300 LABELS slow)
 endif()

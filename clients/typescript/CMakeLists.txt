@@ -11,7 +11,7 @@ if(OPPORTUNE_BUILD_TESTS)
       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
     set_tests_properties(typescript_client_test PROPERTIES
       ENVIRONMENT "NODE_PATH=${CMAKE_CURRENT_SOURCE_DIR}/node_modules;OPPORTUNE_PROTO_DIR=${PROJECT_SOURCE_DIR}/proto;OPPORTUNE_EXAMPLES_DIR=${PROJECT_SOURCE_DIR}/examples;OPPORTUNE_SERVER_BINARY=$<TARGET_FILE:opportune-server>"
-      TIMEOUT 300)
+      TIMEOUT 300 LABELS slow)
   else()
     message(WARNING "node/npx not found: the TypeScript client's tests are not run")
   endif()

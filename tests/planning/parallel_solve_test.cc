@@ -11,11 +11,11 @@
 #include <vector>
 
 #include "absl/strings/string_view.h"
-#include "bench/gridworld_families.h"
 #include "core/mdp/gridworld.h"
 #include "core/planning/plan.h"
 #include "core/util/parallel_for.h"
 #include "gtest/gtest.h"
+#include "tests/support/gridworld_families.h"
 #include "tests/support/running_example.h"
 
 namespace opportune::planning {
@@ -81,7 +81,7 @@ void ExpectSamePlan(const Plan& a, const Plan& b) {
 }
 
 std::shared_ptr<const mdp::Mdp> BatteryWorld(int32_t n) {
-  absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(bench::WithBattery(n, n, 5));
+  absl::StatusOr<mdp::Mdp> m = mdp::BuildGridworld(testing::WithBattery(n, n, 5));
   EXPECT_TRUE(m.ok()) << m.status();
   return std::make_shared<const mdp::Mdp>(*std::move(m));
 }

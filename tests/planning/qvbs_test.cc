@@ -1,5 +1,6 @@
 // The QVBS models exported by PRISM (../shared/benchmarks/qvbs): they load, and both
 // qualitative regions have exactly the sizes PRISM reports in that folder's README.
+#include <ostream>
 #include <string>
 
 #include "core/mdp/prism_explicit.h"
@@ -16,6 +17,18 @@ struct Reference {
   size_t almost_sure;
   size_t outside_positive;
 };
+
+// How GoogleTest names a parameter (in `ctest -N`, in failures): the model and its
+// reference sizes, not the struct's bytes (which hold a pointer and so differ per run).
+void PrintTo(const Reference& ref, std::ostream* out) {
+  *out << ref.name << ": " << ref.states << " states, " << ref.choices << " choices, "
+       << ref.transitions << " transitions";
+}
+
+TEST(QvbsParameter, PrintsAsTheModelAndItsSizes) {
+  EXPECT_EQ(::testing::PrintToString(Reference{"zc", 3, 5, 7, false, 1, 2}),
+            "zc: 3 states, 5 choices, 7 transitions");
+}
 
 class Qvbs : public ::testing::TestWithParam<Reference> {};
 

@@ -4,29 +4,23 @@
 #include "core/preferences/preference_automaton.h"
 
 #include <algorithm>
-#include <fstream>
 #include <map>
 #include <random>
 #include <set>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
+#include "tests/support/examples.h"
 #include "tests/support/lasso.h"
 #include "tests/support/random_formula.h"
 
 namespace opportune::preferences {
 namespace {
 
-std::string ReadExample(const std::string& name) {
-  std::ifstream in(std::string(OPPORTUNE_SOURCE_DIR) + "/examples/" + name);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using testing::ReadExample;
 
 std::shared_ptr<const PreferenceAutomaton> Automaton(const std::string& text) {
   absl::StatusOr<Specification> spec = ParseSpecification(text, "test.pref");

@@ -2,13 +2,12 @@
 // every inconsistency kind, and the canonical hash.
 #include "core/preferences/preference_order.h"
 
-#include <fstream>
-#include <sstream>
 #include <string>
 
 #include "core/preferences/specification.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "tests/support/examples.h"
 
 namespace opportune::preferences {
 namespace {
@@ -16,12 +15,7 @@ namespace {
 using ::testing::AllOf;
 using ::testing::HasSubstr;
 
-std::string ReadExample(const std::string& name) {
-  std::ifstream in(std::string(OPPORTUNE_SOURCE_DIR) + "/examples/" + name);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using testing::ReadExample;
 
 absl::StatusOr<PreferenceOrder> Process(const std::string& text) {
   absl::StatusOr<Specification> spec = ParseSpecification(text, "test.pref");

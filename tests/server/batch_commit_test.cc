@@ -10,6 +10,7 @@
 #include "server/session_manager.h"
 #include "server/session_store.h"
 #include "tests/server/server_process.h"
+#include "tests/support/never_stop.h"
 
 namespace opportune::server {
 namespace {
@@ -77,7 +78,7 @@ class FlakyCommitStore : public SessionStore {
   std::unique_ptr<SessionStore> inner_ = NewMemorySessionStore();
 };
 
-absl::Status NeverStop() { return absl::OkStatus(); }
+using testing::NeverStop;
 
 TEST(BatchCommitTest, AFailedGroupCommitUndoesTheWholeBatch) {
   auto owned = std::make_unique<FlakyCommitStore>();

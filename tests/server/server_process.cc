@@ -92,10 +92,15 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
   std::vector<std::string> argv = {
       OPPORTUNE_SERVER_BINARY, absl::StrCat("--listen=127.0.0.1:", port),
       "--port-file=" + port_file, "--metrics-listen=127.0.0.1:0"};
-  bool log_level = false;
-  for (const std::string& a : args)
-    log_level = log_level || a.rfind("--log-level", 0) == 0;
-  if (!log_level) argv.push_back("--log-level=debug");
+  // Defaults a test can override: debug logs, and no linger after a drain (only the drain
+  // tests need clients to race the signal; everyone else would wait a second per stop).
+  auto given = [&](const char* flag) {
+    for (const std::string& a : args)
+      if (a.rfind(flag, 0) == 0) return true;
+    return false;
+  };
+  if (!given("--log-level")) argv.push_back("--log-level=debug");
+  if (!given("--drain-linger-seconds")) argv.push_back("--drain-linger-seconds=0");
   argv.insert(argv.end(), args.begin(), args.end());
   std::vector<char*> c_argv;
   for (std::string& a : argv) c_argv.push_back(a.data());
@@ -212,13 +217,6 @@ absl::StatusOr<std::string> ServerProcess::ScrapeMetrics() const {
     return absl::InternalError("bad metrics response: " + response.substr(0, 200));
   }
   return response.substr(body + 4);
-}
-
-std::string ReadExample(const std::string& name) {
-  std::string text;
-  ReadTextFile(absl::StrCat(OPPORTUNE_SOURCE_DIR, "/examples/", name), text)
-      .IgnoreError();
-  return text;
 }
 
 v1::CreateSessionRequest RunningExampleRequest(const std::string& spec) {

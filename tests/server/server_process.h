@@ -12,6 +12,7 @@
 #include "absl/status/statusor.h"
 #include "clients/cpp/opportune_client.h"
 #include "core/planning/plan.h"
+#include "tests/support/examples.h"
 
 namespace opportune::testing {
 
@@ -69,8 +70,6 @@ class ServerProcess {
   bool reaped_ = false;
 };
 
-// The running example's inputs, read from examples/.
-std::string ReadExample(const std::string& name);
 v1::CreateSessionRequest RunningExampleRequest(const std::string& spec = "po1.pref");
 // The running example solved here, from every state, as the server solves a session
 // (and as `opportune plan` does): the oracle the service's answers are compared with.

@@ -8,11 +8,12 @@
 
 #include "absl/synchronization/notification.h"
 #include "gtest/gtest.h"
+#include "tests/support/never_stop.h"
 
 namespace opportune::server {
 namespace {
 
-absl::Status NeverStop() { return absl::OkStatus(); }
+using testing::NeverStop;
 
 TEST(SingleFlightTest, ConcurrentCallersWithOneKeyComputeOnce) {
   SingleFlight<int> flight;

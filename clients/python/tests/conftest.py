@@ -30,7 +30,8 @@ class Server:
             os.remove(self.port_file)
         self.process = subprocess.Popen(
             [os.environ["OPPORTUNE_SERVER_BINARY"], f"--listen=127.0.0.1:{port}",
-             f"--port-file={self.port_file}", "--metrics-listen=off", *self.args],
+             f"--port-file={self.port_file}", "--metrics-listen=off",
+             "--drain-linger-seconds=0", *self.args],
             stderr=self.log)
         for _ in range(600):  # bounded: 30 s
             if os.path.exists(self.port_file):

@@ -28,7 +28,8 @@ class Server {
     const log = fs.openSync(path.join(this.dir, "server.log"), "a");
     this.process = spawn(
       process.env.OPPORTUNE_SERVER_BINARY!,
-      [`--listen=127.0.0.1:${port}`, `--port-file=${portFile}`, "--metrics-listen=off", ...this.args],
+      [`--listen=127.0.0.1:${port}`, `--port-file=${portFile}`, "--metrics-listen=off",
+        "--drain-linger-seconds=0", ...this.args],
       { stdio: ["ignore", "ignore", log] },
     );
     for (let i = 0; i < 600; ++i) {  // bounded: 30 s

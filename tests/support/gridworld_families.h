@@ -1,7 +1,7 @@
-// The generated gridworld families of the benchmarks (seeded): slippery N x N worlds
-// (every free cell pushes along one arrow) and worlds with a battery.
-#ifndef OPPORTUNE_BENCH_GRIDWORLD_FAMILIES_H_
-#define OPPORTUNE_BENCH_GRIDWORLD_FAMILIES_H_
+// The generated gridworld families of the benchmarks and the tests (seeded): slippery N x
+// N worlds (every free cell pushes along one arrow) and worlds with a battery.
+#ifndef OPPORTUNE_TESTS_SUPPORT_GRIDWORLD_FAMILIES_H_
+#define OPPORTUNE_TESTS_SUPPORT_GRIDWORLD_FAMILIES_H_
 
 #include <algorithm>
 #include <array>
@@ -11,7 +11,7 @@
 
 #include "core/mdp/gridworld.h"
 
-namespace opportune::bench {
+namespace opportune::testing {
 
 using mdp::Cell;
 using mdp::GridworldSpec;
@@ -97,6 +97,6 @@ inline GridworldSpec WithBattery(int32_t n, int32_t capacity, int regions = 3) {
   return spec;
 }
 
-}  // namespace opportune::bench
+}  // namespace opportune::testing
 
-#endif  // OPPORTUNE_BENCH_GRIDWORLD_FAMILIES_H_
+#endif  // OPPORTUNE_TESTS_SUPPORT_GRIDWORLD_FAMILIES_H_
