@@ -1,5 +1,5 @@
 // What the service benchmarks share: robots that follow the server's advice through a
-// model sampled here, and the CPU time a server process has used (from /proc).
+// sampled model, and the CPU time a server process has used (from /proc).
 #ifndef OPPORTUNE_BENCH_SERVICE_LOAD_H_
 #define OPPORTUNE_BENCH_SERVICE_LOAD_H_
 
@@ -15,24 +15,10 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "core/mdp/mdp.h"
+#include "core/mdp/sampling.h"
 #include "opportune/v1/opportune.pb.h"
 
 namespace opportune::bench {
-
-// The robot's next observed state after taking `action` at `s` (sampled).
-inline mdp::StateIndex Sample(const mdp::Mdp& m, mdp::StateIndex s,
-                              const std::string& action, std::mt19937_64& rng) {
-  mdp::ChoiceIndex choice = m.choice_begin(s);
-  for (mdp::ChoiceIndex c = m.choice_begin(s); c < m.choice_end(s); ++c) {
-    if (m.action(c) == action) choice = c;
-  }
-  double u = std::uniform_real_distribution<double>(0, 1)(rng);
-  for (size_t t = m.transition_begin(choice); t < m.transition_end(choice); ++t) {
-    if (u < m.probability(t)) return m.successor(t);
-    u -= m.probability(t);
-  }
-  return m.successor(m.transition_end(choice) - 1);
-}
 
 // A simulated robot: where it is, what the server told it to do, its last seq.
 struct Walker {
@@ -49,7 +35,8 @@ struct Walker {
     u.set_robot_id(id);
     u.set_seq(++seq);
     // Robots whose battery is spent keep reporting (idle): the same work per update.
-    const mdp::StateIndex next = Sample(m, state, action, rng);
+    const mdp::StateIndex next =
+        m.successor(mdp::SampleTransition(m, mdp::ChoiceNamed(m, state, action), rng));
     u.set_state(m.StateName(next));
     u.set_action(action);
     state = next;

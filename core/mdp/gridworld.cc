@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "core/mdp/number_token.h"
 #include "core/util/bounded_text.h"
 
 namespace opportune::mdp {
@@ -30,12 +31,6 @@ Cell Step(Cell c, Direction d) {
 }
 
 std::string CellName(Cell c) { return absl::StrCat(c.x, ",", c.y); }
-
-template <typename T>
-bool ParseNumber(absl::string_view s, T& out) {
-  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
-  return ec == std::errc() && end == s.data() + s.size() && !s.empty();
-}
 
 std::optional<Direction> ParseDirection(absl::string_view token) {
   const std::string t = absl::AsciiStrToLower(token);
@@ -71,17 +66,18 @@ class Parser {
       if (key == "size") {
         if (have_size) return Error("`size` is given twice");
         have_size = true;
-        if (t.size() != 3 || !ParseNumber(t[1], spec_.width) ||
-            !ParseNumber(t[2], spec_.height)) {
+        if (t.size() != 3 || !ParseNumberToken(t[1], spec_.width) ||
+            !ParseNumberToken(t[2], spec_.height)) {
           return Error("expected `size WIDTH HEIGHT`");
         }
       } else if (key == "battery") {
-        if (t.size() != 2 || !ParseNumber(t[1], spec_.battery_capacity) ||
+        if (t.size() != 2 || !ParseNumberToken(t[1], spec_.battery_capacity) ||
             spec_.battery_capacity < 0) {
           return Error("expected `battery CAPACITY` with a capacity >= 0");
         }
       } else if (key == "cost") {
-        if (t.size() != 2 || !ParseNumber(t[1], spec_.move_cost) || spec_.move_cost < 0) {
+        if (t.size() != 2 || !ParseNumberToken(t[1], spec_.move_cost) ||
+            spec_.move_cost < 0) {
           return Error("expected `cost UNITS` with units >= 0");
         }
       } else if (key == "obstacle" || key == "obstacles") {
@@ -129,11 +125,11 @@ class Parser {
       for (size_t k = 0; ok && k < 2; ++k) {
         const size_t dots = xy[k].find("..");
         if (dots == absl::string_view::npos) {
-          ok = ParseNumber(xy[k], range[k][0]);
+          ok = ParseNumberToken(xy[k], range[k][0]);
           range[k][1] = range[k][0];
         } else {
-          ok = ParseNumber(xy[k].substr(0, dots), range[k][0]) &&
-               ParseNumber(xy[k].substr(dots + 2), range[k][1]) &&
+          ok = ParseNumberToken(xy[k].substr(0, dots), range[k][0]) &&
+               ParseNumberToken(xy[k].substr(dots + 2), range[k][1]) &&
                range[k][0] <= range[k][1];
         }
       }
@@ -180,7 +176,7 @@ class Parser {
     for (size_t i = first_arrow; i < t.size(); ++i) {
       double p = 0;
       if (explicit_probabilities) {
-        if (i + 1 >= t.size() || !ParseNumber(t[i + 1], p)) {
+        if (i + 1 >= t.size() || !ParseNumberToken(t[i + 1], p)) {
           return Error(absl::StrCat("expected a probability after `", QuoteExcerpt(t[i]),
                                     "` (give every direction a probability, or none)"));
         }
@@ -220,7 +216,7 @@ class Parser {
     size_t end = t.size();
     int32_t battery = -1;
     if (t.size() >= 2 && t[t.size() - 2] == "battery") {
-      if (!ParseNumber(t.back(), battery) || battery < 0) {
+      if (!ParseNumberToken(t.back(), battery) || battery < 0) {
         return Error("expected `battery UNITS` with units >= 0");
       }
       end -= 2;

@@ -11,6 +11,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/types/span.h"
 #include "core/mdp/line_reader.h"
+#include "core/mdp/number_token.h"
 #include "core/util/bounded_text.h"
 
 namespace opportune::mdp {
@@ -19,12 +20,6 @@ namespace {
 absl::Status At(const LineReader& r, absl::string_view what) {
   return absl::InvalidArgumentError(
       absl::StrCat(r.name(), ":", r.line_number(), ": ", what));
-}
-
-template <typename T>
-bool ParseNumber(absl::string_view s, T& out) {
-  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
-  return ec == std::errc() && end == s.data() + s.size();
 }
 
 // The next line that is neither blank nor a # comment.
@@ -43,7 +38,7 @@ absl::Status SplitStateLine(const LineReader& r, absl::string_view line,
                             size_t num_states, absl::string_view form, StateIndex& s,
                             absl::string_view& rest) {
   const size_t colon = line.find(':');
-  if (colon == absl::string_view::npos || !ParseNumber(line.substr(0, colon), s)) {
+  if (colon == absl::string_view::npos || !ParseNumberToken(line.substr(0, colon), s)) {
     return At(r, absl::StrCat("expected `", QuoteExcerpt(form), "` but found `",
                               QuoteExcerpt(line), "`"));
   }
@@ -71,7 +66,7 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
   for (absl::string_view item : absl::StrSplit(line, ' ', absl::SkipEmpty())) {
     const size_t eq = item.find('=');
     int index = -1;
-    if (eq == absl::string_view::npos || !ParseNumber(item.substr(0, eq), index) ||
+    if (eq == absl::string_view::npos || !ParseNumberToken(item.substr(0, eq), index) ||
         index != static_cast<int>(labels.names.size()) || item.size() < eq + 3 ||
         item[eq + 1] != '"' || item.back() != '"') {
       return At(r, absl::StrCat("expected `", labels.names.size(),
@@ -95,7 +90,7 @@ absl::StatusOr<Labels> ReadLabels(LineReader& r, size_t num_states) {
     }
     for (absl::string_view item : absl::StrSplit(rest, ' ', absl::SkipEmpty())) {
       int index = -1;
-      if (!ParseNumber(item, index) || index < 0 ||
+      if (!ParseNumberToken(item, index) || index < 0 ||
           index >= static_cast<int>(labels.names.size())) {
         return At(r, absl::StrCat("unknown label `", QuoteExcerpt(item),
                                   "` (the header declares ", labels.names.size(), ")"));
@@ -160,7 +155,7 @@ absl::Status ReadStates(LineReader& r, size_t num_states, size_t num_choices,
     for (size_t i = 0; i < k; ++i) {
       if (items[i] == "true" || items[i] == "false") {
         values[i] = items[i] == "true" ? 1 : 0;
-      } else if (!ParseNumber(items[i], values[i])) {
+      } else if (!ParseNumberToken(items[i], values[i])) {
         return At(r, absl::StrCat("value `", QuoteExcerpt(items[i]), "` of state ", s,
                                   " is not an integer or a boolean"));
       }
@@ -185,8 +180,9 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta,
     return At(tra, "empty transition file: expected `states choices transitions`");
   std::vector<absl::string_view> header = absl::StrSplit(line, ' ', absl::SkipEmpty());
   std::array<size_t, 3> counts{};
-  if (header.size() != 3 || !ParseNumber(header[0], counts[0]) ||
-      !ParseNumber(header[1], counts[1]) || !ParseNumber(header[2], counts[2])) {
+  if (header.size() != 3 || !ParseNumberToken(header[0], counts[0]) ||
+      !ParseNumberToken(header[1], counts[1]) ||
+      !ParseNumberToken(header[2], counts[2])) {
     return At(tra, absl::StrCat("expected `states choices transitions` but found `",
                                 QuoteExcerpt(line), "`"));
   }
@@ -256,9 +252,9 @@ absl::StatusOr<Mdp> Read(LineReader& tra, LineReader& lab, LineReader* sta,
     int64_t choice = 0;
     StateIndex target = 0;
     double p = 0;
-    if ((f.size() != 4 && f.size() != 5) || !ParseNumber(f[0], source) ||
-        !ParseNumber(f[1], choice) || !ParseNumber(f[2], target) ||
-        !ParseNumber(f[3], p)) {
+    if ((f.size() != 4 && f.size() != 5) || !ParseNumberToken(f[0], source) ||
+        !ParseNumberToken(f[1], choice) || !ParseNumberToken(f[2], target) ||
+        !ParseNumberToken(f[3], p)) {
       return At(tra,
                 absl::StrCat("expected `source choice target probability [action]` but "
                              "found `",

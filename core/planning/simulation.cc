@@ -2,6 +2,8 @@
 
 #include <random>
 
+#include "core/mdp/sampling.h"
+
 namespace opportune::planning {
 namespace {
 
@@ -13,16 +15,6 @@ bool Terminal(const mdp::Mdp& m, mdp::StateIndex s) {
     }
   }
   return true;
-}
-
-template <typename Rng>
-size_t Sample(const mdp::Mdp& m, ChoiceIndex c, Rng& rng) {
-  double u = std::uniform_real_distribution<double>(0, 1)(rng);
-  for (size_t t = m.transition_begin(c); t + 1 < m.transition_end(c); ++t) {
-    u -= m.probability(t);
-    if (u < 0) return t;
-  }
-  return m.transition_end(c) - 1;
 }
 
 size_t Slot(const NodeRegions& r, StateIndex v) {
@@ -57,7 +49,7 @@ absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& pla
       const mdp::ChoiceIndex c =
           d->choices[size_t(std::find(d->actions.begin(), d->actions.end(), d->action) -
                             d->actions.begin())];
-      const mdp::StateIndex next = m.successor(Sample(m, c, rng));
+      const mdp::StateIndex next = m.successor(mdp::SampleTransition(m, c, rng));
       const StateIndex before = d->product_state;
       d = executor.Observe(next, m.action(c));
       if (!d.ok()) return d.status();
@@ -88,7 +80,7 @@ absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& pla
       if (c == kNoChoice) c = pm.choice_begin(v);
       // The model's probabilities, at the product transition that mirrors the sample.
       const mdp::ChoiceIndex mc = product.ModelChoice(m, c);
-      const size_t t = Sample(m, mc, rng);
+      const size_t t = mdp::SampleTransition(m, mc, rng);
       v = pm.successor(pm.transition_begin(c) + (t - m.transition_begin(mc)));
     }
     ++result.baseline[Slot(regions, v)];

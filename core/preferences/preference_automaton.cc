@@ -58,12 +58,25 @@ absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> PreferenceAutomaton::
     }
     a->local_to_global_.push_back(std::move(map));
   }
+  a->InternInitial();
+  return a;
+}
+
+void PreferenceAutomaton::InternInitial() {
   std::vector<StateId> initial;
-  for (const auto& dfa : a->dfas_) initial.push_back(dfa->initial());
-  {
-    absl::MutexLock lock(&a->mu_);
-    a->Intern(initial);
-  }
+  for (const auto& dfa : dfas_) initial.push_back(dfa->initial());
+  absl::MutexLock lock(&mu_);
+  Intern(initial);
+}
+
+std::shared_ptr<const PreferenceAutomaton> PreferenceAutomaton::Fresh() const {
+  std::shared_ptr<PreferenceAutomaton> a(new PreferenceAutomaton());
+  a->order_ = order_;
+  a->propositions_ = propositions_;
+  a->dfas_ = dfas_;  // immutable once translated: shared
+  a->local_to_global_ = local_to_global_;
+  a->arity_ = arity_;
+  a->InternInitial();
   return a;
 }
 

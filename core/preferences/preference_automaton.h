@@ -44,6 +44,11 @@ class PreferenceAutomaton {
       std::shared_ptr<const PreferenceOrder> order,
       const automata::TranslateOptions& options = {});
 
+  // The same order and translated outcomes with no state discovered but the initial
+  // one: what Build returns, without translating again. Exports start from one, so what
+  // they show does not depend on what sessions sharing this automaton explored.
+  std::shared_ptr<const PreferenceAutomaton> Fresh() const;
+
   const PreferenceOrder& order() const { return *order_; }
   // Union of the outcomes' propositions, sorted by name: label bit i = propositions()[i].
   const std::vector<std::string>& propositions() const { return propositions_; }
@@ -76,6 +81,7 @@ class PreferenceAutomaton {
 
  private:
   PreferenceAutomaton() = default;
+  void InternInitial();
   StateId Intern(const std::vector<StateId>& tuple) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   StateId Successor(StateId state, Label label) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

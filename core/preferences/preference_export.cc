@@ -204,4 +204,41 @@ std::string PreferenceSummary(const PreferenceAutomaton& a,
   return out;
 }
 
+absl::StatusOr<PreferenceView> ViewPreference(const PreferenceAutomaton& automaton,
+                                              size_t max_transitions) {
+  PreferenceView view;
+  view.automaton = automaton.Fresh();
+  absl::StatusOr<std::vector<Label>> letters = AllLetters(*view.automaton);
+  if (!letters.ok()) return letters.status();
+  absl::StatusOr<ExplicitPreferenceDfa> expanded =
+      Expand(*view.automaton, *std::move(letters), max_transitions);
+  if (!expanded.ok()) return expanded.status();
+  view.expanded = *std::move(expanded);
+  view.minimized = MinimizeMoore(view.expanded);
+  return view;
+}
+
+std::string Render(const PreferenceView& view, PreferenceFormat format) {
+  const PreferenceAutomaton& a = *view.automaton;
+  switch (format) {
+    case PreferenceFormat::kSummary:
+      return PreferenceSummary(a, view.expanded, view.minimized);
+    case PreferenceFormat::kAutomatonDot:
+      return PreferenceDfaDot(a, view.minimized);
+    case PreferenceFormat::kGraphDot:
+      return PreferenceGraphDot(a);
+    case PreferenceFormat::kJson:
+      return PreferenceJson(a, view.expanded, view.minimized);
+  }
+  return "";
+}
+
+std::vector<std::string> NodeLabels(const PreferenceView& view) {
+  const PreferenceAutomaton& a = *view.automaton;
+  std::vector<std::string> labels;
+  for (int n = 0; n < a.num_nodes(); ++n)
+    labels.push_back(NodeLabel(a.order(), a.node(n)));
+  return labels;
+}
+
 }  // namespace opportune::preferences
