@@ -11,6 +11,16 @@ set -euo pipefail
 build=${1:-build}
 opportune="$build/tools/opportune/opportune"
 
+# Runs a command, prints its output, and keeps the output's last line (an id) in $last.
+# Not `| tee /dev/stderr`: when stdout and stderr are one file (`make demo > log 2>&1`),
+# tee reopens it truncated and the log loses everything printed before.
+keep_last() {
+  local out
+  out=$("$@")
+  printf '%s\n' "$out"
+  last=${out##*$'\n'}
+}
+
 show() {
   local title=$1 formula=$2
   printf '\n=== %s\n' "$title"
@@ -87,16 +97,18 @@ echo "listening on $OPPORTUNE_SERVER (metrics on 127.0.0.1:$metrics/metrics)"
 
 echo
 echo "=== A session for PO1 (B > A, E > A): the server solves it and summarizes"
-po1=$("$opportune" session create examples/cleaning-robot.grid --spec examples/po1.pref \
-  --positive --name "cleaning robot, PO1" | tee /dev/stderr | tail -1)
+keep_last "$opportune" session create examples/cleaning-robot.grid --spec examples/po1.pref \
+  --positive --name "cleaning robot, PO1"
+po1=$last
 echo
 echo "=== PO1 from (2,1) with 4 and with 2 units of battery, asked of the server"
 "$opportune" act "$po1" --state x=2,y=1,battery=4 --state x=2,y=1,battery=2 --positive
 
 echo
 echo "=== A session for PO2 (D > B~C > A, F > C) and its preference graph"
-po2=$("$opportune" session create examples/cleaning-robot.grid --spec examples/po2.pref \
-  --name "cleaning robot, PO2" | tee /dev/stderr | tail -1)
+keep_last "$opportune" session create examples/cleaning-robot.grid --spec examples/po2.pref \
+  --name "cleaning robot, PO2"
+po2=$last
 "$opportune" export "$po2" --format graph -o "$build/demo/po2-graph-from-server.dot"
 echo "(exported: $build/demo/po2-graph-from-server.dot)"
 echo

@@ -272,15 +272,12 @@ absl::StatusOr<v1::ValidateSpecificationResponse> SessionManager::ValidateSpecif
   for (int i = 0; i < a.order().size(); ++i)
     out.add_outcomes(a.order().outcome(i).Label());
   out.set_specification_hash(a.order().hash());
-  absl::StatusOr<std::vector<preferences::Label>> letters = preferences::AllLetters(a);
-  if (letters.ok()) {
-    absl::StatusOr<preferences::ExplicitPreferenceDfa> expanded =
-        preferences::Expand(a, *letters, size_t{1} << 22);
-    if (expanded.ok()) {
-      for (int n = 0; n < a.num_nodes(); ++n) {
-        out.add_nodes(preferences::NodeLabel(a.order(), a.node(n)));
-      }
-    }
+  // Nodes are listed when the full alphabet fits (as the exports show them).
+  absl::StatusOr<preferences::PreferenceView> view =
+      preferences::ViewPreference(a, size_t{1} << 22);
+  if (view.ok()) {
+    for (std::string& label : preferences::NodeLabels(*view))
+      out.add_nodes(std::move(label));
   }
   return out;
 }
@@ -874,17 +871,12 @@ absl::Status SessionManager::DeleteRobot(const std::string& tenant,
                                          const std::string& robot_id) {
   absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
   if (!session.ok()) return session.status();
-  absl::MutexLock lock(&(*session)->mu);
-  if ((*session)->robots.count(robot_id) == 0) {
-    return WithReason(WithField(absl::NotFoundError(absl::StrCat(
-                                    "session ", session_id, " has no robot `",
-                                    QuoteExcerpt(robot_id), "`")),
-                                "robot_id"),
-                      "ROBOT_NOT_FOUND");
-  }
+  // Found as GetRobot and Act find it: a robot another replica created is in the store.
+  absl::StatusOr<std::shared_ptr<Robot>> robot = FindRobot(**session, robot_id);
+  if (!robot.ok()) return robot.status();
   if (absl::Status s = store_->DeleteRobot(session_id, robot_id); !s.ok()) return s;
-  (*session)->robots.erase(robot_id);
-  --robots_total_;
+  absl::MutexLock lock(&(*session)->mu);
+  if ((*session)->robots.erase(robot_id) != 0) --robots_total_;
   return absl::OkStatus();
 }
 
@@ -1116,41 +1108,34 @@ absl::StatusOr<v1::ExportAutomatonResponse> SessionManager::ExportAutomaton(
   if (!automaton.ok()) return automaton.status();
   const PreferenceAutomaton& a = **automaton;
   v1::ExportAutomatonResponse out;
+  preferences::PreferenceFormat format = preferences::PreferenceFormat::kAutomatonDot;
   switch (request.format()) {
-    case v1::EXPORT_FORMAT_GRAPH:
-      out.set_content(preferences::PreferenceGraphDot(a));
-      out.set_media_type("text/vnd.graphviz");
-      return out;
-    case v1::EXPORT_FORMAT_HOA:
+    case v1::EXPORT_FORMAT_HOA:  // the outcomes' DFAs: no expansion needed
       for (int i = 0; i < a.order().size(); ++i) {
         out.mutable_content()->append(automata::ToHoa(a.outcome_dfa(i)));
       }
       out.set_media_type("text/x-hoa");
       return out;
+    case v1::EXPORT_FORMAT_GRAPH:
+      format = preferences::PreferenceFormat::kGraphDot;
+      break;
+    case v1::EXPORT_FORMAT_JSON:
+      format = preferences::PreferenceFormat::kJson;
+      break;
     case v1::EXPORT_FORMAT_UNSPECIFIED:
     case v1::EXPORT_FORMAT_DOT:
-    case v1::EXPORT_FORMAT_JSON:
       break;
     default:
       return BadField(absl::InvalidArgumentError(
                           absl::StrCat("unknown export format ", request.format())),
                       "format", "BAD_FORMAT");
   }
-  absl::StatusOr<std::vector<preferences::Label>> letters = preferences::AllLetters(a);
-  absl::StatusOr<preferences::ExplicitPreferenceDfa> expanded =
-      letters.ok() ? preferences::Expand(a, *letters) : letters.status();
-  if (!expanded.ok()) {
-    return WithReason(expanded.status(), "AUTOMATON_TOO_LARGE");
-  }
-  const preferences::ExplicitPreferenceDfa minimized =
-      preferences::MinimizeMoore(*expanded);
-  if (request.format() == v1::EXPORT_FORMAT_JSON) {
-    out.set_content(preferences::PreferenceJson(a, *expanded, minimized));
-    out.set_media_type("application/json");
-  } else {
-    out.set_content(preferences::PreferenceDfaDot(a, minimized));
-    out.set_media_type("text/vnd.graphviz");
-  }
+  absl::StatusOr<preferences::PreferenceView> view = preferences::ViewPreference(a);
+  if (!view.ok()) return WithReason(view.status(), "AUTOMATON_TOO_LARGE");
+  out.set_content(preferences::Render(*view, format));
+  out.set_media_type(format == preferences::PreferenceFormat::kJson
+                         ? "application/json"
+                         : "text/vnd.graphviz");
   return out;
 }
 

@@ -4,8 +4,8 @@ include(GoogleTest)
 # LABEL is what `ctest -L` selects: unit (in-process, seconds), integration (starts
 # servers, stores, proxies or the CLI), slow (whole client packages). Its files compile as
 # one unit (GoogleTest's and gRPC's headers are parsed once per executable, not once per
-# file: a quarter of the compile time), at -O1 in the optimized build (the code under
-# test keeps its own flags) and at the sanitizer build's -O0 unless compute-bound.
+# file: a quarter of the compile time), at -O1 in the optimized build and the sanitizer
+# build's -O0 (the code under test keeps its own flags: -O1 there for the solver).
 function(opportune_test name)
   cmake_parse_arguments(arg "" "LABEL" "LIBRARIES;SOURCES" ${ARGN})
   add_executable(${name} ${arg_SOURCES})
@@ -36,10 +36,9 @@ opportune_test(preferences_test LABEL unit
   LIBRARIES opportune_preferences nlohmann_json::nlohmann_json
   SOURCES preferences/preference_order_test.cc preferences/preference_automaton_test.cc
           preferences/preference_export_test.cc)
-target_compile_definitions(preferences_test PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 opportune_test(mdp_test LABEL unit LIBRARIES opportune_mdp opportune_util
   SOURCES mdp/prism_explicit_test.cc mdp/json_format_test.cc mdp/build_stop_test.cc
-          mdp/gridworld_test.cc mdp/hostile_input_test.cc)
+          mdp/gridworld_test.cc mdp/hostile_input_test.cc mdp/sampling_test.cc)
 opportune_test(planning_test LABEL unit LIBRARIES opportune_planning
   SOURCES planning/qualitative_oracle_test.cc planning/qvbs_test.cc planning/product_test.cc
           planning/improvement_oracle_test.cc planning/running_example_test.cc
@@ -47,13 +46,18 @@ opportune_test(planning_test LABEL unit LIBRARIES opportune_planning
           planning/decision_targets_test.cc)
 target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-foreach(t logic_test automata_test preferences_test mdp_test planning_test)
-  opportune_compute_bound(${t})
-endforeach()
+# Its oracles and stress tests loop in the test files themselves (three times slower
+# at the sanitizer build's -O0).
+opportune_compute_bound(planning_test)
 
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
-  -DOPPORTUNE=$<TARGET_FILE:opportune> -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
+  -DOPPORTUNE=$<TARGET_FILE:opportune> -DVERSION=${PROJECT_VERSION}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
 set_tests_properties(cli_test PROPERTIES LABELS integration)
+# The demo, redirected as `make demo > log 2>&1` would: nothing of it is lost.
+add_test(NAME demo_output_survives_redirection COMMAND bash
+  ${CMAKE_CURRENT_SOURCE_DIR}/cli/demo_test.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(demo_output_survives_redirection PROPERTIES LABELS integration TIMEOUT 300)
 # The container's runtime packages cover every library the binaries load (sanitizer
 # builds load their runtimes too, which no image ships).
 if(NOT OPPORTUNE_SANITIZE)

@@ -235,8 +235,14 @@ TEST(Export, JsonRoundTripsTheTransitionFunction) {
   auto bit = [&](const std::string& name) {
     return Label{1} << (std::find(props.begin(), props.end(), name) - props.begin());
   };
+  // Every state once, in order, with all its edges: an empty or partial array fails here.
+  ASSERT_EQ(doc["states"].size(), dfa->num_states());
+  size_t edges = 0;
+  StateId expected_id = 0;
   for (const auto& state : doc["states"]) {
     const StateId q = state["id"];
+    ASSERT_EQ(q, expected_id++);
+    edges += state["edges"].size();
     EXPECT_EQ(state["accepting"], dfa->IsAccepting(q));
     for (Label l = 0; l < (Label{1} << props.size()); ++l) {
       int matches = 0;
@@ -256,6 +262,7 @@ TEST(Export, JsonRoundTripsTheTransitionFunction) {
       EXPECT_EQ(matches, 1);
     }
   }
+  EXPECT_EQ(edges, dfa->num_edges());
 }
 
 TEST(Export, JsonIsValidForAnyPropositionNameAndNearTheSizeOfHoa) {

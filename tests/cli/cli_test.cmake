@@ -113,3 +113,32 @@ if(NOT svg MATCHES "data-cell=\"2,1\" data-action=\"west\" data-rule=\"SASI\"")
   message(SEND_ERROR "draw: (2,1) is not drawn as West / SASI")
 endif()
 expect_run(draw_bad_battery 2 "battery level 9 is outside 0..4" ${OPPORTUNE} draw "${grid}" --spec "${examples}/po1.pref" --battery 9)
+
+# --version is the project's version (the build passes it in as VERSION).
+expect_run(version 0 "opportune ${VERSION}" ${OPPORTUNE} --version)
+
+# --svg starts Graphviz directly: a file name with quotes and $(...) reaches `dot` as one
+# argument and runs nothing. A stand-in `dot` on PATH records its arguments.
+set(fake_bin "${dir}/fake-bin")
+file(MAKE_DIRECTORY "${fake_bin}")
+file(WRITE "${fake_bin}/dot" "#!/bin/sh\nprintf '%s\\n' \"$@\" > \"$DOT_ARGS\"\nfor last; do :; done\necho '<svg/>' > \"$last\"\n")
+file(CHMOD "${fake_bin}/dot" PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE)
+set(svg_dir "${dir}/svg")
+file(REMOVE_RECURSE "${svg_dir}")
+file(MAKE_DIRECTORY "${svg_dir}")
+# A shell would run the touches in the working directory (this script's).
+file(REMOVE "${CMAKE_CURRENT_BINARY_DIR}/injected")
+set(odd_svg "${svg_dir}/it's \"odd\" $(touch injected) `touch injected`.svg")
+expect_run(pref_svg_without_shell 0 "" ${CMAKE_COMMAND} -E env "PATH=${fake_bin}"
+  "DOT_ARGS=${svg_dir}/args" ${OPPORTUNE} pref "${examples}/po1.pref" --svg "${odd_svg}")
+file(READ "${svg_dir}/args" dot_args)
+if(NOT dot_args STREQUAL "-Tsvg\n${odd_svg}.dot\n-o\n${odd_svg}\n")
+  message(SEND_ERROR "pref --svg: dot got ${dot_args}")
+endif()
+if(NOT EXISTS "${odd_svg}" OR EXISTS "${CMAKE_CURRENT_BINARY_DIR}/injected"
+   OR EXISTS "${odd_svg}.dot")
+  message(SEND_ERROR "pref --svg: wrong files in ${svg_dir}")
+endif()
+file(MAKE_DIRECTORY "${dir}/empty-bin")
+expect_run(pref_svg_without_graphviz 2 "--svg needs Graphviz's `dot`" ${CMAKE_COMMAND} -E env
+  "PATH=${dir}/empty-bin" ${OPPORTUNE} pref "${examples}/po1.pref" --svg "${svg_dir}/x.svg")

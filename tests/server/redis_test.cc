@@ -342,6 +342,28 @@ TEST(RedisReplicasTest, EveryReplicaAnswersWhatTheStoreHolds) {
   EXPECT_EQ(on_a->GetRobot(session->id(), "r1")->seq(), 2u);
   EXPECT_EQ(on_a->GetRobot(session->id(), "r2")->seq(), 1u);
 
+  // A robot is deleted through whichever replica is asked: r3, created through A and
+  // never touched by B, is deleted through B, and r1, which both replicas hold in
+  // memory, through A. Neither replica lists or finds them afterwards.
+  create.set_robot_id("r3");
+  ASSERT_TRUE(on_a->CreateRobot(create).ok());
+  EXPECT_TRUE(on_b->DeleteRobot(session->id(), "r3").ok());
+  EXPECT_TRUE(on_a->DeleteRobot(session->id(), "r1").ok());
+  for (client::Client* replica : {on_a.get(), on_b.get()}) {
+    for (const char* gone : {"r1", "r3"}) {
+      EXPECT_EQ(rpc::ReasonOf(replica->GetRobot(session->id(), gone).status()),
+                "ROBOT_NOT_FOUND")
+          << gone;
+      EXPECT_EQ(rpc::ReasonOf(replica->DeleteRobot(session->id(), gone)),
+                "ROBOT_NOT_FOUND")
+          << gone;
+    }
+    absl::StatusOr<std::vector<v1::Robot>> left = replica->ListRobots(session->id());
+    ASSERT_TRUE(left.ok()) << left.status();
+    ASSERT_EQ(left->size(), 1u);
+    EXPECT_EQ((*left)[0].robot_id(), "r2");
+  }
+
   // Deleted through A: gone on B, which held it in memory.
   ASSERT_TRUE(on_a->DeleteSession(session->id()).ok());
   EXPECT_EQ(on_b->GetSession(session->id()).status().code(), absl::StatusCode::kNotFound);

@@ -23,6 +23,7 @@
 #include "core/preferences/preference_export.h"
 #include "core/util/text_file.h"
 #include "tools/opportune/cli_util.h"
+#include "tools/opportune/graphviz.h"
 #include "tools/opportune/plan_commands.h"
 #include "tools/opportune/remote_commands.h"
 
@@ -80,41 +81,29 @@ int RunPref(const PrefArgs& args) {
       pref::PreferenceAutomaton::Build(
           std::make_shared<const pref::PreferenceOrder>(*std::move(order)));
   if (!automaton.ok()) return fail(automaton.status());
-  const pref::PreferenceAutomaton& a = **automaton;
-  absl::StatusOr<std::vector<pref::Label>> letters = pref::AllLetters(a);
-  absl::StatusOr<pref::ExplicitPreferenceDfa> expanded =
-      letters.ok() ? pref::Expand(a, *letters) : letters.status();
-  if (!expanded.ok()) {
+  absl::StatusOr<pref::PreferenceView> view = pref::ViewPreference(**automaton);
+  if (!view.ok()) {
     return fail(absl::Status(
-        expanded.status().code(),
-        absl::StrCat(expanded.status().message(),
+        view.status().code(),
+        absl::StrCat(view.status().message(),
                      "; the planner expands the automaton lazily over the labels a model "
                      "uses, so such specifications still plan")));
   }
-  const pref::ExplicitPreferenceDfa minimized = pref::MinimizeMoore(*expanded);
-  std::string rendered;
-  if (args.format == "summary")
-    rendered = pref::PreferenceSummary(a, *expanded, minimized);
-  if (args.format == "dot") rendered = pref::PreferenceDfaDot(a, minimized);
-  if (args.format == "graph") rendered = pref::PreferenceGraphDot(a);
-  if (args.format == "json") rendered = pref::PreferenceJson(a, *expanded, minimized);
+  pref::PreferenceFormat format = pref::PreferenceFormat::kSummary;
+  if (args.format == "dot") format = pref::PreferenceFormat::kAutomatonDot;
+  if (args.format == "graph") format = pref::PreferenceFormat::kGraphDot;
+  if (args.format == "json") format = pref::PreferenceFormat::kJson;
+  const std::string rendered = pref::Render(*view, format);
   if (absl::Status s = opportune::WriteTextFile(args.output, rendered); !s.ok())
     return fail(s);
   if (!args.svg.empty()) {
     const std::string dot_file = args.svg + ".dot";
-    if (absl::Status s = opportune::WriteTextFile(dot_file, pref::PreferenceGraphDot(a));
+    if (absl::Status s = opportune::WriteTextFile(
+            dot_file, pref::Render(*view, pref::PreferenceFormat::kGraphDot));
         !s.ok())
       return fail(s);
-    const std::string command = "dot -Tsvg '" + dot_file + "' -o '" + args.svg + "'";
-    if (std::system("command -v dot >/dev/null 2>&1") != 0) {
-      return fail(
-          absl::FailedPreconditionError("--svg needs Graphviz's `dot` (apt-get install "
-                                        "graphviz); the graph's DOT is in " +
-                                        dot_file));
-    }
-    if (std::system(command.c_str()) != 0) {
-      return fail(absl::InternalError("`" + command + "` failed"));
-    }
+    if (absl::Status s = opportune::cli::RenderSvg(dot_file, args.svg); !s.ok())
+      return fail(s);
     std::remove(dot_file.c_str());
   }
   return 0;
@@ -252,7 +241,7 @@ int Main(int argc, char** argv) {
       "opportune: opportunistic planning for robot fleets with preferences over\n"
       "temporal-logic outcomes (scLTL). Run `opportune SUBCOMMAND --help` for details."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "opportune 0.1.0");
+  app.set_version_flag("--version", "opportune " OPPORTUNE_VERSION);
 
   DfaArgs dfa_args;
   CLI::App* dfa = app.add_subcommand(

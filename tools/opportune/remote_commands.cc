@@ -6,10 +6,12 @@
 #include <iostream>
 #include <random>
 
+#include "absl/functional/function_ref.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/mdp/model_files.h"
+#include "core/mdp/sampling.h"
 #include "core/util/text_file.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "proto/status_details.h"
@@ -30,6 +32,16 @@ int FailRemote(absl::string_view command, const absl::Status& s) {
   return Fail(command,
               absl::Status(s.code(),
                            absl::StrCat(absl::StatusCodeToString(s.code()), ": ", text)));
+}
+
+// Connects, runs `call` and reports what fails as "opportune COMMAND: CODE: message
+// [REASON] (field F)": the one place where remote subcommands connect and fail.
+int WithClient(absl::string_view command, const client::ClientOptions& options,
+               absl::FunctionRef<absl::Status(client::Client&)> call) {
+  absl::StatusOr<std::unique_ptr<client::Client>> c = client::Client::Connect(options);
+  if (!c.ok()) return FailRemote(command, c.status());
+  if (absl::Status s = call(**c); !s.ok()) return FailRemote(command, s);
+  return 0;
 }
 
 const char* RuleText(v1::Rule rule) {
@@ -225,218 +237,210 @@ int RemoteCommands::Run() {
 }
 
 int RemoteCommands::CreateSession() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("session create", c.status());
-  v1::CreateSessionRequest request;
-  absl::StatusOr<v1::ModelSource> model = (*c)->ModelFromFiles(Files(args_));
-  if (!model.ok()) return FailRemote("session create", model.status());
-  *request.mutable_model() = *std::move(model);
-  std::string text;
-  if (absl::Status s = ReadTextFile(args_.spec, text); !s.ok()) {
-    return FailRemote("session create", s);
-  }
-  request.mutable_specification()->set_text(text);
-  request.mutable_specification()->set_name(args_.spec.substr(args_.spec.rfind('/') + 1));
-  for (const std::string& s : args_.starts) request.mutable_options()->add_starts(s);
-  request.mutable_options()->set_plan_from_initial_states(args_.from_initial);
-  request.mutable_options()->set_mode(args_.positive ? v1::MODE_ALLOW_POSITIVE
-                                                     : v1::MODE_ALMOST_SURE_ONLY);
-  request.set_display_name(args_.name);
-  const bool bar = isatty(STDERR_FILENO) != 0 && !args_.quiet;
-  auto progress = [&](const v1::Progress& p) {
-    if (!bar) return;
-    const int width = 30;
-    const int filled = static_cast<int>(std::lround(p.fraction() * width));
-    std::cerr << "\r[" << std::string(size_t(filled), '#')
-              << std::string(size_t(width - filled), ' ') << "] "
-              << absl::StrFormat("%3.0f%% %-28s", p.fraction() * 100, p.phase())
-              << std::flush;
-  };
-  absl::StatusOr<v1::Session> session = (*c)->CreateSession(request, progress);
-  if (bar) std::cerr << "\n";
-  if (!session.ok()) return FailRemote("session create", session.status());
-  if (!args_.quiet) PrintSession(*session);
-  std::cout << session->id() << "\n";
-  return 0;
+  return WithClient(
+      "session create", args_.connection, [&](client::Client& c) -> absl::Status {
+        v1::CreateSessionRequest request;
+        absl::StatusOr<v1::ModelSource> model = c.ModelFromFiles(Files(args_));
+        if (!model.ok()) return model.status();
+        *request.mutable_model() = *std::move(model);
+        std::string text;
+        if (absl::Status s = ReadTextFile(args_.spec, text); !s.ok()) {
+          return s;
+        }
+        request.mutable_specification()->set_text(text);
+        request.mutable_specification()->set_name(
+            args_.spec.substr(args_.spec.rfind('/') + 1));
+        for (const std::string& s : args_.starts)
+          request.mutable_options()->add_starts(s);
+        request.mutable_options()->set_plan_from_initial_states(args_.from_initial);
+        request.mutable_options()->set_mode(args_.positive ? v1::MODE_ALLOW_POSITIVE
+                                                           : v1::MODE_ALMOST_SURE_ONLY);
+        request.set_display_name(args_.name);
+        const bool bar = isatty(STDERR_FILENO) != 0 && !args_.quiet;
+        auto progress = [&](const v1::Progress& p) {
+          if (!bar) return;
+          const int width = 30;
+          const int filled = static_cast<int>(std::lround(p.fraction() * width));
+          std::cerr << "\r[" << std::string(size_t(filled), '#')
+                    << std::string(size_t(width - filled), ' ') << "] "
+                    << absl::StrFormat("%3.0f%% %-28s", p.fraction() * 100, p.phase())
+                    << std::flush;
+        };
+        absl::StatusOr<v1::Session> session = c.CreateSession(request, progress);
+        if (bar) std::cerr << "\n";
+        if (!session.ok()) return session.status();
+        if (!args_.quiet) PrintSession(*session);
+        std::cout << session->id() << "\n";
+        return absl::OkStatus();
+      });
 }
 
 int RemoteCommands::ListSessions() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("session list", c.status());
-  absl::StatusOr<std::vector<v1::Session>> sessions = (*c)->ListSessions();
-  if (!sessions.ok()) return FailRemote("session list", sessions.status());
-  for (const v1::Session& s : *sessions) {
-    std::cout << s.id() << "  " << (s.solved() ? "solved" : "restored") << "  "
-              << s.robots() << " robots  " << s.display_name() << "\n";
-  }
-  return 0;
+  return WithClient(
+      "session list", args_.connection, [&](client::Client& c) -> absl::Status {
+        absl::StatusOr<std::vector<v1::Session>> sessions = c.ListSessions();
+        if (!sessions.ok()) return sessions.status();
+        for (const v1::Session& s : *sessions) {
+          std::cout << s.id() << "  " << (s.solved() ? "solved" : "restored") << "  "
+                    << s.robots() << " robots  " << s.display_name() << "\n";
+        }
+        return absl::OkStatus();
+      });
 }
 
 int RemoteCommands::GetSession() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("session get", c.status());
-  absl::StatusOr<v1::Session> s = (*c)->GetSession(args_.session);
-  if (!s.ok()) return FailRemote("session get", s.status());
-  PrintSession(*s);
-  return 0;
+  return WithClient("session get", args_.connection,
+                    [&](client::Client& c) -> absl::Status {
+                      absl::StatusOr<v1::Session> s = c.GetSession(args_.session);
+                      if (!s.ok()) return s.status();
+                      PrintSession(*s);
+                      return absl::OkStatus();
+                    });
 }
 
 int RemoteCommands::DeleteSession() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("session delete", c.status());
-  if (absl::Status s = (*c)->DeleteSession(args_.session); !s.ok()) {
-    return FailRemote("session delete", s);
-  }
-  std::cout << "deleted " << args_.session << "\n";
-  return 0;
+  return WithClient("session delete", args_.connection,
+                    [&](client::Client& c) -> absl::Status {
+                      if (absl::Status s = c.DeleteSession(args_.session); !s.ok()) {
+                        return s;
+                      }
+                      std::cout << "deleted " << args_.session << "\n";
+                      return absl::OkStatus();
+                    });
 }
 
 int RemoteCommands::AddRobot() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("robot add", c.status());
-  v1::CreateRobotRequest request;
-  request.set_session_id(args_.session);
-  request.set_robot_id(args_.robot);
-  request.set_state(args_.states.front());
-  if (args_.positive) request.set_mode(v1::MODE_ALLOW_POSITIVE);
-  absl::StatusOr<v1::Robot> r = (*c)->CreateRobot(request);
-  if (!r.ok()) return FailRemote("robot add", r.status());
-  std::cout << "robot " << r->robot_id() << " at " << r->decision().state()
-            << " (seq 0; the next update is seq 1):\n";
-  PrintDecision(r->decision());
-  return 0;
+  return WithClient(
+      "robot add", args_.connection, [&](client::Client& c) -> absl::Status {
+        v1::CreateRobotRequest request;
+        request.set_session_id(args_.session);
+        request.set_robot_id(args_.robot);
+        request.set_state(args_.states.front());
+        if (args_.positive) request.set_mode(v1::MODE_ALLOW_POSITIVE);
+        absl::StatusOr<v1::Robot> r = c.CreateRobot(request);
+        if (!r.ok()) return r.status();
+        std::cout << "robot " << r->robot_id() << " at " << r->decision().state()
+                  << " (seq 0; the next update is seq 1):\n";
+        PrintDecision(r->decision());
+        return absl::OkStatus();
+      });
 }
 
 int RemoteCommands::Act() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("act", c.status());
   if (!args_.robot.empty() && args_.states.size() != 1) {
     return Fail("act", absl::InvalidArgumentError("a robot update has one --state"));
   }
-  for (const std::string& state : args_.states) {
-    v1::GetActionRequest request;
-    request.set_session_id(args_.session);
-    request.set_robot_id(args_.robot);
-    request.set_seq(args_.seq);
-    request.set_state(state);
-    request.set_action(args_.action);
-    request.set_resync(args_.resync);
-    if (args_.positive) request.set_mode(v1::MODE_ALLOW_POSITIVE);
-    absl::StatusOr<v1::ActionResponse> a = (*c)->GetAction(request);
-    if (!a.ok()) return FailRemote("act", a.status());
-    std::cout << "at " << a->decision().state()
-              << (args_.robot.empty()
-                      ? " (nothing satisfied yet)"
-                      : absl::StrCat(" (robot ", args_.robot, ", seq ", a->seq(),
-                                     a->replayed() ? ", replayed" : "", ")"))
-              << ":\n";
-    PrintDecision(a->decision());
-  }
-  return 0;
+  return WithClient("act", args_.connection, [&](client::Client& c) -> absl::Status {
+    for (const std::string& state : args_.states) {
+      v1::GetActionRequest request;
+      request.set_session_id(args_.session);
+      request.set_robot_id(args_.robot);
+      request.set_seq(args_.seq);
+      request.set_state(state);
+      request.set_action(args_.action);
+      request.set_resync(args_.resync);
+      if (args_.positive) request.set_mode(v1::MODE_ALLOW_POSITIVE);
+      absl::StatusOr<v1::ActionResponse> a = c.GetAction(request);
+      if (!a.ok()) return a.status();
+      std::cout << "at " << a->decision().state()
+                << (args_.robot.empty()
+                        ? " (nothing satisfied yet)"
+                        : absl::StrCat(" (robot ", args_.robot, ", seq ", a->seq(),
+                                       a->replayed() ? ", replayed" : "", ")"))
+                << ":\n";
+      PrintDecision(a->decision());
+    }
+    return absl::OkStatus();
+  });
 }
 
 int RemoteCommands::Fleet() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("fleet", c.status());
-  mdp::ModelFiles files{args_.files.model, args_.files.lab, args_.files.sta};
-  absl::StatusOr<mdp::Mdp> model = mdp::LoadModelFiles(files);
-  if (!model.ok()) return FailRemote("fleet", model.status());
-  const mdp::Mdp& m = *model;
-  absl::StatusOr<mdp::StateIndex> start = mdp::ParseState(m, args_.states.front());
-  if (!start.ok()) return FailRemote("fleet", start.status());
+  return WithClient("fleet", args_.connection, [&](client::Client& c) -> absl::Status {
+    mdp::ModelFiles files{args_.files.model, args_.files.lab, args_.files.sta};
+    absl::StatusOr<mdp::Mdp> model = mdp::LoadModelFiles(files);
+    if (!model.ok()) return model.status();
+    const mdp::Mdp& m = *model;
+    absl::StatusOr<mdp::StateIndex> start = mdp::ParseState(m, args_.states.front());
+    if (!start.ok()) return start.status();
 
-  struct Robot {
-    std::string id;
-    mdp::StateIndex state;
-    v1::Decision decision;
-    int improvements = 0;
-  };
-  std::vector<Robot> robots;
-  for (int i = 0; i < args_.robots; ++i) {
-    v1::CreateRobotRequest request;
-    request.set_session_id(args_.session);
-    request.set_robot_id(absl::StrCat("fleet-", args_.seed, "-", i));
-    request.set_state(args_.states.front());
-    absl::StatusOr<v1::Robot> r = (*c)->CreateRobot(request);
-    if (!r.ok()) return FailRemote("fleet", r.status());
-    robots.push_back({r->robot_id(), *start, r->decision(), 0});
-  }
-  std::mt19937_64 rng(args_.seed);
-  std::unique_ptr<client::ActionStream> stream = (*c)->OpenActionStream(args_.session);
-  for (int step = 1; step <= args_.steps; ++step) {
-    // Move every robot by the model, then send the fleet's observations at once.
-    for (Robot& r : robots) {
-      mdp::ChoiceIndex choice = m.choice_begin(r.state);
-      for (mdp::ChoiceIndex k = m.choice_begin(r.state); k < m.choice_end(r.state); ++k) {
-        if (m.action(k) == r.decision.action()) choice = k;
+    struct Robot {
+      std::string id;
+      mdp::StateIndex state;
+      v1::Decision decision;
+      int improvements = 0;
+    };
+    std::vector<Robot> robots;
+    for (int i = 0; i < args_.robots; ++i) {
+      v1::CreateRobotRequest request;
+      request.set_session_id(args_.session);
+      request.set_robot_id(absl::StrCat("fleet-", args_.seed, "-", i));
+      request.set_state(args_.states.front());
+      absl::StatusOr<v1::Robot> r = c.CreateRobot(request);
+      if (!r.ok()) return r.status();
+      robots.push_back({r->robot_id(), *start, r->decision(), 0});
+    }
+    std::mt19937_64 rng(args_.seed);
+    std::unique_ptr<client::ActionStream> stream = c.OpenActionStream(args_.session);
+    for (int step = 1; step <= args_.steps; ++step) {
+      // Move every robot by the model, then send the fleet's observations at once.
+      for (Robot& r : robots) {
+        const mdp::ChoiceIndex choice = mdp::ChoiceNamed(m, r.state, r.decision.action());
+        const mdp::StateIndex next = m.successor(mdp::SampleTransition(m, choice, rng));
+        v1::RobotUpdate update;
+        update.set_session_id(args_.session);
+        update.set_robot_id(r.id);
+        update.set_seq(uint64_t(step));
+        update.set_state(m.StateName(next));
+        update.set_action(m.action(choice));
+        if (!stream->Send(update)) break;
+        r.state = next;
       }
-      double u = std::uniform_real_distribution<double>(0, 1)(rng);
-      mdp::StateIndex next = m.successor(m.transition_end(choice) - 1);
-      for (size_t t = m.transition_begin(choice); t < m.transition_end(choice); ++t) {
-        if (u < m.probability(t)) {
-          next = m.successor(t);
-          break;
+      for (Robot& r : robots) {
+        v1::StreamActionsResponse response;
+        if (!stream->Read(response)) {
+          absl::Status end = stream->Finish();
+          return end.ok() ? absl::UnavailableError("the server ended the stream early")
+                          : end;
         }
-        u -= m.probability(t);
-      }
-      v1::RobotUpdate update;
-      update.set_session_id(args_.session);
-      update.set_robot_id(r.id);
-      update.set_seq(uint64_t(step));
-      update.set_state(m.StateName(next));
-      update.set_action(m.action(choice));
-      if (!stream->Send(update)) break;
-      r.state = next;
-    }
-    for (Robot& r : robots) {
-      v1::StreamActionsResponse response;
-      if (!stream->Read(response)) return FailRemote("fleet", stream->Finish());
-      if (response.has_error()) {
-        return FailRemote("fleet", rpc::FromRpcStatus(response.error()));
-      }
-      r.decision = response.action().decision();
-      if (r.decision.improved()) ++r.improvements;
-      if (!args_.quiet) {
-        std::cout << absl::StrFormat(
-            "step %3d  %-12s at %-22s %-18s do %-6s secured %s%s\n", step, r.id,
-            r.decision.state(), RuleText(r.decision.rule()), r.decision.action(),
-            List(r.decision.secured()), r.decision.improved() ? "  (improved)" : "");
+        if (response.has_error()) {
+          return rpc::FromRpcStatus(response.error());
+        }
+        r.decision = response.action().decision();
+        if (r.decision.improved()) ++r.improvements;
+        if (!args_.quiet) {
+          std::cout << absl::StrFormat(
+              "step %3d  %-12s at %-22s %-18s do %-6s secured %s%s\n", step, r.id,
+              r.decision.state(), RuleText(r.decision.rule()), r.decision.action(),
+              List(r.decision.secured()), r.decision.improved() ? "  (improved)" : "");
+        }
       }
     }
-  }
-  if (absl::Status s = stream->Finish(); !s.ok()) return FailRemote("fleet", s);
-  std::map<std::string, int> outcome;
-  for (const Robot& r : robots) {
-    ++outcome[r.decision.node().empty() ? "nothing satisfied" : r.decision.node()];
-  }
-  std::cout << args_.robots << " robots, " << args_.steps
-            << " steps each; final nodes:\n";
-  for (const auto& [node, n] : outcome) std::cout << "  " << node << ": " << n << "\n";
-  return 0;
+    if (absl::Status s = stream->Finish(); !s.ok()) return s;
+    std::map<std::string, int> outcome;
+    for (const Robot& r : robots) {
+      ++outcome[r.decision.node().empty() ? "nothing satisfied" : r.decision.node()];
+    }
+    std::cout << args_.robots << " robots, " << args_.steps
+              << " steps each; final nodes:\n";
+    for (const auto& [node, n] : outcome) std::cout << "  " << node << ": " << n << "\n";
+    return absl::OkStatus();
+  });
 }
 
 int RemoteCommands::Export() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("export", c.status());
-  const v1::ExportFormat format = args_.format == "dot"    ? v1::EXPORT_FORMAT_DOT
-                                  : args_.format == "json" ? v1::EXPORT_FORMAT_JSON
-                                  : args_.format == "hoa"  ? v1::EXPORT_FORMAT_HOA
-                                                           : v1::EXPORT_FORMAT_GRAPH;
-  absl::StatusOr<v1::ExportAutomatonResponse> e =
-      (*c)->ExportAutomaton(args_.session, format);
-  if (!e.ok()) return FailRemote("export", e.status());
-  if (absl::Status s = WriteTextFile(args_.output, e->content()); !s.ok()) {
-    return FailRemote("export", s);
-  }
-  return 0;
+  return WithClient("export", args_.connection, [&](client::Client& c) -> absl::Status {
+    const v1::ExportFormat format = args_.format == "dot"    ? v1::EXPORT_FORMAT_DOT
+                                    : args_.format == "json" ? v1::EXPORT_FORMAT_JSON
+                                    : args_.format == "hoa"  ? v1::EXPORT_FORMAT_HOA
+                                                             : v1::EXPORT_FORMAT_GRAPH;
+    absl::StatusOr<v1::ExportAutomatonResponse> e =
+        c.ExportAutomaton(args_.session, format);
+    if (!e.ok()) return e.status();
+    if (absl::Status s = WriteTextFile(args_.output, e->content()); !s.ok()) {
+      return s;
+    }
+    return absl::OkStatus();
+  });
 }
 
 int RemoteCommands::Health() const {
@@ -461,24 +465,23 @@ int RemoteCommands::Health() const {
 }
 
 int RemoteCommands::Status() const {
-  absl::StatusOr<std::unique_ptr<client::Client>> c =
-      client::Client::Connect(args_.connection);
-  if (!c.ok()) return FailRemote("status", c.status());
-  absl::StatusOr<v1::ServerStatus> s = (*c)->GetServerStatus();
-  if (!s.ok()) return FailRemote("status", s.status());
-  auto cache = [](const v1::CacheStats& k) {
-    return absl::StrFormat(
-        "%d entries, %d hits, %d misses, %d evictions, %.1f of %.0f MiB", k.entries(),
-        k.hits(), k.misses(), k.evictions(), double(k.bytes()) / (1 << 20),
-        double(k.capacity_bytes()) / (1 << 20));
-  };
-  std::cout << "opportune-server " << s->version()
-            << (s->serving() ? ", serving" : ", draining")
-            << "\n  sessions: " << s->sessions() << ", robots: " << s->robots()
-            << ", blobs: " << s->blobs()
-            << "\n  automaton cache: " << cache(s->automaton_cache())
-            << "\n  plan cache: " << cache(s->plan_cache()) << "\n";
-  return 0;
+  return WithClient("status", args_.connection, [&](client::Client& c) -> absl::Status {
+    absl::StatusOr<v1::ServerStatus> s = c.GetServerStatus();
+    if (!s.ok()) return s.status();
+    auto cache = [](const v1::CacheStats& k) {
+      return absl::StrFormat(
+          "%d entries, %d hits, %d misses, %d evictions, %.1f of %.0f MiB", k.entries(),
+          k.hits(), k.misses(), k.evictions(), double(k.bytes()) / (1 << 20),
+          double(k.capacity_bytes()) / (1 << 20));
+    };
+    std::cout << "opportune-server " << s->version()
+              << (s->serving() ? ", serving" : ", draining")
+              << "\n  sessions: " << s->sessions() << ", robots: " << s->robots()
+              << ", blobs: " << s->blobs()
+              << "\n  automaton cache: " << cache(s->automaton_cache())
+              << "\n  plan cache: " << cache(s->plan_cache()) << "\n";
+    return absl::OkStatus();
+  });
 }
 
 }  // namespace opportune::cli
