@@ -38,8 +38,8 @@ endif()
 
 # How fast the tests run against how fast they build (docs/benchmarks.md, "the test
 # loop"). The sanitizer build compiles at the build type's level (the Makefile asks for
-# -O0: ASan and UBSan at -O2 take five times as long to compile); the solver, and the
-# tests whose oracles run it for seconds, get -O1 there so they still run in seconds.
+# -O0: ASan and UBSan at -O2 take five times as long to compile); the solver and the
+# tests' oracles (tests/support) get -O1 there so the tests still run in seconds.
 # Everything else keeps the build type's flags (-O3 in Release: what ships).
 function(opportune_compute_bound target)
   if(OPPORTUNE_SANITIZE)

@@ -42,6 +42,7 @@ demo: build
 	@bash scripts/demo.sh build
 
 bench: build
+	@cmake --build build --target benchmarks -j $(JOBS)
 	@bash scripts/bench.sh build
 
 # Coverage-guided fuzzing with libFuzzer (clang 14, ASan+UBSan) of every parser and of

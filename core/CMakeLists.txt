@@ -70,6 +70,11 @@ set(OPPORTUNE_CORE_STAGES util logic automata preferences mdp planning)
 foreach(stage ${OPPORTUNE_CORE_STAGES})
   target_include_directories(opportune_${stage} PUBLIC ${PROJECT_SOURCE_DIR})
   opportune_compute_bound(opportune_${stage})
+  # The sanitizer build compiles each stage as one unit (its Abseil headers parsed once);
+  # the optimized build, where one changed file should rebuild in seconds, does not.
+  if(OPPORTUNE_SANITIZE)
+    set_target_properties(opportune_${stage} PROPERTIES UNITY_BUILD ON)
+  endif()
 endforeach()
 
 # The whole solver, for the server, the tools and the tests of several stages.
