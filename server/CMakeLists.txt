@@ -17,6 +17,11 @@ add_library(opportune_server
   decision_proto.cc
   stored_answer.cc
   undecodable_request.cc
+  service_errors.cc
+  specification_compiler.cc
+  plan_solver.cc
+  session_views.cc
+  update_sequence.cc
   session_manager.cc
   planner_service.cc
 )

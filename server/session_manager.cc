@@ -20,7 +20,10 @@
 #include "server/content_hash.h"
 #include "server/decision_proto.h"
 #include "server/model_source.h"
+#include "server/service_errors.h"
+#include "server/session_views.h"
 #include "server/stored_answer.h"
+#include "server/update_sequence.h"
 
 namespace opportune::server {
 
@@ -42,36 +45,6 @@ bool ValidRobotId(absl::string_view id) {
   return !id.empty() && id.size() <= 128 && std::all_of(id.begin(), id.end(), [](char c) {
     return absl::ascii_isalnum(c) || c == '-' || c == '_' || c == '.';
   });
-}
-
-absl::Status BadField(absl::Status s, absl::string_view field, absl::string_view reason) {
-  return WithReason(WithField(std::move(s), field), reason);
-}
-
-absl::Status NotFoundSession(const std::string& id) {
-  return WithReason(
-      WithField(absl::NotFoundError(absl::StrCat("no session `", QuoteExcerpt(id), "`")),
-                "session_id"),
-      "SESSION_NOT_FOUND");
-}
-
-// The key under which equal specifications share an automaton: the canonical hash,
-// plus the outcomes' names, which the automaton's node names show.
-std::string SpecificationKey(const preferences::PreferenceOrder& order) {
-  std::string key = order.hash();
-  for (int i = 0; i < order.size(); ++i)
-    absl::StrAppend(&key, "|", order.outcome(i).Label());
-  return key;
-}
-
-uint64_t PlanBytes(const Plan& plan) {
-  // The product (4 bytes per transition, 8 per choice, 12 per state), the choice bit
-  // sets, and per state and node a strategy entry and region bits; then the model.
-  const planning::Product& p = plan.product();
-  const uint64_t k = plan.regions().num_nodes();
-  return p.num_transitions() * 4 + p.num_choices() * (8 + 1 + k / 8) +
-         p.num_states() * (24 + 5 * k) + plan.model().num_transitions() * 12 +
-         plan.model().num_states() * 24;
 }
 
 // Replaces inline files by blobs (stored once, shared by every session that uses them).
@@ -101,27 +74,6 @@ absl::Status MoveInlineToBlobs(v1::ModelSource& source, SessionStore& store) {
   return absl::OkStatus();
 }
 
-// "NAME:LINE:COLUMN: error: ..." -> line and column (0 when absent).
-void ErrorPosition(absl::string_view message, absl::string_view name, int& line,
-                   int& column) {
-  line = column = 0;
-  if (!absl::StartsWith(message, name) || message.size() <= name.size() ||
-      message[name.size()] != ':') {
-    return;
-  }
-  std::vector<absl::string_view> parts =
-      absl::StrSplit(message.substr(name.size() + 1), absl::MaxSplits(':', 2));
-  if (parts.size() >= 2 && absl::SimpleAtoi(parts[0], &line)) {
-    if (!absl::SimpleAtoi(parts[1], &column)) column = 0;
-  } else {
-    line = 0;
-  }
-}
-
-std::string SpecName(const v1::Specification& spec) {
-  return spec.name().empty() ? "specification" : spec.name();
-}
-
 }  // namespace
 
 SessionManager::SessionManager(std::unique_ptr<SessionStore> store, ServerLimits limits,
@@ -129,8 +81,8 @@ SessionManager::SessionManager(std::unique_ptr<SessionStore> store, ServerLimits
     : store_(std::move(store)),
       limits_(limits),
       metrics_(metrics),
-      automata_(limits.automaton_cache_bytes),
-      plans_(limits.plan_cache_bytes) {}
+      compiler_(limits.automaton_cache_bytes),
+      solver_(*store_, compiler_, limits, metrics) {}
 
 absl::StatusOr<std::unique_ptr<SessionManager>> SessionManager::Create(
     std::unique_ptr<SessionStore> store, ServerLimits limits, Metrics* metrics) {
@@ -140,35 +92,42 @@ absl::StatusOr<std::unique_ptr<SessionManager>> SessionManager::Create(
   if (!sessions.ok()) return sessions.status();
   absl::StatusOr<std::vector<StoredRobot>> robots = m->store_->LoadRobots();
   if (!robots.ok()) return robots.status();
+  absl::flat_hash_map<std::string, std::vector<StoredRobot>> robots_of;
+  for (StoredRobot& r : *robots) robots_of[r.session_id].push_back(std::move(r));
   absl::MutexLock lock(&m->mu_);
   for (StoredSession& s : *sessions) {
-    absl::StatusOr<std::shared_ptr<Session>> session = SessionFromStore(std::move(s));
+    std::vector<StoredRobot> its = std::move(robots_of[s.id]);
+    m->robots_total_ += its.size();  // robots of deleted sessions are not loaded
+    absl::StatusOr<std::shared_ptr<Session>> session =
+        SessionFromStore(std::move(s), std::move(its));
     if (!session.ok()) return session.status();
     const std::string id = (*session)->id;
     m->sessions_[id] = *std::move(session);
-  }
-  for (StoredRobot& r : *robots) {
-    auto it = m->sessions_.find(r.session_id);
-    if (it == m->sessions_.end()) continue;  // the session was deleted
-    absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(std::move(r));
-    if (!robot.ok()) return robot.status();
-    absl::MutexLock session_lock(&it->second->mu);
-    it->second->robots[(*robot)->stored.robot_id] = *robot;
-    ++m->robots_total_;
   }
   return m;
 }
 
 absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::SessionFromStore(
-    StoredSession stored) {
+    StoredSession stored, std::vector<StoredRobot> robots) {
   auto session = std::make_shared<Session>();
   session->id = std::move(stored.id);
   session->tenant = std::move(stored.tenant);
   session->created_unix_ms = stored.created_unix_ms;
   if (!session->request.ParseFromString(stored.request)) {
     return absl::DataLossError(
-        absl::StrCat("stored session ", session->id, " is unreadable"));
+        absl::StrCat("stored session ", QuoteExcerpt(session->id), " is unreadable"));
   }
+  // Robots are built before the session is locked: the lock order is robot, then
+  // session (CreateRobot, RefreshRobot), never the other way round.
+  std::vector<std::pair<std::string, std::shared_ptr<Robot>>> loaded;
+  for (StoredRobot& r : robots) {
+    std::string id = r.robot_id;
+    absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(std::move(r));
+    if (!robot.ok()) return robot.status();
+    loaded.emplace_back(std::move(id), *std::move(robot));
+  }
+  absl::MutexLock lock(&session->mu);
+  for (auto& [id, robot] : loaded) session->robots[id] = std::move(robot);
   return session;
 }
 
@@ -195,294 +154,9 @@ absl::Status SessionManager::PutBlob(const std::string& sha256, const std::strin
   return store_->PutBlob(sha256, data);
 }
 
-absl::StatusOr<SessionManager::Compiled> SessionManager::Compile(
-    const v1::Specification& spec, const std::string& field, const StopFn& stop) {
-  const std::string name = SpecName(spec);
-  // Limits of the implementation (propositions, automaton states, BDD nodes) are
-  // RESOURCE_EXHAUSTED / SPECIFICATION_TOO_LARGE; everything else the text's fault.
-  auto rejected = [&](const absl::Status& s) {
-    return BadField(s, field + ".text",
-                    s.code() == absl::StatusCode::kResourceExhausted
-                        ? "SPECIFICATION_TOO_LARGE"
-                        : "BAD_SPECIFICATION");
-  };
-  absl::StatusOr<preferences::Specification> parsed =
-      preferences::ParseSpecification(spec.text(), name);
-  if (!parsed.ok()) return rejected(parsed.status());
-  absl::StatusOr<preferences::PreferenceOrder> order =
-      preferences::BuildPreferenceOrder(*parsed);
-  if (!order.ok()) return rejected(order.status());
-  const std::string key = SpecificationKey(*order);
-  Compiled c;
-  c.automaton = automata_.Find(key);
-  if (c.automaton != nullptr &&
-      c.automaton->order().canonical_form() == order->canonical_form()) {
-    c.cache_hit = true;
-    return c;
-  }
-  // Translation and minimization poll the call's stop: a deadline bounds them too.
-  absl::Status stopped;
-  automata::TranslateOptions translate;
-  if (stop) {
-    translate.should_stop = [&] {
-      stopped = stop();
-      return !stopped.ok();
-    };
-  }
-  absl::StatusOr<std::shared_ptr<const PreferenceAutomaton>> built =
-      PreferenceAutomaton::Build(
-          std::make_shared<const preferences::PreferenceOrder>(*std::move(order)),
-          translate);
-  if (!stopped.ok()) {
-    return rpc::WithMessageSuffix(stopped, "(while translating the outcomes)");
-  }
-  if (!built.ok()) return rejected(built.status());
-  c.automaton = *built;
-  // The DFAs dominate an automaton's size; the lazily expanded tuples grow with use.
-  uint64_t bytes = 4096;
-  for (int i = 0; i < c.automaton->order().size(); ++i) {
-    bytes += static_cast<uint64_t>(c.automaton->outcome_dfa(i).num_states()) * 256;
-  }
-  automata_.Insert(key, c.automaton, bytes);
-  return c;
-}
-
 absl::StatusOr<v1::ValidateSpecificationResponse> SessionManager::ValidateSpecification(
     const v1::Specification& spec, const StopFn& stop) {
-  v1::ValidateSpecificationResponse out;
-  absl::StatusOr<Compiled> c = Compile(spec, "specification", stop);
-  // The text's faults are an answer; a stop (deadline, cancellation, drain, the work
-  // limit: some of which carry reasons of their own) is the call's status.
-  const std::string reason = c.ok() ? "" : rpc::ReasonOf(c.status());
-  if (!c.ok() && reason != "BAD_SPECIFICATION" && reason != "SPECIFICATION_TOO_LARGE") {
-    return c.status();
-  }
-  if (!c.ok()) {
-    int line = 0;
-    int column = 0;
-    ErrorPosition(c.status().message(), SpecName(spec), line, column);
-    out.set_valid(false);
-    out.set_error(BoundedText(c.status().message()));
-    out.set_line(line);
-    out.set_column(column);
-    return out;
-  }
-  const PreferenceAutomaton& a = *c->automaton;
-  out.set_valid(true);
-  for (int i = 0; i < a.order().size(); ++i)
-    out.add_outcomes(a.order().outcome(i).Label());
-  out.set_specification_hash(a.order().hash());
-  // Nodes are listed when the full alphabet fits (as the exports show them).
-  absl::StatusOr<preferences::PreferenceView> view =
-      preferences::ViewPreference(a, size_t{1} << 22);
-  if (view.ok()) {
-    for (std::string& label : preferences::NodeLabels(*view))
-      out.add_nodes(std::move(label));
-  }
-  return out;
-}
-
-absl::StatusOr<SessionManager::Solved> SessionManager::Solve(
-    const v1::CreateSessionRequest& request, const ProgressFn& progress,
-    const StopFn& stop) {
-  const absl::Time start = absl::Now();
-  const ReportFn report = [&](absl::string_view phase, double fraction,
-                              std::string detail) {
-    if (!progress) return;
-    v1::Progress p;
-    p.set_phase(std::string(phase));
-    p.set_fraction(fraction);
-    p.set_detail(std::move(detail));
-    progress(p);
-  };
-  const v1::SessionOptions& options = request.options();
-  if (options.max_rank() < 0 || options.max_rank() > 64) {
-    return BadField(absl::InvalidArgumentError(absl::StrCat(
-                        "max_rank ", options.max_rank(), " is outside 0..64")),
-                    "options.max_rank", "BAD_OPTIONS");
-  }
-  if (options.max_product_states() > limits_.max_product_states) {
-    return WithReason(
-        WithField(absl::ResourceExhaustedError(absl::StrCat(
-                      "max_product_states ", options.max_product_states(),
-                      " is above this server's limit of ", limits_.max_product_states)),
-                  "options.max_product_states"),
-        "PRODUCT_TOO_LARGE");
-  }
-  if (options.plan_from_initial_states() && options.starts_size() > 0) {
-    return BadField(absl::InvalidArgumentError(
-                        "give either starts or plan_from_initial_states, not both"),
-                    "options.starts", "BAD_OPTIONS");
-  }
-  if (options.mode() < 0 || options.mode() > v1::MODE_ALLOW_POSITIVE) {
-    return BadField(
-        absl::InvalidArgumentError(absl::StrCat("unknown mode ", options.mode())),
-        "options.mode", "BAD_OPTIONS");
-  }
-  report("loading model", 0.0, "");
-  absl::StatusOr<ResolvedModel> resolved =
-      ResolveModel(request.model(), *store_, limits_.max_model_bytes);
-  if (!resolved.ok()) return resolved.status();
-  if (absl::Status s = stop(); !s.ok()) return s;
-  report("compiling specification", 0.05, "");
-  absl::StatusOr<Compiled> compiled =
-      Compile(request.specification(), "specification", stop);
-  if (!compiled.ok()) return compiled.status();
-
-  Solved out;
-  out.automaton_cache_hit = compiled->cache_hit;
-  out.model_sha256 = resolved->sha256;
-  const std::string key =
-      absl::StrCat(resolved->sha256, "|", SpecificationKey(compiled->automaton->order()),
-                   "|", options.plan_from_initial_states() ? "initial" : "listed", ":",
-                   absl::StrJoin(options.starts(), ";"), "|rank:", options.max_rank());
-  out.plan = plans_.Find(key);
-  const uint64_t max_states = options.max_product_states() != 0
-                                  ? options.max_product_states()
-                                  : limits_.max_product_states;
-  // A cached or shared solution obeys the same limit as a fresh one would.
-  auto within_limit = [&](const Plan& plan) -> absl::Status {
-    if (plan.product().num_states() <= max_states) return absl::OkStatus();
-    return WithReason(
-        WithField(absl::ResourceExhaustedError(absl::StrCat(
-                      "the product has ", plan.product().num_states(),
-                      " states, more than max_product_states = ", max_states)),
-                  "options.max_product_states"),
-        "PRODUCT_TOO_LARGE");
-  };
-  if (out.plan != nullptr) {
-    if (absl::Status s = within_limit(*out.plan); !s.ok()) return s;
-    out.plan_cache_hit = true;
-    report("done", 1.0, "from the plan cache");
-    if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
-    return out;
-  }
-  bool shared = false;
-  absl::StatusOr<std::shared_ptr<const Plan>> plan = solving_.Do(
-      key,
-      [&] {
-        return SolvePlan(*std::move(resolved), *compiled, options, max_states,
-                         limits_.solver_threads, report, stop);
-      },
-      [&, waiting = false]() mutable {
-        if (!waiting) report("waiting for an identical solve", 0.1, "");
-        waiting = true;
-        return stop();
-      },
-      &shared);
-  if (!plan.ok()) return plan.status();
-  out.plan = *std::move(plan);
-  out.seconds = absl::ToDoubleSeconds(absl::Now() - start);
-  if (shared) {  // solved once for all concurrent identical requests
-    if (absl::Status s = within_limit(*out.plan); !s.ok()) return s;
-    out.plan_cache_hit = true;
-    report("done", 1.0, "shared with an identical solve");
-    if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
-    return out;
-  }
-  plans_.Insert(key, out.plan, PlanBytes(*out.plan));
-  if (metrics_ != nullptr) metrics_->ObserveSolve(out.seconds, false);
-  return out;
-}
-
-absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::SolvePlan(
-    ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
-    uint64_t max_states, int threads, const ReportFn& report, const StopFn& stop) {
-  absl::StatusOr<mdp::Mdp> parsed =
-      ParseModel(resolved, stop, limits_.max_model_memory_bytes);
-  if (!parsed.ok()) return parsed.status();
-  auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
-  resolved = ResolvedModel();  // the text is parsed: free it before the product grows
-  report("model loaded", 0.1,
-         absl::StrCat(model->num_states(), " states, ", model->num_transitions(),
-                      " transitions"));
-
-  // A proposition the model lacks is the specification's mismatch with this model.
-  for (const std::string& p : compiled.automaton->propositions()) {
-    if (model->proposition_index(p) < 0) {
-      return BadField(
-          absl::InvalidArgumentError(absl::StrCat(
-              "the specification uses proposition `", QuoteExcerpt(p),
-              "`, which the model does not declare (it has ",
-              QuoteExcerpt(absl::StrJoin(model->propositions(), ", "), 200), ")")),
-          "specification.text", "UNKNOWN_PROPOSITION");
-    }
-  }
-  planning::SolveOptions solve;
-  for (int i = 0; i < options.starts_size(); ++i) {
-    absl::StatusOr<mdp::StateIndex> s = mdp::ParseState(*model, options.starts(i));
-    if (!s.ok()) {
-      return BadField(absl::InvalidArgumentError(s.status().message()),
-                      absl::StrCat("options.starts[", i, "]"), "BAD_STATE");
-    }
-    solve.starts.push_back(*s);
-  }
-  if (solve.starts.empty() && !options.plan_from_initial_states()) {
-    solve.starts.resize(model->num_states());
-    for (mdp::StateIndex s = 0; s < model->num_states(); ++s) solve.starts[s] = s;
-  }
-  solve.max_product_states = max_states;
-  solve.max_rank = options.max_rank() != 0 ? options.max_rank() : 8;
-  solve.threads = threads;
-  absl::Status stopped;
-  solve.should_stop = [&] {
-    stopped = stop();
-    return !stopped.ok();
-  };
-  solve.progress = [&](absl::string_view phase, double fraction) {
-    report(phase, 0.1 + 0.9 * fraction, "");
-  };
-  absl::StatusOr<std::shared_ptr<const Plan>> plan =
-      Plan::Solve(model, compiled.automaton, solve);
-  if (!stopped.ok()) return stopped;
-  if (!plan.ok() && plan.status().code() == absl::StatusCode::kResourceExhausted) {
-    return WithReason(WithField(plan.status(), "options.max_product_states"),
-                      "PRODUCT_TOO_LARGE");
-  }
-  return plan;
-}
-
-v1::Session SessionManager::Summarize(const Solved& solved, planning::Mode mode) {
-  const Plan& plan = *solved.plan;
-  v1::Session summary;
-  summary.set_model_sha256(solved.model_sha256);
-  summary.set_specification_hash(plan.automaton().order().hash());
-  v1::Sizes* sizes = summary.mutable_sizes();
-  sizes->set_model_states(plan.model().num_states());
-  sizes->set_model_transitions(plan.model().num_transitions());
-  sizes->set_product_states(plan.product().num_states());
-  sizes->set_product_transitions(plan.product().num_transitions());
-  sizes->set_preference_nodes(plan.regions().num_nodes());
-  sizes->set_automaton_states(plan.automaton().num_states());
-  for (int n = 0; n < plan.regions().num_nodes(); ++n) {
-    v1::PreferenceNodeInfo* node = summary.add_nodes();
-    node->set_id(n);
-    node->set_name(plan.NodeName(n));
-    for (int m = 0; m < plan.regions().num_nodes(); ++m) {
-      if (plan.regions().Better(m, n)) node->add_better(m);
-    }
-  }
-  for (mdp::StateIndex s : plan.model().initial_states()) {
-    planning::Executor executor(solved.plan, mode);
-    absl::StatusOr<planning::Decision> d = executor.Start(s);
-    if (!d.ok()) continue;  // not among the session's starts
-    v1::StartSummary* start = summary.add_initial();
-    start->set_state(plan.model().StateName(s));
-    for (int n : d->mp) start->add_securable(plan.NodeName(n));
-    start->set_rule(RuleToProto(d->rule));
-    start->set_action(d->action);
-    start->set_guaranteed(d->guaranteed);
-    start->set_possible(d->possible);
-  }
-  summary.set_automaton_cache_hit(solved.automaton_cache_hit);
-  summary.set_plan_cache_hit(solved.plan_cache_hit);
-  for (const planning::PhaseTime& p : plan.phases()) {
-    v1::PhaseTime* phase = summary.add_phases();
-    phase->set_phase(p.phase);
-    phase->set_seconds(p.seconds);
-  }
-  summary.set_solve_seconds(solved.seconds);
-  return summary;
+  return compiler_.Validate(spec, stop);
 }
 
 v1::Session SessionManager::Describe(const Session& session) {
@@ -507,7 +181,7 @@ absl::StatusOr<v1::Session> SessionManager::CreateSession(
                           " sessions; delete some first")),
                       "TOO_MANY_SESSIONS");
   }
-  absl::StatusOr<Solved> solved = Solve(request, progress, stop);
+  absl::StatusOr<SolvedPlan> solved = solver_.Solve(request, progress, stop);
   if (!solved.ok()) return solved.status();
 
   auto session = std::make_shared<Session>();
@@ -520,7 +194,8 @@ absl::StatusOr<v1::Session> SessionManager::CreateSession(
     return s;
   }
 
-  const v1::Session summary = Summarize(*solved, ModeOf(*session, v1::MODE_UNSPECIFIED));
+  const v1::Session summary =
+      SummarizeSolved(*solved, ModeOf(*session, v1::MODE_UNSPECIFIED));
   {
     absl::MutexLock lock(&session->mu);
     session->plan = solved->plan;
@@ -549,7 +224,7 @@ absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::FindSes
     if (!stored.ok()) {
       if (stored.status().code() != absl::StatusCode::kNotFound) return stored.status();
       Forget(*found);  // deleted through another replica
-      return NotFoundSession(id);
+      return SessionNotFound(id);
     }
   }
   if (found == nullptr && store_->shared()) {
@@ -560,7 +235,7 @@ absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::FindSes
     if (adopted.ok()) found = *adopted;
   }
   // Another tenant's session is reported exactly like a missing one.
-  if (found == nullptr || found->tenant != tenant) return NotFoundSession(id);
+  if (found == nullptr || found->tenant != tenant) return SessionNotFound(id);
   return found;
 }
 
@@ -570,15 +245,10 @@ absl::StatusOr<std::shared_ptr<SessionManager::Session>> SessionManager::Adopt(
   if (!stored.ok()) return stored.status();
   absl::StatusOr<std::vector<StoredRobot>> robots = store_->LoadRobotsOf(id);
   if (!robots.ok()) return robots.status();
-  absl::StatusOr<std::shared_ptr<Session>> adopted = SessionFromStore(*std::move(stored));
+  absl::StatusOr<std::shared_ptr<Session>> adopted =
+      SessionFromStore(*std::move(stored), *std::move(robots));
   if (!adopted.ok()) return adopted.status();
   std::shared_ptr<Session> session = *std::move(adopted);
-  for (StoredRobot& r : *robots) {
-    absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(std::move(r));
-    if (!robot.ok()) return robot.status();
-    absl::MutexLock session_lock(&session->mu);
-    session->robots[(*robot)->stored.robot_id] = *robot;
-  }
   absl::MutexLock lock(&mu_);
   auto [it, inserted] = sessions_.try_emplace(id, session);
   if (inserted) {
@@ -604,13 +274,14 @@ absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::EnsurePlan(
     absl::MutexLock lock(&session.mu);
     if (session.plan != nullptr) return session.plan;  // solved while we waited
   }
-  absl::StatusOr<Solved> solved = Solve(session.request, nullptr, stop);
+  absl::StatusOr<SolvedPlan> solved = solver_.Solve(session.request, nullptr, stop);
   if (!solved.ok()) {
     return absl::Status(
         solved.status().code(),
         absl::StrCat("rebuilding session ", session.id, ": ", solved.status().message()));
   }
-  const v1::Session summary = Summarize(*solved, ModeOf(session, v1::MODE_UNSPECIFIED));
+  const v1::Session summary =
+      SummarizeSolved(*solved, ModeOf(session, v1::MODE_UNSPECIFIED));
   absl::MutexLock lock(&session.mu);
   session.plan = solved->plan;
   session.summary = summary;
@@ -651,14 +322,9 @@ absl::StatusOr<std::vector<v1::Session>> SessionManager::ListSessions(
       }
       absl::StatusOr<std::vector<StoredRobot>> robots = store_->LoadRobotsOf(st.id);
       if (!robots.ok()) return robots.status();
-      absl::StatusOr<std::shared_ptr<Session>> other = SessionFromStore(std::move(st));
+      absl::StatusOr<std::shared_ptr<Session>> other =
+          SessionFromStore(std::move(st), *std::move(robots));
       if (!other.ok()) return other.status();
-      for (StoredRobot& r : *robots) {
-        absl::StatusOr<std::shared_ptr<Robot>> robot = RobotFromStore(std::move(r));
-        if (!robot.ok()) return robot.status();
-        absl::MutexLock lock(&(*other)->mu);
-        (*other)->robots[(*robot)->stored.robot_id] = *robot;
-      }
       mine.push_back(*std::move(other));  // described, not adopted
     }
     for (auto& [id, gone] : held) Forget(*gone);
@@ -719,18 +385,13 @@ absl::StatusOr<std::shared_ptr<SessionManager::Robot>> SessionManager::FindRobot
     }
     if (stored.status().code() != absl::StatusCode::kNotFound) return stored.status();
   }
-  return WithReason(WithField(absl::NotFoundError(
-                                  absl::StrCat("session ", session.id, " has no robot `",
-                                               QuoteExcerpt(robot_id), "`")),
-                              "robot_id"),
-                    "ROBOT_NOT_FOUND");
+  return RobotNotFound(session.id, robot_id);
 }
 
 absl::StatusOr<SessionManager::FreshStart> SessionManager::StartAt(
     Session& session, const std::string& state, int mode, const StopFn& stop) {
   if (mode < 0 || mode > v1::MODE_ALLOW_POSITIVE) {
-    return BadField(absl::InvalidArgumentError(absl::StrCat("unknown mode ", mode)),
-                    "mode", "BAD_OPTIONS");
+    return UnknownMode(mode, "mode");
   }
   absl::StatusOr<std::shared_ptr<const Plan>> plan = EnsurePlan(session, stop);
   if (!plan.ok()) return plan.status();
@@ -789,7 +450,7 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
   robot->executor = std::make_unique<planning::Executor>(std::move(start->executor));
   {
     absl::MutexLock lock(&session.mu);
-    if (session.deleted) return NotFoundSession(session.id);
+    if (session.deleted) return SessionNotFound(session.id);
     if (session.robots.count(robot_id) != 0) {
       return BadField(absl::AlreadyExistsError(absl::StrCat("session ", session.id,
                                                             " already has a robot `",
@@ -810,13 +471,7 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
     session.robots[robot_id] = robot;
   }
   ++robots_total_;
-  v1::Robot out;
-  out.set_session_id(session.id);
-  out.set_robot_id(robot_id);
-  out.set_seq(0);
-  out.set_mode(static_cast<v1::Mode>(r.mode));
-  *out.mutable_decision() = robot->last.decision();
-  return out;
+  return RobotProto(session.id, robot_id, 0, r.mode, robot->last.decision());
 }
 
 absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
@@ -835,13 +490,8 @@ absl::StatusOr<v1::Robot> SessionManager::RobotView(Session& session,
   if (store_->shared()) {  // another replica may have moved it: the store knows
     if (absl::Status s = RefreshRobot(session, **robot); !s.ok()) return s;
   }
-  v1::Robot out;
-  out.set_session_id(session.id);
-  out.set_robot_id(robot_id);
-  out.set_seq((*robot)->stored.seq);
-  out.set_mode(static_cast<v1::Mode>((*robot)->stored.mode));
-  *out.mutable_decision() = (*robot)->last.decision();
-  return out;
+  return RobotProto(session.id, robot_id, (*robot)->stored.seq, (*robot)->stored.mode,
+                    (*robot)->last.decision());
 }
 
 absl::StatusOr<std::vector<v1::Robot>> SessionManager::ListRobots(
@@ -915,9 +565,7 @@ absl::StatusOr<v1::ActionResponse> SessionManager::Act(
     return out;
   }
   if (request.mode() < 0 || request.mode() > v1::MODE_ALLOW_POSITIVE) {
-    return BadField(
-        absl::InvalidArgumentError(absl::StrCat("unknown mode ", request.mode())), "mode",
-        "BAD_OPTIONS");
+    return UnknownMode(request.mode(), "mode");
   }
 
   absl::StatusOr<std::shared_ptr<Robot>> found_robot =
@@ -978,11 +626,7 @@ absl::Status SessionManager::RefreshRobot(Session& session, Robot& robot) {
     if (fresh.status().code() == absl::StatusCode::kNotFound) {  // deleted elsewhere
       absl::MutexLock lock(&session.mu);
       if (session.robots.erase(robot.stored.robot_id) != 0) --robots_total_;
-      return WithReason(WithField(absl::NotFoundError(absl::StrCat(
-                                      "session ", session.id, " has no robot `",
-                                      robot.stored.robot_id, "`")),
-                                  "robot_id"),
-                        "ROBOT_NOT_FOUND");
+      return RobotNotFound(session.id, robot.stored.robot_id);
     }
     return fresh.status();
   }
@@ -1003,40 +647,14 @@ absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
     Session& session, Robot& robot, const v1::GetActionRequest& request,
     const StopFn& stop) {
   const uint64_t current = robot.stored.seq;
-  auto expected = [current] {  // the metadata of sequence errors (built only for them)
-    return std::vector<std::pair<std::string, std::string>>{
-        {"expected_seq", absl::StrCat(current + 1)},
-        {"current_seq", absl::StrCat(current)}};
-  };
-  if (request.seq() == current) {  // a retry of the last update: the same answer
-    if (!robot.last_update.empty() && robot.last_update != UpdateFingerprint(request)) {
-      return WithReason(
-          WithField(absl::FailedPreconditionError(absl::StrCat(
-                        "update ", current, " of robot ", robot.stored.robot_id,
-                        " was applied with another state, action or resync flag: a "
-                        "retry repeats the update exactly; a new update takes seq ",
-                        current + 1)),
-                    "seq"),
-          "SEQUENCE_REUSED", expected());
-    }
+  std::string fingerprint = UpdateFingerprint(request);
+  absl::StatusOr<SequenceStep> step = CheckSequence(
+      robot.stored.robot_id, current, request.seq(), robot.last_update, fingerprint);
+  if (!step.ok()) return step.status();
+  if (*step == SequenceStep::kReplay) {  // a retry of the last update: the same answer
     v1::ActionResponse replay = robot.last;
     replay.set_replayed(true);
     return replay;
-  }
-  if (request.seq() < current) {
-    return WithReason(
-        WithField(absl::FailedPreconditionError(absl::StrCat(
-                      "stale update: robot ", robot.stored.robot_id,
-                      " has applied update ", current, "; send seq ", current + 1)),
-                  "seq"),
-        "STALE_SEQUENCE", expected());
-  }
-  if (request.seq() > current + 1) {
-    return WithReason(WithField(absl::FailedPreconditionError(absl::StrCat(
-                                    "update ", request.seq(), " skips ahead: robot ",
-                                    robot.stored.robot_id, " expects seq ", current + 1)),
-                                "seq"),
-                      "SKIPPED_SEQUENCE", expected());
   }
   if (absl::Status s = EnsureExecutor(session, robot, stop); !s.ok()) return s;
   const Plan& plan = robot.executor->plan();
@@ -1077,7 +695,6 @@ absl::StatusOr<v1::ActionResponse> SessionManager::ApplyUpdate(
   out.set_robot_id(r.robot_id);
   out.set_seq(r.seq);
   *out.mutable_decision() = DecisionToProto(plan, *d);
-  std::string fingerprint = UpdateFingerprint(request);
   r.last_response = EncodeStoredAnswer(out, fingerprint);
   if (absl::Status s = store_->UpdateRobot(r, current); !s.ok()) {
     return s.code() == absl::StatusCode::kAborted ? WithReason(s, "CONCURRENT_UPDATE")
@@ -1095,8 +712,8 @@ SessionManager::SessionAutomaton(const std::string& tenant,
                                  const std::string& session_id) {
   absl::StatusOr<std::shared_ptr<Session>> session = FindSession(tenant, session_id);
   if (!session.ok()) return session.status();
-  absl::StatusOr<Compiled> compiled =
-      Compile((*session)->request.specification(), "specification");
+  absl::StatusOr<SpecificationCompiler::Compiled> compiled =
+      compiler_.Compile((*session)->request.specification(), "specification");
   if (!compiled.ok()) return compiled.status();
   return compiled->automaton;
 }
@@ -1204,8 +821,8 @@ v1::ServerStatus SessionManager::Status() {
     s->set_bytes(c.bytes);
     s->set_capacity_bytes(c.capacity_bytes);
   };
-  fill(automata_.Counts(), out.mutable_automaton_cache());
-  fill(plans_.Counts(), out.mutable_plan_cache());
+  fill(compiler_.Counts(), out.mutable_automaton_cache());
+  fill(solver_.Counts(), out.mutable_plan_cache());
   out.set_blobs(store_->CountBlobs().value_or(0));
   return out;
 }

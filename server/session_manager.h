@@ -1,7 +1,9 @@
 // The service's state and logic, independent of the transport: sessions (a model, a
 // preference specification, options and the solved plan), their robots (one executor
-// and one sequence number each), the automaton and plan caches, and the store that
-// makes all of it survive restarts. The gRPC layer (planner_service) authenticates,
+// and one sequence number each), and the store that makes all of it survive restarts.
+// Specifications compile in SpecificationCompiler (the automaton cache), plans solve in
+// PlanSolver (limits, single flight, the plan cache), views are session_views.h, and
+// errors service_errors.h. The gRPC layer (planner_service) authenticates,
 // streams and maps errors; everything here returns absl::Status with the request
 // field and reason attached (proto/status_details.h).
 //
@@ -26,31 +28,13 @@
 #include "core/planning/plan.h"
 #include "core/preferences/preference_automaton.h"
 #include "opportune/v1/opportune.pb.h"
-#include "server/lru_cache.h"
+#include "server/call_context.h"
 #include "server/metrics.h"
-#include "server/model_source.h"
+#include "server/plan_solver.h"
 #include "server/session_store.h"
-#include "server/single_flight.h"
+#include "server/specification_compiler.h"
 
 namespace opportune::server {
-
-struct ServerLimits {
-  uint64_t max_model_bytes = uint64_t{512} << 20;       // the input's bytes
-  uint64_t max_model_memory_bytes = uint64_t{8} << 30;  // the parsed model's memory
-  uint64_t max_product_states = uint64_t{1} << 27;
-  uint64_t max_sessions = 1000;
-  uint64_t max_robots_per_session = 100000;
-  uint64_t max_batch_updates = 1024;  // per StreamActionBatches message
-  uint64_t automaton_cache_bytes = uint64_t{256} << 20;
-  uint64_t plan_cache_bytes = uint64_t{8} << 30;
-  int solver_threads = 0;  // threads per solve (0: one per core)
-};
-
-// Called while a session is created: phase, fraction of the whole creation (0..1).
-using ProgressFn = std::function<void(const v1::Progress&)>;
-// Polled inside long computations; a non-OK answer (CANCELLED, DEADLINE_EXCEEDED,
-// UNAVAILABLE) stops them with that status.
-using StopFn = std::function<absl::Status()>;
 
 class SessionManager {
  public:
@@ -131,35 +115,13 @@ class SessionManager {
     absl::flat_hash_map<std::string, std::shared_ptr<Robot>> robots ABSL_GUARDED_BY(mu);
     bool deleted ABSL_GUARDED_BY(mu) = false;
   };
-  struct Compiled {
-    std::shared_ptr<const preferences::PreferenceAutomaton> automaton;
-    bool cache_hit = false;
-  };
-  struct Solved {
-    std::shared_ptr<const planning::Plan> plan;
-    bool automaton_cache_hit = false;
-    bool plan_cache_hit = false;
-    double seconds = 0;
-    std::string model_sha256;
-  };
 
   SessionManager(std::unique_ptr<SessionStore> store, ServerLimits limits,
                  Metrics* metrics);
 
-  absl::StatusOr<Compiled> Compile(const v1::Specification& spec,
-                                   const std::string& field,
-                                   const StopFn& stop = nullptr);
   // The automaton of a session's specification (from the cache, or compiled again).
   absl::StatusOr<std::shared_ptr<const preferences::PreferenceAutomaton>>
   SessionAutomaton(const std::string& tenant, const std::string& session_id);
-  absl::StatusOr<Solved> Solve(const v1::CreateSessionRequest& request,
-                               const ProgressFn& progress, const StopFn& stop);
-  using ReportFn =
-      std::function<void(absl::string_view phase, double fraction, std::string detail)>;
-  // Parses the model and solves the product (Solve's cache miss).
-  absl::StatusOr<std::shared_ptr<const planning::Plan>> SolvePlan(
-      ResolvedModel resolved, const Compiled& compiled, const v1::SessionOptions& options,
-      uint64_t max_states, int threads, const ReportFn& report, const StopFn& stop);
   // The session's plan, solving it again if needed (after a restart).
   absl::StatusOr<std::shared_ptr<const planning::Plan>> EnsurePlan(Session& session,
                                                                    const StopFn& stop);
@@ -184,8 +146,10 @@ class SessionManager {
                                      const StopFn& stop);
   absl::StatusOr<std::shared_ptr<Robot>> FindRobot(Session& session,
                                                    const std::string& robot_id);
-  // In-memory sessions and robots of stored ones (without plans or executors yet).
-  static absl::StatusOr<std::shared_ptr<Session>> SessionFromStore(StoredSession stored);
+  // A stored session with its stored robots, in memory (no plan or executors yet): the
+  // one way sessions are loaded (at start, adopted from a shared store, listed).
+  static absl::StatusOr<std::shared_ptr<Session>> SessionFromStore(
+      StoredSession stored, std::vector<StoredRobot> robots);
   static absl::StatusOr<std::shared_ptr<Robot>> RobotFromStore(StoredRobot stored);
   // A session another replica created, loaded from the (shared) store.
   absl::StatusOr<std::shared_ptr<Session>> Adopt(const std::string& id);
@@ -202,16 +166,13 @@ class SessionManager {
   absl::Status EnsureExecutor(Session& session, Robot& robot, const StopFn& stop)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
   static v1::Session Describe(const Session& session) ABSL_LOCKS_EXCLUDED(session.mu);
-  // The solved part of a session's summary: sizes, nodes, what the starts secure.
-  static v1::Session Summarize(const Solved& solved, planning::Mode mode);
   static planning::Mode ModeOf(const Session& session, int requested);
 
   std::unique_ptr<SessionStore> store_;
   const ServerLimits limits_;
   Metrics* metrics_;
-  LruCache<preferences::PreferenceAutomaton> automata_;
-  LruCache<planning::Plan> plans_;
-  SingleFlight<std::shared_ptr<const planning::Plan>> solving_;  // by plan key
+  SpecificationCompiler compiler_;  // specifications and the automaton cache
+  PlanSolver solver_;               // limits, single flight, the plan cache
 
   mutable absl::Mutex mu_;
   absl::flat_hash_map<std::string, std::shared_ptr<Session>> sessions_

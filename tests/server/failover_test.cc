@@ -124,10 +124,17 @@ TEST(FailoverTest, AReplicaKilledMidStreamLosesNothing) {
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
         for (size_t r = 0; r < run.robots.size(); ++r) {  // where did the server get?
           absl::StatusOr<v1::Robot> robot = c->GetRobot(run.session, run.robots[r]);
-          while (!robot.ok()) {
+          for (int attempt = 0; !robot.ok() && attempt < 300; ++attempt) {  // 30 s
             ++errors;
             std::this_thread::sleep_for(std::chrono::milliseconds(100));
             robot = c->GetRobot(run.session, run.robots[r]);
+          }
+          if (!robot.ok()) {  // no replica answers: fail instead of waiting forever
+            ADD_FAILURE() << "no replica answers for " << run.robots[r] << ": "
+                          << robot.status();
+            stream->Cancel();
+            stream->Finish().IgnoreError();
+            return;
           }
           next[r] = robot->seq() + 1;
         }

@@ -1,0 +1,34 @@
+// What every part of the service takes from a call: the server's limits, a stop
+// function polled inside long work, and a progress callback.
+#ifndef OPPORTUNE_SERVER_CALL_CONTEXT_H_
+#define OPPORTUNE_SERVER_CALL_CONTEXT_H_
+
+#include <cstdint>
+#include <functional>
+
+#include "absl/status/status.h"
+#include "opportune/v1/opportune.pb.h"
+
+namespace opportune::server {
+
+struct ServerLimits {
+  uint64_t max_model_bytes = uint64_t{512} << 20;       // the input's bytes
+  uint64_t max_model_memory_bytes = uint64_t{8} << 30;  // the parsed model's memory
+  uint64_t max_product_states = uint64_t{1} << 27;
+  uint64_t max_sessions = 1000;
+  uint64_t max_robots_per_session = 100000;
+  uint64_t max_batch_updates = 1024;  // per StreamActionBatches message
+  uint64_t automaton_cache_bytes = uint64_t{256} << 20;
+  uint64_t plan_cache_bytes = uint64_t{8} << 30;
+  int solver_threads = 0;  // threads per solve (0: one per core)
+};
+
+// Called while a session is created: phase, fraction of the whole creation (0..1).
+using ProgressFn = std::function<void(const v1::Progress&)>;
+// Polled inside long computations; a non-OK answer (CANCELLED, DEADLINE_EXCEEDED,
+// UNAVAILABLE) stops them with that status.
+using StopFn = std::function<absl::Status()>;
+
+}  // namespace opportune::server
+
+#endif  // OPPORTUNE_SERVER_CALL_CONTEXT_H_

@@ -1,0 +1,182 @@
+#include "server/plan_solver.h"
+
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "core/util/bounded_text.h"
+#include "proto/status_details.h"
+#include "server/service_errors.h"
+
+namespace opportune::server {
+namespace {
+
+using planning::Plan;
+
+uint64_t PlanBytes(const Plan& plan) {
+  // The product (4 bytes per transition, 8 per choice, 12 per state), the choice bit
+  // sets, and per state and node a strategy entry and region bits; then the model.
+  const planning::Product& p = plan.product();
+  const uint64_t k = plan.regions().num_nodes();
+  return p.num_transitions() * 4 + p.num_choices() * (8 + 1 + k / 8) +
+         p.num_states() * (24 + 5 * k) + plan.model().num_transitions() * 12 +
+         plan.model().num_states() * 24;
+}
+
+}  // namespace
+
+absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& request,
+                                             const ProgressFn& progress,
+                                             const StopFn& stop) {
+  const absl::Time start = absl::Now();
+  const ReportFn report = [&](absl::string_view phase, double fraction,
+                              std::string detail) {
+    if (!progress) return;
+    v1::Progress p;
+    p.set_phase(std::string(phase));
+    p.set_fraction(fraction);
+    p.set_detail(std::move(detail));
+    progress(p);
+  };
+  const v1::SessionOptions& options = request.options();
+  if (options.max_rank() < 0 || options.max_rank() > 64) {
+    return BadField(absl::InvalidArgumentError(absl::StrCat(
+                        "max_rank ", options.max_rank(), " is outside 0..64")),
+                    "options.max_rank", "BAD_OPTIONS");
+  }
+  if (options.max_product_states() > limits_.max_product_states) {
+    return ProductTooLarge(absl::ResourceExhaustedError(
+        absl::StrCat("max_product_states ", options.max_product_states(),
+                     " is above this server's limit of ", limits_.max_product_states)));
+  }
+  if (options.plan_from_initial_states() && options.starts_size() > 0) {
+    return BadField(absl::InvalidArgumentError(
+                        "give either starts or plan_from_initial_states, not both"),
+                    "options.starts", "BAD_OPTIONS");
+  }
+  if (options.mode() < 0 || options.mode() > v1::MODE_ALLOW_POSITIVE) {
+    return UnknownMode(options.mode(), "options.mode");
+  }
+  report("loading model", 0.0, "");
+  absl::StatusOr<ResolvedModel> resolved =
+      ResolveModel(request.model(), blobs_, limits_.max_model_bytes);
+  if (!resolved.ok()) return resolved.status();
+  if (absl::Status s = stop(); !s.ok()) return s;
+  report("compiling specification", 0.05, "");
+  absl::StatusOr<SpecificationCompiler::Compiled> compiled =
+      compiler_.Compile(request.specification(), "specification", stop);
+  if (!compiled.ok()) return compiled.status();
+
+  SolvedPlan out;
+  out.automaton_cache_hit = compiled->cache_hit;
+  out.model_sha256 = resolved->sha256;
+  const std::string key =
+      absl::StrCat(resolved->sha256, "|", SpecificationKey(compiled->automaton->order()),
+                   "|", options.plan_from_initial_states() ? "initial" : "listed", ":",
+                   absl::StrJoin(options.starts(), ";"), "|rank:", options.max_rank());
+  out.plan = plans_.Find(key);
+  const uint64_t max_states = options.max_product_states() != 0
+                                  ? options.max_product_states()
+                                  : limits_.max_product_states;
+  // A cached or shared solution obeys the same limit as a fresh one would.
+  auto within_limit = [&](const Plan& plan) -> absl::Status {
+    if (plan.product().num_states() <= max_states) return absl::OkStatus();
+    return ProductTooLarge(absl::ResourceExhaustedError(
+        absl::StrCat("the product has ", plan.product().num_states(),
+                     " states, more than max_product_states = ", max_states)));
+  };
+  if (out.plan != nullptr) {
+    if (absl::Status s = within_limit(*out.plan); !s.ok()) return s;
+    out.plan_cache_hit = true;
+    report("done", 1.0, "from the plan cache");
+    if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
+    return out;
+  }
+  bool shared = false;
+  absl::StatusOr<std::shared_ptr<const Plan>> plan = solving_.Do(
+      key,
+      [&] {
+        return SolveUncached(*std::move(resolved), *compiled, options, max_states, report,
+                             stop);
+      },
+      [&, waiting = false]() mutable {
+        if (!waiting) report("waiting for an identical solve", 0.1, "");
+        waiting = true;
+        return stop();
+      },
+      &shared);
+  if (!plan.ok()) return plan.status();
+  out.plan = *std::move(plan);
+  out.seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  if (shared) {  // solved once for all concurrent identical requests
+    if (absl::Status s = within_limit(*out.plan); !s.ok()) return s;
+    out.plan_cache_hit = true;
+    report("done", 1.0, "shared with an identical solve");
+    if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
+    return out;
+  }
+  plans_.Insert(key, out.plan, PlanBytes(*out.plan));
+  if (metrics_ != nullptr) metrics_->ObserveSolve(out.seconds, false);
+  return out;
+}
+
+absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
+    ResolvedModel resolved, const SpecificationCompiler::Compiled& compiled,
+    const v1::SessionOptions& options, uint64_t max_states, const ReportFn& report,
+    const StopFn& stop) {
+  absl::StatusOr<mdp::Mdp> parsed =
+      ParseModel(resolved, stop, limits_.max_model_memory_bytes);
+  if (!parsed.ok()) return parsed.status();
+  auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
+  resolved = ResolvedModel();  // the text is parsed: free it before the product grows
+  report("model loaded", 0.1,
+         absl::StrCat(model->num_states(), " states, ", model->num_transitions(),
+                      " transitions"));
+
+  // A proposition the model lacks is the specification's mismatch with this model.
+  for (const std::string& p : compiled.automaton->propositions()) {
+    if (model->proposition_index(p) < 0) {
+      return BadField(
+          absl::InvalidArgumentError(absl::StrCat(
+              "the specification uses proposition `", QuoteExcerpt(p),
+              "`, which the model does not declare (it has ",
+              QuoteExcerpt(absl::StrJoin(model->propositions(), ", "), 200), ")")),
+          "specification.text", "UNKNOWN_PROPOSITION");
+    }
+  }
+  planning::SolveOptions solve;
+  for (int i = 0; i < options.starts_size(); ++i) {
+    absl::StatusOr<mdp::StateIndex> s = mdp::ParseState(*model, options.starts(i));
+    if (!s.ok()) {
+      return BadField(absl::InvalidArgumentError(s.status().message()),
+                      absl::StrCat("options.starts[", i, "]"), "BAD_STATE");
+    }
+    solve.starts.push_back(*s);
+  }
+  if (solve.starts.empty() && !options.plan_from_initial_states()) {
+    solve.starts.resize(model->num_states());
+    for (mdp::StateIndex s = 0; s < model->num_states(); ++s) solve.starts[s] = s;
+  }
+  solve.max_product_states = max_states;
+  solve.max_rank = options.max_rank() != 0 ? options.max_rank() : 8;
+  solve.threads = limits_.solver_threads;
+  absl::Status stopped;
+  solve.should_stop = [&] {
+    stopped = stop();
+    return !stopped.ok();
+  };
+  solve.progress = [&](absl::string_view phase, double fraction) {
+    report(phase, 0.1 + 0.9 * fraction, "");
+  };
+  absl::StatusOr<std::shared_ptr<const Plan>> plan =
+      Plan::Solve(model, compiled.automaton, solve);
+  if (!stopped.ok()) return stopped;
+  if (!plan.ok() && plan.status().code() == absl::StatusCode::kResourceExhausted) {
+    return ProductTooLarge(plan.status());
+  }
+  return plan;
+}
+
+}  // namespace opportune::server

@@ -1,0 +1,153 @@
+// The parts of SessionManager, alone: the specification compiler with its cache, and
+// the plan solver with its limits and cache, without gRPC or a server process.
+#include <memory>
+#include <string>
+
+#include "gtest/gtest.h"
+#include "proto/status_details.h"
+#include "server/plan_solver.h"
+#include "server/session_store.h"
+#include "server/specification_compiler.h"
+#include "server/update_sequence.h"
+#include "tests/server/server_process.h"
+#include "tests/support/never_stop.h"
+
+namespace opportune::server {
+namespace {
+
+using testing::NeverStop;
+
+v1::Specification Spec(const std::string& text) {
+  v1::Specification spec;
+  spec.set_text(text);
+  spec.set_name("test.pref");
+  return spec;
+}
+
+TEST(SpecificationCompilerTest, EqualSpecificationsShareOneAutomatonAndNamesMatter) {
+  SpecificationCompiler compiler(uint64_t{1} << 20);
+  const auto first = compiler.Compile(Spec("outcome A = F a\noutcome B = F b\nB > A\n"),
+                                      "specification", NeverStop);
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_FALSE(first->cache_hit);
+  // The same preference written differently: the canonical hash is equal.
+  const auto again =
+      compiler.Compile(Spec("# reordered\noutcome B = F b\noutcome A = F a\nB > A\n"),
+                       "specification", NeverStop);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_TRUE(again->cache_hit);
+  EXPECT_EQ(again->automaton, first->automaton);
+  // Other names show in node names: another automaton.
+  const auto renamed = compiler.Compile(Spec("outcome X = F a\noutcome B = F b\nB > X\n"),
+                                        "specification", NeverStop);
+  ASSERT_TRUE(renamed.ok()) << renamed.status();
+  EXPECT_FALSE(renamed->cache_hit);
+  EXPECT_EQ(compiler.Counts().entries, 2u);
+}
+
+TEST(SpecificationCompilerTest, FaultsNameTheFieldAndValidateAnswersWithThePosition) {
+  SpecificationCompiler compiler(uint64_t{1} << 20);
+  const auto bad =
+      compiler.Compile(Spec("outcome A = F (a\n"), "specification", NeverStop);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(rpc::ReasonOf(bad.status()), "BAD_SPECIFICATION");
+  EXPECT_EQ(rpc::FieldOf(bad.status()), "specification.text");
+  const auto answer = compiler.Validate(Spec("outcome A = F a\nA > Z\n"), NeverStop);
+  ASSERT_TRUE(answer.ok()) << answer.status();
+  EXPECT_FALSE(answer->valid());
+  EXPECT_EQ(answer->line(), 2);
+  EXPECT_GT(answer->column(), 0);
+}
+
+// ValidateSpecification lists the nodes the same way whatever sessions did with the
+// cached automaton it shares.
+TEST(SpecificationCompilerTest, ValidateDoesNotDependOnWhatSessionsExplored) {
+  const std::string po2 = testing::ReadExample("po2.pref");
+  SpecificationCompiler fresh(uint64_t{1} << 20);
+  const auto expected = fresh.Validate(Spec(po2), NeverStop);
+  ASSERT_TRUE(expected.ok() && expected->valid());
+  SpecificationCompiler used(uint64_t{1} << 20);
+  const auto compiled = used.Compile(Spec(po2), "specification", NeverStop);
+  ASSERT_TRUE(compiled.ok());
+  const preferences::PreferenceAutomaton& a = *compiled->automaton;
+  for (const char* p : {"f", "d", "c", "a"}) a.Step(a.initial(), a.LabelOf({p}));
+  const auto answer = used.Validate(Spec(po2), NeverStop);
+  ASSERT_TRUE(answer.ok() && answer->valid());
+  ASSERT_EQ(answer->nodes_size(), 6);
+  for (int n = 0; n < answer->nodes_size(); ++n) {
+    EXPECT_EQ(answer->nodes(n), expected->nodes(n)) << n;
+  }
+}
+
+TEST(PlanSolverTest, OptionsAreCheckedAgainstTheLimitsAndPlansAreCached) {
+  std::unique_ptr<SessionStore> store = NewMemorySessionStore();
+  ServerLimits limits;
+  limits.max_product_states = 100000;
+  SpecificationCompiler compiler(limits.automaton_cache_bytes);
+  PlanSolver solver(*store, compiler, limits, nullptr);
+
+  v1::CreateSessionRequest request = testing::RunningExampleRequest("po1.pref");
+  v1::CreateSessionRequest bad = request;
+  bad.mutable_options()->set_max_rank(65);
+  EXPECT_EQ(rpc::FieldOf(solver.Solve(bad, nullptr, NeverStop).status()),
+            "options.max_rank");
+  bad = request;
+  bad.mutable_options()->set_max_product_states(100001);
+  EXPECT_EQ(rpc::ReasonOf(solver.Solve(bad, nullptr, NeverStop).status()),
+            "PRODUCT_TOO_LARGE");
+  bad = request;
+  bad.mutable_options()->set_mode(static_cast<v1::Mode>(7));
+  EXPECT_EQ(rpc::FieldOf(solver.Solve(bad, nullptr, NeverStop).status()), "options.mode");
+
+  absl::StatusOr<SolvedPlan> first = solver.Solve(request, nullptr, NeverStop);
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_FALSE(first->plan_cache_hit);
+  absl::StatusOr<SolvedPlan> second = solver.Solve(request, nullptr, NeverStop);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_TRUE(second->plan_cache_hit);
+  EXPECT_TRUE(second->automaton_cache_hit);
+  EXPECT_EQ(second->plan, first->plan);
+  // A cached plan obeys a smaller limit like a fresh solve would.
+  v1::CreateSessionRequest small = request;
+  small.mutable_options()->set_max_product_states(10);
+  EXPECT_EQ(rpc::ReasonOf(solver.Solve(small, nullptr, NeverStop).status()),
+            "PRODUCT_TOO_LARGE");
+}
+
+// Every (current, seq) pair near a robot's position, and the two fingerprints.
+TEST(UpdateSequenceTest, ApplyReplayOrRefuseWithWhereToResume) {
+  for (uint64_t current : {uint64_t{0}, uint64_t{1}, uint64_t{7}}) {
+    for (uint64_t seq = 0; seq <= current + 3; ++seq) {
+      const auto same = CheckSequence("r", current, seq, "fp", "fp");
+      const auto other = CheckSequence("r", current, seq, "fp", "fp2");
+      const auto unknown = CheckSequence("r", current, seq, "", "fp2");
+      if (seq == current + 1) {
+        EXPECT_EQ(*same, SequenceStep::kApply);
+        EXPECT_EQ(*other, SequenceStep::kApply);
+        continue;
+      }
+      if (seq == current) {
+        EXPECT_EQ(*same, SequenceStep::kReplay);
+        EXPECT_EQ(*unknown, SequenceStep::kReplay);  // stored before fingerprints
+        ASSERT_FALSE(other.ok());
+        EXPECT_EQ(rpc::ReasonOf(other.status()), "SEQUENCE_REUSED");
+        continue;
+      }
+      ASSERT_FALSE(same.ok()) << current << " " << seq;
+      EXPECT_EQ(same.status().code(), absl::StatusCode::kFailedPrecondition);
+      EXPECT_EQ(rpc::ReasonOf(same.status()),
+                seq < current ? "STALE_SEQUENCE" : "SKIPPED_SEQUENCE");
+      EXPECT_EQ(rpc::FieldOf(same.status()), "seq");
+      EXPECT_EQ(rpc::MetadataOf(same.status(), "expected_seq"),
+                absl::StrCat(current + 1));
+      EXPECT_EQ(rpc::MetadataOf(same.status(), "current_seq"), absl::StrCat(current));
+    }
+  }
+  // The largest seq: nothing follows it, and nothing wraps around to 0.
+  const auto last = CheckSequence("r", UINT64_MAX, 0, "", "fp");
+  EXPECT_EQ(rpc::ReasonOf(last.status()), "STALE_SEQUENCE");
+  EXPECT_EQ(rpc::MetadataOf(last.status(), "expected_seq"), "none");
+}
+
+}  // namespace
+}  // namespace opportune::server
