@@ -1,4 +1,5 @@
-add_executable(opportune main.cc plan_commands.cc remote_commands.cc graphviz.cc)
+add_executable(opportune main.cc dfa_command.cc pref_command.cc mdp_command.cc reach_command.cc
+  plan_commands.cc remote_commands.cc graphviz.cc)
 target_compile_definitions(opportune PRIVATE OPPORTUNE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(opportune PRIVATE opportune_core opportune_client CLI11::CLI11)
 # One unit: CLI11 and gRPC headers are parsed and instantiated once, not once per file.

@@ -29,6 +29,15 @@ inline void AddMemoryBudgetOption(CLI::App* cmd, mdp::ModelFiles& files) {
       ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 24));
 }
 
+// The model options shared by every subcommand that reads a model (--lab, --sta,
+// --memory-budget-mb).
+inline void AddModelOptions(CLI::App* cmd, mdp::ModelFiles& files) {
+  cmd->add_option("--lab", files.lab, "PRISM label file (.lab or .lab.xz)");
+  AddMemoryBudgetOption(cmd, files);
+  cmd->add_option("--sta", files.sta,
+                  "PRISM state file (.sta): names states by their variables");
+}
+
 }  // namespace opportune::cli
 
 #endif  // OPPORTUNE_TOOLS_OPPORTUNE_CLI_UTIL_H_

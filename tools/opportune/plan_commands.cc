@@ -69,7 +69,7 @@ std::string Names(const planning::Plan& plan, const std::vector<int>& nodes) {
 
 }  // namespace
 
-CLI::App* AddPlanCommand(CLI::App& app, PlanArgs& args) {
+CLI::App* RegisterPlan(CLI::App& app, PlanArgs& args) {
   CLI::App* cmd = app.add_subcommand(
       "plan",
       "Plan opportunistically offline: build the product of a model with a preference\n"
@@ -97,7 +97,7 @@ CLI::App* AddPlanCommand(CLI::App& app, PlanArgs& args) {
   return cmd;
 }
 
-CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args) {
+CLI::App* RegisterSimulate(CLI::App& app, PlanArgs& args) {
   CLI::App* cmd = app.add_subcommand(
       "simulate",
       "Run seeded episodes of the opportunistic executor from a state and report the\n"
@@ -120,7 +120,7 @@ CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args) {
   return cmd;
 }
 
-CLI::App* AddDrawCommand(CLI::App& app, PlanArgs& args) {
+CLI::App* RegisterDraw(CLI::App& app, PlanArgs& args) {
   CLI::App* cmd = app.add_subcommand(
       "draw",
       "Draw a gridworld as SVG: obstacles, stochastic cells' arrows, regions, starts;\n"
@@ -243,6 +243,21 @@ int RunSimulate(const PlanArgs& args) {
   std::cout << "  improvements taken: " << r->opportunistic_improvements
             << ", worsening transitions: " << r->opportunistic_worsening << "\n";
   return 0;
+}
+
+Subcommand AddPlanCommand(CLI::App& app) {
+  auto args = std::make_shared<PlanArgs>();
+  return {RegisterPlan(app, *args), [args] { return RunPlan(*args); }};
+}
+
+Subcommand AddSimulateCommand(CLI::App& app) {
+  auto args = std::make_shared<PlanArgs>();
+  return {RegisterSimulate(app, *args), [args] { return RunSimulate(*args); }};
+}
+
+Subcommand AddDrawCommand(CLI::App& app) {
+  auto args = std::make_shared<PlanArgs>();
+  return {RegisterDraw(app, *args), [args] { return RunDraw(*args); }};
 }
 
 }  // namespace opportune::cli

@@ -8,6 +8,7 @@
 
 #include "CLI/CLI.hpp"
 #include "core/mdp/model_files.h"
+#include "tools/opportune/subcommand.h"
 
 namespace opportune::cli {
 
@@ -25,9 +26,12 @@ struct PlanArgs {
   std::string output;
 };
 
-CLI::App* AddPlanCommand(CLI::App& app, PlanArgs& args);
-CLI::App* AddSimulateCommand(CLI::App& app, PlanArgs& args);
-CLI::App* AddDrawCommand(CLI::App& app, PlanArgs& args);
+// `opportune plan`, `simulate` and `draw`: the offline planner on a model file (they
+// share their options and the solve).
+Subcommand AddPlanCommand(CLI::App& app);
+Subcommand AddSimulateCommand(CLI::App& app);
+Subcommand AddDrawCommand(CLI::App& app);
+
 int RunPlan(const PlanArgs& args);
 int RunDraw(const PlanArgs& args);
 int RunSimulate(const PlanArgs& args);
