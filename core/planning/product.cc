@@ -195,8 +195,8 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   // arrays are read nearly in order: a depth-first search would read them at random,
   // a cache miss per array and pair. A model state's new pairs are expanded together,
   // a transition at a time, and those whose automaton state stays put on the
-  // successor's label go over as one word: on the battery gridworlds that took 40% off
-  // this sweep. Pairs beyond the first 64 automaton states of a model state (rare) are
+  // successor's label go over as one word (docs/benchmarks.md, "The product build").
+  // Pairs beyond the first 64 automaton states of a model state (rare) are
   // expanded one by one.
   //
   // Threads own ranges of model states (whole bit words, about equal numbers of
@@ -252,8 +252,8 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   };
   std::vector<Worker> workers(static_cast<size_t>(sweep_threads));
   for (Worker& w : workers) w.outbox.resize(size_t(sweep_threads));
-  // The hot paths, per product transition, are inlined (GCC did not inline them into
-  // a round that is called from two places, which made the sweep a tenth slower).
+  // The hot paths, per product transition, are forced inline: GCC does not inline them
+  // into a round that is called from two places.
   // Queues model state s, which has new pairs, for the next round.
   auto enqueue = [&](Worker& w, mdp::StateIndex s) ABSL_ATTRIBUTE_ALWAYS_INLINE {
     if (!queued.Test(s)) {
@@ -329,9 +329,8 @@ absl::StatusOr<Product> Build(const mdp::Mdp& model, const std::vector<int>& mod
   };
   // A round's frontier says which model states come next: their rows are fetched
   // ahead (choices 12 states ahead, transitions 8, successors 4, the successors' pair
-  // bits 2), so that the cache misses of a round overlap (on one thread, 45% off this
-  // sweep on the battery gridworlds, whose rounds are a battery level each: states far
-  // apart).
+  // bits 2), so that the cache misses of a round overlap (the battery gridworlds'
+  // rounds are a battery level each: states far apart).
   const mdp::GraphView g = model;
   auto prefetch_ahead = [&](const HugeVector<mdp::StateIndex>& frontier, size_t i) {
     const size_t size = frontier.size();

@@ -3,15 +3,22 @@
 // registers them and runs the one given.
 #include <exception>
 #include <iostream>
+#include <utility>
 #include <vector>
 
 #include "CLI/CLI.hpp"
+#include "tools/opportune/act_command.h"
 #include "tools/opportune/dfa_command.h"
+#include "tools/opportune/export_command.h"
+#include "tools/opportune/fleet_command.h"
+#include "tools/opportune/health_command.h"
 #include "tools/opportune/mdp_command.h"
 #include "tools/opportune/plan_commands.h"
 #include "tools/opportune/pref_command.h"
 #include "tools/opportune/reach_command.h"
-#include "tools/opportune/remote_commands.h"
+#include "tools/opportune/robot_command.h"
+#include "tools/opportune/session_command.h"
+#include "tools/opportune/status_command.h"
 #include "tools/opportune/subcommand.h"
 
 namespace {
@@ -24,11 +31,17 @@ int Main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "opportune " OPPORTUNE_VERSION);
 
-  const std::vector<cli::Subcommand> commands = {
+  // In the order `opportune --help` lists them: offline, then against a server.
+  std::vector<cli::Subcommand> commands = {
       cli::AddDfaCommand(app),   cli::AddPrefCommand(app), cli::AddMdpCommand(app),
       cli::AddReachCommand(app), cli::AddPlanCommand(app), cli::AddSimulateCommand(app),
       cli::AddDrawCommand(app)};
-  cli::RemoteCommands remote(app);  // session, robot, act, fleet, export, health, status
+  for (cli::Subcommand& c : cli::AddSessionCommands(app))
+    commands.push_back(std::move(c));
+  for (auto add : {cli::AddRobotCommand, cli::AddActCommand, cli::AddFleetCommand,
+                   cli::AddExportCommand, cli::AddStatusCommand, cli::AddHealthCommand}) {
+    commands.push_back(add(app));
+  }
 
   try {
     app.parse(argc, argv);
@@ -40,7 +53,6 @@ int Main(int argc, char** argv) {
   for (const cli::Subcommand& c : commands) {
     if (c.cli->parsed()) return c.run();
   }
-  if (const int status = remote.Run(); status >= 0) return status;
   return 0;
 }
 

@@ -1,0 +1,50 @@
+#include "tools/opportune/robot_command.h"
+
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "tools/opportune/cli_util.h"
+#include "tools/opportune/remote_common.h"
+
+namespace opportune::cli {
+namespace {
+
+int RunAddRobot(const RemoteArgs& args) {
+  return WithClient("robot add", args.connection, [&](client::Client& c) -> absl::Status {
+    v1::CreateRobotRequest request;
+    request.set_session_id(args.session);
+    request.set_robot_id(args.robot);
+    request.set_state(args.states.front());
+    if (args.positive) request.set_mode(v1::MODE_ALLOW_POSITIVE);
+    absl::StatusOr<v1::Robot> r = c.CreateRobot(request);
+    if (!r.ok()) return r.status();
+    std::cout << "robot " << r->robot_id() << " at " << r->decision().state()
+              << " (seq 0; the next update is seq 1):\n";
+    PrintDecision(r->decision());
+    return absl::OkStatus();
+  });
+}
+
+}  // namespace
+
+Subcommand AddRobotCommand(CLI::App& app) {
+  auto args = std::make_shared<RemoteArgs>();
+  CLI::App* robot = app.add_subcommand("robot", "Robots of a session");
+  robot->require_subcommand(1);
+  CLI::App* robot_add =
+      robot->add_subcommand("add", "Add a robot at a state; prints its first action");
+  robot_add->add_option("session", args->session, "Session id")->required();
+  robot_add->add_option("--id", args->robot, "Robot id (default: chosen by the server)");
+  robot_add->add_option("--state", args->states, "Start state, e.g. x=2,y=1,battery=4")
+      ->required()
+      ->expected(1);
+  robot_add->add_flag("--positive", args->positive, "Allow SPI when SASI is undefined");
+
+  AddConnection(robot_add, args->connection);
+  return {robot_add, [args] { return RunAddRobot(*args); }};
+}
+
+}  // namespace opportune::cli

@@ -1,0 +1,14 @@
+// `opportune robot add`: a robot of a session, and its first action.
+#ifndef OPPORTUNE_TOOLS_OPPORTUNE_ROBOT_COMMAND_H_
+#define OPPORTUNE_TOOLS_OPPORTUNE_ROBOT_COMMAND_H_
+
+#include "CLI/CLI.hpp"
+#include "tools/opportune/subcommand.h"
+
+namespace opportune::cli {
+
+Subcommand AddRobotCommand(CLI::App& app);
+
+}  // namespace opportune::cli
+
+#endif  // OPPORTUNE_TOOLS_OPPORTUNE_ROBOT_COMMAND_H_
