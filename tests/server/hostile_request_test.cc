@@ -61,14 +61,15 @@ void ExpectReadable(const absl::Status& s, absl::StatusCode code,
   EXPECT_THAT(std::string(s.message()), ::testing::Not(HasSubstr("metadata size")));
 }
 
-// Calls the server on its own connection every 50 ms while a test runs; every call
+// Calls the server on its own connection every 50 ms while a test runs, and at least
+// once however short the test (a busy machine may start the thread late); every call
 // must succeed within 3 s.
 class Canary {
  public:
   Canary(const std::string& target, std::string session)
       : stub_(v1::Planner::NewStub(OwnConnection(target))), session_(std::move(session)) {
     thread_ = std::thread([this] {
-      while (!stop_) {
+      do {
         grpc::ClientContext context;
         Deadline(context, std::chrono::milliseconds(3000));
         v1::GetActionRequest request;
@@ -82,7 +83,7 @@ class Canary {
           last_error_ = s.error_message();
         }
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      }
+      } while (!stop_);
     });
   }
   ~Canary() { Stop(); }
