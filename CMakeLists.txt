@@ -10,6 +10,9 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 option(OPPORTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(OPPORTUNE_BUILD_TESTS "Build the tests" ON)
 option(OPPORTUNE_BUILD_BENCH "Build the benchmarks" ON)
+# Unity builds (several files compiled as one unit) halve the compile time; clang-tidy
+# needs one compile command per file, so `make lint` configures its build without.
+option(OPPORTUNE_UNITY_BUILD "Compile tests, the server library and the CLI as units" ON)
 # Coverage-guided fuzzing (scripts/fuzz.sh): clang with libFuzzer, ASan and UBSan.
 option(OPPORTUNE_FUZZ "Build the fuzz targets with libFuzzer (clang only)" OFF)
 

@@ -51,10 +51,15 @@ fuzz: deps
 	@bash scripts/fuzz.sh
 
 # clang-tidy over the library and tools (checks: .clang-tidy); fails on any warning.
-lint: build
+# Its own configuration without unity builds (one compile command per file), with the
+# generated protobuf headers.
+lint: deps
+	@cmake -S . -B build-lint -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMANDS=ON \
+	  -DOPPORTUNE_UNITY_BUILD=OFF -DOPPORTUNE_BUILD_TESTS=OFF >/dev/null
+	@cmake --build build-lint --target opportune_proto -j $(JOBS) >/dev/null
 	@out=$$(for f in $$(git ls-files 'core/*.cc' 'tools/*.cc' 'server/*.cc' 'clients/cpp/*.cc' 'proto/*.cc'); do \
-	  clang-tidy -p build --quiet "$$f" 2>/dev/null; done | grep -E 'warning:|error:'); \
+	  clang-tidy -p build-lint --quiet "$$f" 2>/dev/null; done | grep -E 'warning:|error:'); \
 	 if [ -n "$$out" ]; then echo "$$out"; exit 1; fi; echo "clang-tidy: clean"
 
 clean:
-	rm -rf build build-asan build-fuzz
+	rm -rf build build-asan build-fuzz build-lint

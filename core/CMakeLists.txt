@@ -73,7 +73,7 @@ foreach(stage ${OPPORTUNE_CORE_STAGES})
   # The sanitizer build compiles each stage as one unit (its Abseil headers parsed once);
   # the optimized build, where one changed file should rebuild in seconds, does not.
   if(OPPORTUNE_SANITIZE)
-    set_target_properties(opportune_${stage} PROPERTIES UNITY_BUILD ON)
+    set_target_properties(opportune_${stage} PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD})
   endif()
 endforeach()
 

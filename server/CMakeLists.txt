@@ -30,7 +30,8 @@ target_link_libraries(opportune_server
   PRIVATE SQLite::SQLite3 PkgConfig::hiredis)
 target_compile_definitions(opportune_server PUBLIC OPPORTUNE_VERSION="${PROJECT_VERSION}")
 # One unit per eight files: gRPC's and protobuf's headers parsed once, not fourteen times.
-set_target_properties(opportune_server PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+set_target_properties(opportune_server PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD}
+                      UNITY_BUILD_BATCH_SIZE 8)
 
 add_executable(opportune-server server_main.cc)
 target_link_libraries(opportune-server PRIVATE opportune_server CLI11::CLI11

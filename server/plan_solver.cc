@@ -125,7 +125,7 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
 absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
     ResolvedModel resolved, const SpecificationCompiler::Compiled& compiled,
     const v1::SessionOptions& options, uint64_t max_states, const ReportFn& report,
-    const StopFn& stop) {
+    const StopFn& stop) const {
   absl::StatusOr<mdp::Mdp> parsed =
       ParseModel(resolved, stop, limits_.max_model_memory_bytes);
   if (!parsed.ok()) return parsed.status();

@@ -55,7 +55,7 @@ class PlanSolver {
   absl::StatusOr<std::shared_ptr<const planning::Plan>> SolveUncached(
       ResolvedModel resolved, const SpecificationCompiler::Compiled& compiled,
       const v1::SessionOptions& options, uint64_t max_states, const ReportFn& report,
-      const StopFn& stop);
+      const StopFn& stop) const;
 
   SessionStore& blobs_;
   SpecificationCompiler& compiler_;

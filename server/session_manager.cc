@@ -27,7 +27,6 @@
 
 namespace opportune::server {
 
-using rpc::WithField;
 using rpc::WithReason;
 namespace {
 
@@ -80,7 +79,6 @@ SessionManager::SessionManager(std::unique_ptr<SessionStore> store, ServerLimits
                                Metrics* metrics)
     : store_(std::move(store)),
       limits_(limits),
-      metrics_(metrics),
       compiler_(limits.automaton_cache_bytes),
       solver_(*store_, compiler_, limits, metrics) {}
 

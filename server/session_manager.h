@@ -170,7 +170,6 @@ class SessionManager {
 
   std::unique_ptr<SessionStore> store_;
   const ServerLimits limits_;
-  Metrics* metrics_;
   SpecificationCompiler compiler_;  // specifications and the automaton cache
   PlanSolver solver_;               // limits, single flight, the plan cache
 

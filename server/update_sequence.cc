@@ -11,11 +11,12 @@
 namespace opportune::server {
 namespace {
 
-absl::Status Refused(std::string message, absl::string_view reason, uint64_t current) {
+absl::Status Refused(absl::string_view message, absl::string_view reason,
+                     uint64_t current) {
   // Written so that current + 1 cannot wrap: a robot at the largest seq takes no more.
   const std::string next = current == UINT64_MAX ? "none" : absl::StrCat(current + 1);
   return rpc::WithReason(
-      rpc::WithField(absl::FailedPreconditionError(std::move(message)), "seq"), reason,
+      rpc::WithField(absl::FailedPreconditionError(message), "seq"), reason,
       std::vector<std::pair<std::string, std::string>>{
           {"expected_seq", next}, {"current_seq", absl::StrCat(current)}});
 }

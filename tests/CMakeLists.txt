@@ -14,7 +14,8 @@ function(opportune_test name)
   if(NOT OPPORTUNE_SANITIZE)
     target_compile_options(${name} PRIVATE -O1)
   endif()
-  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD}
+                                           UNITY_BUILD_BATCH_SIZE 8)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${arg_LABEL})
 endfunction()
 

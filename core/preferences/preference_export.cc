@@ -236,6 +236,7 @@ std::string Render(const PreferenceView& view, PreferenceFormat format) {
 std::vector<std::string> NodeLabels(const PreferenceView& view) {
   const PreferenceAutomaton& a = *view.automaton;
   std::vector<std::string> labels;
+  labels.reserve(static_cast<size_t>(a.num_nodes()));
   for (int n = 0; n < a.num_nodes(); ++n)
     labels.push_back(NodeLabel(a.order(), a.node(n)));
   return labels;

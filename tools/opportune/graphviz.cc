@@ -2,6 +2,7 @@
 
 #include <spawn.h>
 #include <sys/wait.h>
+#include <unistd.h>  // environ
 
 #include <cerrno>
 #include <cstring>
@@ -9,13 +10,12 @@
 
 #include "absl/strings/str_cat.h"
 
-extern char** environ;
-
 namespace opportune::cli {
 
 absl::Status RenderSvg(const std::string& dot_file, const std::string& svg_file) {
   std::vector<std::string> args = {"dot", "-Tsvg", dot_file, "-o", svg_file};
   std::vector<char*> argv;
+  argv.reserve(args.size() + 1);
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
   pid_t pid = 0;
