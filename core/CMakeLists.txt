@@ -56,6 +56,12 @@ target_link_libraries(opportune_mdp
 add_library(opportune_planning
   planning/qualitative.cc
   planning/product.cc
+  planning/product_build/label_table.cc
+  planning/product_build/step_table.cc
+  planning/product_build/state_owners.cc
+  planning/product_build/reachability_sweep.cc
+  planning/product_build/pair_numbering.cc
+  planning/product_build/product_arrays.cc
   planning/node_regions.cc
   planning/improvement.cc
   planning/plan.cc

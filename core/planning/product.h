@@ -12,12 +12,12 @@
 // which keeps the model's locality (nearby cells, a gridworld's battery levels) for a
 // search that reads only some automaton states, as a preference node's does.
 //
-// Built in two sweeps: the reachable pairs first (a bit per automaton state and model
-// state; threads own ranges of model states and hand each other the pairs they find
-// at the end of every round), then the pairs' numbers and the arrays, written once in
-// order with sizes known beforehand, by threads in slices. The automaton is stepped
-// through a table per distinct model label, filled on first use (between rounds); its
-// entries are then exactly the automaton steps that some product transition takes.
+// Built in phases, each a unit of core/planning/product_build/: the model's labels
+// as the automaton reads them (LabelTable) and the automaton's steps on them, filled
+// on first use (StepTable); the reachable pairs (FindReachablePairs: threads own
+// ranges of model states, StateOwners, and hand each other the pairs they find at the
+// end of every round); the pairs' numbers (NumberPairs); the arrays, written once in
+// order with sizes known beforehand (WriteProductArrays).
 #ifndef OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
