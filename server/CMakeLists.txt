@@ -22,6 +22,9 @@ add_library(opportune_server
   plan_solver.cc
   session_views.cc
   update_sequence.cc
+  session_state.cc
+  session_registry.cc
+  robot_updates.cc
   session_manager.cc
   planner_service.cc
 )

@@ -99,7 +99,7 @@ opportune_test(server_test LABEL integration
 opportune_test(server_parts_test LABEL unit
   LIBRARIES opportune_server opportune_server_test_support
   SOURCES server/store_test.cc server/single_flight_test.cc server/batch_commit_test.cc
-          server/session_parts_test.cc)
+          server/session_parts_test.cc server/robot_updates_test.cc)
 opportune_test(redis_store_test LABEL integration
   LIBRARIES opportune_server opportune_server_test_support SOURCES server/redis_test.cc)
 opportune_test(failover_test LABEL integration

@@ -1,0 +1,345 @@
+// The session registry and robot updates alone, without gRPC or a server process: the
+// sequence state machine of an update against an executor run as the oracle, a store
+// write that fails, and two replicas on one shared store moving, replaying and
+// deleting the same robot.
+#include "server/robot_updates.h"
+
+#include <memory>
+#include <random>
+#include <string>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "gtest/gtest.h"
+#include "proto/status_details.h"
+#include "server/decision_proto.h"
+#include "server/plan_solver.h"
+#include "server/session_registry.h"
+#include "server/session_state.h"
+#include "server/session_store.h"
+#include "server/specification_compiler.h"
+#include "tests/server/server_process.h"
+#include "tests/support/never_stop.h"
+
+namespace opportune::server {
+namespace {
+
+using testing::NeverStop;
+
+constexpr char kStart[] = "x=2,y=1,battery=4";
+
+// A store to share between "replicas" in one process: shared() as Redis is, and
+// writes of robots that can be made to fail.
+class TestStore : public SessionStore {
+ public:
+  explicit TestStore(bool shared) : shared_(shared) {}
+  bool fail_updates = false;
+
+  absl::Status PutBlob(absl::string_view sha, absl::string_view data) override {
+    return inner_->PutBlob(sha, data);
+  }
+  absl::StatusOr<bool> HasBlob(absl::string_view sha) override {
+    return inner_->HasBlob(sha);
+  }
+  absl::StatusOr<std::string> GetBlob(absl::string_view sha) override {
+    return inner_->GetBlob(sha);
+  }
+  absl::StatusOr<uint64_t> CountBlobs() override { return inner_->CountBlobs(); }
+  absl::Status PutSession(const StoredSession& s) override {
+    return inner_->PutSession(s);
+  }
+  absl::Status DeleteSession(absl::string_view id) override {
+    return inner_->DeleteSession(id);
+  }
+  absl::StatusOr<std::vector<StoredSession>> LoadSessions() override {
+    return inner_->LoadSessions();
+  }
+  absl::StatusOr<StoredSession> LoadSession(absl::string_view id) override {
+    return inner_->LoadSession(id);
+  }
+  absl::Status CreateRobot(const StoredRobot& r) override {
+    return inner_->CreateRobot(r);
+  }
+  absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
+    if (fail_updates) return absl::UnavailableError("the disk is gone");
+    return inner_->UpdateRobot(r, expected_seq);
+  }
+  absl::Status DeleteRobot(absl::string_view session_id,
+                           absl::string_view robot_id) override {
+    return inner_->DeleteRobot(session_id, robot_id);
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
+    return inner_->LoadRobots();
+  }
+  absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(
+      absl::string_view session_id) override {
+    return inner_->LoadRobotsOf(session_id);
+  }
+  absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
+                                        absl::string_view robot_id) override {
+    return inner_->LoadRobot(session_id, robot_id);
+  }
+  bool shared() const override { return shared_; }
+
+ private:
+  bool shared_;
+  std::unique_ptr<SessionStore> inner_ = NewMemorySessionStore();
+};
+
+// The running example's plan, solved as a session's is.
+std::shared_ptr<const planning::Plan> SolvedPlan(SessionStore& store) {
+  ServerLimits limits;
+  SpecificationCompiler compiler(limits.automaton_cache_bytes);
+  PlanSolver solver(store, compiler, limits, nullptr);
+  return solver.Solve(testing::RunningExampleRequest(), nullptr, NeverStop).value().plan;
+}
+
+// What one server process holds: a registry and robot updates on the store.
+struct Replica {
+  Replica(SessionStore& store, std::shared_ptr<const planning::Plan> plan)
+      : registry(store),
+        updates(store, registry,
+                [this, plan](SessionState&, const StopFn&)
+                    -> absl::StatusOr<std::shared_ptr<const planning::Plan>> {
+                  ++plans_asked;
+                  return plan;
+                }) {}
+  SessionRegistry registry;
+  RobotUpdates updates;
+  int plans_asked = 0;
+};
+
+std::shared_ptr<SessionState> NewSession(SessionStore& store, const std::string& id,
+                                         const std::string& tenant) {
+  auto session = std::make_shared<SessionState>();
+  session->id = id;
+  session->tenant = tenant;
+  session->request = testing::RunningExampleRequest();
+  EXPECT_TRUE(
+      store.PutSession({id, tenant, 0, session->request.SerializeAsString()}).ok());
+  return session;
+}
+
+v1::GetActionRequest Update(const std::string& session, const std::string& robot,
+                            uint64_t seq, const std::string& state,
+                            const std::string& action) {
+  v1::GetActionRequest u;
+  u.set_session_id(session);
+  u.set_robot_id(robot);
+  u.set_seq(seq);
+  u.set_state(state);
+  u.set_action(action);
+  return u;
+}
+
+// A successor of the oracle's current decision, drawn with `rng`: the update a robot
+// following the plan would send.
+struct Move {
+  std::string state;
+  std::string action;
+  mdp::StateIndex next;
+};
+Move DrawMove(const planning::Plan& plan, const planning::Decision& d,
+              std::mt19937_64& rng) {
+  const mdp::Mdp& m = plan.model();
+  const mdp::ChoiceIndex c = d.choices[rng() % d.choices.size()];
+  const mdp::StateIndex next = m.successor(
+      m.transition_begin(c) + rng() % (m.transition_end(c) - m.transition_begin(c)));
+  return {m.StateName(next), m.action(c), next};
+}
+
+bool SameDecision(const v1::Decision& a, const v1::Decision& b) {
+  return a.SerializeAsString() == b.SerializeAsString();
+}
+
+TEST(RobotUpdatesTest, UpdatesApplyReplayOrAreRefusedAndRefusalsChangeNothing) {
+  TestStore store(/*shared=*/false);
+  const std::shared_ptr<const planning::Plan> plan = SolvedPlan(store);
+  Replica replica(store, plan);
+  std::shared_ptr<SessionState> session = NewSession(store, "s-1", "t");
+  replica.registry.Add(session);
+  ASSERT_TRUE(replica.updates.Create(*session, "r1", kStart, 0, 10, NeverStop).ok());
+  planning::Executor oracle(plan, planning::Mode::kAlmostSureOnly);
+  planning::Decision d =
+      oracle.Start(mdp::ParseState(plan->model(), kStart).value()).value();
+  std::mt19937_64 rng{7};
+  for (uint64_t seq = 1; seq <= 40; ++seq) {
+    SCOPED_TRACE(absl::StrCat("seq ", seq));
+    const Move move = DrawMove(*plan, d, rng);
+    const v1::GetActionRequest u = Update("s-1", "r1", seq, move.state, move.action);
+    // Refused before it is applied: a skipped number, an unknown state.
+    EXPECT_EQ(
+        rpc::ReasonOf(replica.updates
+                          .Act(*session,
+                               Update("s-1", "r1", seq + 1, move.state, move.action),
+                               NeverStop)
+                          .status()),
+        "SKIPPED_SEQUENCE");
+    EXPECT_EQ(rpc::ReasonOf(
+                  replica.updates
+                      .Act(*session,
+                           Update("s-1", "r1", seq, "x=99,y=1,battery=4", move.action),
+                           NeverStop)
+                      .status()),
+              "BAD_STATE");
+    absl::StatusOr<v1::ActionResponse> applied =
+        replica.updates.Act(*session, u, NeverStop);
+    ASSERT_TRUE(applied.ok()) << applied.status();
+    EXPECT_FALSE(applied->replayed());
+    d = oracle.Observe(move.next, move.action).value();
+    EXPECT_TRUE(SameDecision(applied->decision(), DecisionToProto(*plan, d)))
+        << applied->decision().ShortDebugString();
+    // A retry gets the same answer, marked; the same number with other content and an
+    // old number are refused.
+    absl::StatusOr<v1::ActionResponse> replay =
+        replica.updates.Act(*session, u, NeverStop);
+    ASSERT_TRUE(replay.ok()) << replay.status();
+    EXPECT_TRUE(replay->replayed());
+    EXPECT_TRUE(SameDecision(replay->decision(), applied->decision()));
+    v1::GetActionRequest reused = u;
+    reused.set_resync(true);
+    EXPECT_EQ(rpc::ReasonOf(replica.updates.Act(*session, reused, NeverStop).status()),
+              "SEQUENCE_REUSED");
+    EXPECT_EQ(
+        rpc::ReasonOf(replica.updates
+                          .Act(*session,
+                               Update("s-1", "r1", seq - 1, move.state, move.action),
+                               NeverStop)
+                          .status()),
+        "STALE_SEQUENCE");
+    absl::StatusOr<v1::Robot> view = replica.updates.View(*session, "r1");
+    ASSERT_TRUE(view.ok());
+    EXPECT_EQ(view->seq(), seq);
+    EXPECT_EQ(store.LoadRobot("s-1", "r1")->seq, seq);
+  }
+  EXPECT_EQ(replica.plans_asked, 1);  // the executor is kept between updates
+}
+
+TEST(RobotUpdatesTest, AFailedStoreWriteLeavesTheRobotAsItWas) {
+  TestStore store(/*shared=*/false);
+  const std::shared_ptr<const planning::Plan> plan = SolvedPlan(store);
+  Replica replica(store, plan);
+  std::shared_ptr<SessionState> session = NewSession(store, "s-1", "t");
+  replica.registry.Add(session);
+  ASSERT_TRUE(replica.updates.Create(*session, "r1", kStart, 0, 10, NeverStop).ok());
+  planning::Executor oracle(plan, planning::Mode::kAlmostSureOnly);
+  planning::Decision d =
+      oracle.Start(mdp::ParseState(plan->model(), kStart).value()).value();
+  std::mt19937_64 rng{11};
+  for (uint64_t seq = 1; seq <= 10; ++seq) {
+    const Move move = DrawMove(*plan, d, rng);
+    const v1::GetActionRequest u = Update("s-1", "r1", seq, move.state, move.action);
+    store.fail_updates = true;
+    EXPECT_EQ(replica.updates.Act(*session, u, NeverStop).status().code(),
+              absl::StatusCode::kUnavailable);
+    EXPECT_EQ(replica.updates.View(*session, "r1")->seq(), seq - 1);
+    store.fail_updates = false;
+    // Applied once, on the state before the failed attempt: had the failed attempt
+    // stepped the robot's executor, this decision would differ from the oracle's.
+    absl::StatusOr<v1::ActionResponse> applied =
+        replica.updates.Act(*session, u, NeverStop);
+    ASSERT_TRUE(applied.ok()) << applied.status();
+    EXPECT_FALSE(applied->replayed());
+    d = oracle.Observe(move.next, move.action).value();
+    ASSERT_TRUE(SameDecision(applied->decision(), DecisionToProto(*plan, d)))
+        << "seq " << seq;
+  }
+}
+
+TEST(RobotUpdatesTest, ReplicasOnASharedStoreMoveReplayAndDeleteTheSameRobot) {
+  TestStore store(/*shared=*/true);
+  const std::shared_ptr<const planning::Plan> plan = SolvedPlan(store);
+  Replica a(store, plan);
+  Replica b(store, plan);
+  std::shared_ptr<SessionState> session_a = NewSession(store, "s-1", "t");
+  a.registry.Add(session_a);
+  ASSERT_TRUE(a.updates.Create(*session_a, "r1", kStart, 0, 10, NeverStop).ok());
+  // B adopts the session and the robot from the store.
+  absl::StatusOr<std::shared_ptr<SessionState>> found = b.registry.Find("t", "s-1");
+  ASSERT_TRUE(found.ok()) << found.status();
+  SessionState& session_b = **found;
+  EXPECT_EQ(b.registry.num_robots(), 1u);
+
+  planning::Executor oracle(plan, planning::Mode::kAlmostSureOnly);
+  planning::Decision d =
+      oracle.Start(mdp::ParseState(plan->model(), kStart).value()).value();
+  std::mt19937_64 rng{3};
+  for (uint64_t seq = 1; seq <= 20; ++seq) {
+    SCOPED_TRACE(absl::StrCat("seq ", seq));
+    // Odd updates go through A, even ones through B. The client then retries through
+    // the other replica, which holds the robot a step behind: it loses its
+    // compare-and-set, reads the robot again and replays the stored answer instead of
+    // stepping twice.
+    Replica& first = seq % 2 == 1 ? a : b;
+    Replica& other = seq % 2 == 1 ? b : a;
+    SessionState& s_first = seq % 2 == 1 ? *session_a : session_b;
+    SessionState& s_other = seq % 2 == 1 ? session_b : *session_a;
+    const Move move = DrawMove(*plan, d, rng);
+    const v1::GetActionRequest u = Update("s-1", "r1", seq, move.state, move.action);
+    absl::StatusOr<v1::ActionResponse> applied = first.updates.Act(s_first, u, NeverStop);
+    ASSERT_TRUE(applied.ok()) << applied.status();
+    EXPECT_FALSE(applied->replayed());
+    d = oracle.Observe(move.next, move.action).value();
+    EXPECT_TRUE(SameDecision(applied->decision(), DecisionToProto(*plan, d)));
+    absl::StatusOr<v1::ActionResponse> retry = other.updates.Act(s_other, u, NeverStop);
+    ASSERT_TRUE(retry.ok()) << retry.status();
+    EXPECT_TRUE(retry->replayed());
+    EXPECT_TRUE(SameDecision(retry->decision(), applied->decision()));
+  }
+  // Deleted through A: B finds it gone at its next update and forgets it.
+  ASSERT_TRUE(store.DeleteRobot("s-1", "r1").ok());
+  a.registry.DropRobot(*session_a, "r1");
+  const Move move = DrawMove(*plan, d, rng);
+  EXPECT_EQ(
+      rpc::ReasonOf(
+          b.updates
+              .Act(session_b, Update("s-1", "r1", 21, move.state, move.action), NeverStop)
+              .status()),
+      "ROBOT_NOT_FOUND");
+  EXPECT_EQ(a.registry.num_robots(), 0u);
+  EXPECT_EQ(b.registry.num_robots(), 0u);
+}
+
+TEST(SessionRegistryTest, FindsAcrossReplicasHidesOtherTenantsAndForgetsDeletions) {
+  TestStore store(/*shared=*/true);
+  const std::shared_ptr<const planning::Plan> plan = SolvedPlan(store);
+  Replica a(store, plan);
+  Replica b(store, plan);
+  std::shared_ptr<SessionState> mine = NewSession(store, "s-1", "t");
+  a.registry.Add(mine);
+  a.registry.Add(NewSession(store, "s-2", "other"));
+  EXPECT_EQ(rpc::ReasonOf(b.registry.Find("t", "s-9").status()), "SESSION_NOT_FOUND");
+  absl::StatusOr<std::vector<std::shared_ptr<SessionState>>> listed =
+      b.registry.List("t");
+  ASSERT_TRUE(listed.ok());
+  ASSERT_EQ(listed->size(), 1u);
+  EXPECT_EQ((*listed)[0]->id, "s-1");
+  EXPECT_EQ(b.registry.num_sessions(), 0u);  // listed, not adopted
+  EXPECT_EQ(rpc::ReasonOf(b.registry.Find("other", "s-1").status()), "SESSION_NOT_FOUND");
+  ASSERT_TRUE(b.registry.Find("t", "s-1").ok());
+  EXPECT_EQ(b.registry.num_sessions(), 1u);
+
+  // Robots: the limit, and one id per session across replicas.
+  ASSERT_TRUE(a.updates.Create(*mine, "r1", kStart, 0, 2, NeverStop).ok());
+  SessionState& theirs = *b.registry.Find("t", "s-1").value();
+  EXPECT_EQ(
+      rpc::ReasonOf(b.updates.Create(theirs, "r1", kStart, 0, 2, NeverStop).status()),
+      "ROBOT_EXISTS");
+  ASSERT_TRUE(a.updates.Create(*mine, "r2", kStart, 0, 2, NeverStop).ok());
+  EXPECT_EQ(
+      rpc::ReasonOf(a.updates.Create(*mine, "r3", kStart, 0, 2, NeverStop).status()),
+      "TOO_MANY_ROBOTS");
+  EXPECT_TRUE(b.registry.FindRobot(theirs, "r2").ok());  // created through A
+
+  // Deleted through A: B's next confirmed look-up forgets it.
+  ASSERT_TRUE(store.DeleteSession("s-1").ok());
+  a.registry.Forget(*mine);
+  EXPECT_EQ(rpc::ReasonOf(b.registry.Find("t", "s-1").status()), "SESSION_NOT_FOUND");
+  EXPECT_EQ(b.registry.num_sessions(), 0u);
+  EXPECT_EQ(
+      rpc::ReasonOf(a.updates.Create(*mine, "r4", kStart, 0, 9, NeverStop).status()),
+      "SESSION_NOT_FOUND");
+}
+
+}  // namespace
+}  // namespace opportune::server
