@@ -1,28 +1,34 @@
-# opportune-server in a container: built with the same dependency script and commands
-# as the README (`scripts/install-deps.sh`, `make build`), run as a non-root user, with
-# a health check through the standard gRPC health protocol (`opportune health`).
-# No container engine runs on the development machines: every step here is one that
-# `make test` exercises (the dependency script, the build, the health probe).
+# opportune-server in a container (deploy/README.md has the commands). The build stage
+# installs only what compiling the server and the CLI needs (`install-deps.sh
+# --build`: apt and the compiler, no npm) and builds only those two binaries (`make
+# build-server`). The runtime stage is Debian slim with the shared libraries they load
+# (tests/deploy/runtime_packages_test.sh checks the list against ldd and dpkg), runs as
+# user 10001 with a read-only root file system in mind: the only state is the volume
+# /var/lib/opportune (the SQLite store). Health: the standard gRPC health protocol
+# (`opportune health`). SIGTERM drains (the server's --drain-seconds).
 
 FROM debian:12 AS build
 WORKDIR /src
+# The packages first: this layer stays cached while only the sources change.
+COPY scripts/install-deps.sh scripts/
+RUN bash scripts/install-deps.sh --build
 COPY . .
-RUN bash scripts/install-deps.sh && make build
+RUN make build-server \
+ && strip build/server/opportune-server build/tools/opportune/opportune
 
 FROM debian:12-slim
-# The shared libraries the two binaries load (tests/deploy/runtime_packages_test.sh
-# checks the list against ldd and dpkg on the build).
 RUN apt-get update \
  && apt-get install -y --no-install-recommends ca-certificates libabsl20220623 \
       libc-ares2 libfmt9 libgrpc++1.51 libgrpc29 libhiredis0.14 libprotobuf32 libre2-9 \
       libspdlog1.10 libsqlite3-0 libssl3 liblzma5 \
- && rm -rf /var/lib/apt/lists/* \
+ && rm -rf /var/lib/apt/lists/* /var/cache/apt/* /var/log/apt /var/log/dpkg.log \
  && useradd --system --uid 10001 --home-dir /var/lib/opportune --create-home opportune
 COPY --from=build /src/build/server/opportune-server /src/build/tools/opportune/opportune \
      /usr/local/bin/
 COPY --from=build /src/examples /usr/share/opportune/examples
 USER opportune
 WORKDIR /var/lib/opportune
+VOLUME /var/lib/opportune
 EXPOSE 50051 9464
 ENV OPPORTUNE_LISTEN=0.0.0.0:50051 \
     OPPORTUNE_METRICS_LISTEN=0.0.0.0:9464 \

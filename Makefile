@@ -1,6 +1,6 @@
 # The two commands a new user needs: `make demo` and `make test`.
 # Both install what is missing (Debian 12 packages), build, and run.
-.PHONY: all deps build build-asan test test-release test-asan format-check demo bench fuzz lint clean
+.PHONY: all deps build build-server build-asan test test-release test-asan format-check demo bench fuzz lint clean
 
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
@@ -13,6 +13,13 @@ deps:
 build: deps
 	@cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMANDS=ON $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build -j $(JOBS)
+
+# Only the two binaries a server image ships (the Dockerfile's build stage): no tests,
+# benchmarks or fuzzers.
+build-server:
+	@cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPPORTUNE_BUILD_TESTS=OFF \
+	  -DOPPORTUNE_BUILD_BENCH=OFF $(CMAKE_FLAGS) >/dev/null
+	@cmake --build build --target opportune-server opportune -j $(JOBS)
 
 # AddressSanitizer + UndefinedBehaviorSanitizer build of the same sources, with
 # assertions, at -O0 with line tables (the solver and its oracle tests at -O1: see

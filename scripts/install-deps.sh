@@ -1,8 +1,17 @@
 #!/usr/bin/env bash
 # Installs everything opportune needs to build, test and benchmark, from Debian 12's
 # packages only. Idempotent: packages already present are not touched, and apt is only
-# asked when something is missing. Used by the Makefile, .ci/run and the Dockerfile.
+# asked when something is missing. Used by the Makefile and .ci/run; `--build` (the
+# Dockerfile's build stage) installs only what compiling the server and the CLI needs.
 set -euo pipefail
+
+# Compiling opportune-server and the opportune CLI (`make build-server`).
+build_packages=(
+  g++ make cmake ninja-build pkg-config python3
+  libabsl-dev libcli11-dev nlohmann-json3-dev liblzma-dev
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  libspdlog-dev libsqlite3-dev libhiredis-dev libssl-dev
+)
 
 packages=(
   build-essential cmake ninja-build pkg-config
@@ -20,10 +29,19 @@ packages=(
   openssl              # the tests make their own TLS certificates
   python3-grpcio python3-protobuf python3-pytest   # the Python client and its tests
   clang-format clang-tidy
+  # The container test (tests/deploy/container_test.sh): podman with runc, base images
+  # made with debootstrap, the compose stack with podman-compose.
+  podman runc debootstrap podman-compose uidmap slirp4netns fuse-overlayfs
 )
 
+build_only=false
+if [ "${1:-}" = "--build" ]; then
+  build_only=true
+  packages=("${build_packages[@]}")
+fi
+
 # Node.js for the TypeScript client: Debian's, unless the machine has one already.
-if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+if ! $build_only && { ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; }; then
   packages+=(nodejs npm)
 fi
 
@@ -39,6 +57,7 @@ for p in "${packages[@]}"; do
 done
 npm_ci() {
   # The TypeScript client's packages, from the lock file (npm's registry).
+  if $build_only; then return; fi
   local dir
   dir="$(dirname "$0")/../clients/typescript"
   if [ ! -d "$dir/node_modules" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules" ]; then

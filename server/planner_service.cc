@@ -22,6 +22,18 @@ namespace {
 
 std::string CodeName(absl::StatusCode code) { return absl::StatusCodeToString(code); }
 
+// Counts an action stream as open while it lives (ServerStatus.open_streams).
+class OpenStream {
+ public:
+  explicit OpenStream(std::atomic<uint64_t>& count) : count_(count) { ++count_; }
+  ~OpenStream() { --count_; }
+  OpenStream(const OpenStream&) = delete;
+  OpenStream& operator=(const OpenStream&) = delete;
+
+ private:
+  std::atomic<uint64_t>& count_;
+};
+
 // Logs quote at most this much of a request's identifiers (they may be megabytes).
 constexpr size_t kIdBytes = 80;
 
@@ -376,6 +388,7 @@ grpc::Status PlannerService::StreamActions(
   const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   if (!tenant.ok()) return Finish("StreamActions", start, tenant.status());
+  const OpenStream open(open_streams_);
   const StopFn stop = StopFor(context);
   v1::RobotUpdate update;
   v1::StreamActionsResponse response;
@@ -403,6 +416,7 @@ grpc::Status PlannerService::StreamActionBatches(
   const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   if (!tenant.ok()) return Finish("StreamActionBatches", start, tenant.status());
+  const OpenStream open(open_streams_);
   const StopFn stop = StopFor(context);
   const uint64_t limit = manager_->limits().max_batch_updates;
   v1::RobotUpdateBatch batch;
@@ -485,6 +499,7 @@ grpc::Status PlannerService::GetServerStatus(
     *response = manager_->Status();
     response->set_version(OPPORTUNE_VERSION);
     response->set_serving(!draining_);
+    response->set_open_streams(open_streams_);
   }
   return Finish("GetServerStatus", start, tenant.status());
 }

@@ -116,6 +116,7 @@ class PlannerService final : public v1::Planner::Service {
   Metrics* metrics_;
   std::atomic<bool> draining_{false};
   mutable std::atomic<int> in_flight_{0};
+  std::atomic<uint64_t> open_streams_{0};  // ServerStatus.open_streams
   double max_work_seconds_ = 0;
 };
 

@@ -84,8 +84,9 @@ target_link_libraries(layout_search PRIVATE opportune_test_support)
 target_compile_definitions(layout_search PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The service, through the real server binary on loopback ports.
-add_library(opportune_server_test_support server/server_process.cc server/local_cluster.cc)
-target_link_libraries(opportune_server_test_support PUBLIC opportune_client opportune_test_support
+add_library(opportune_server_test_support server/server_process.cc server/local_cluster.cc
+  server/fleet_driver.cc)
+target_link_libraries(opportune_server_test_support PUBLIC opportune_server opportune_client opportune_test_support
                       GTest::gtest)
 target_compile_definitions(opportune_server_test_support PUBLIC
   OPPORTUNE_SERVER_BINARY="$<TARGET_FILE:opportune-server>"

@@ -3,6 +3,7 @@
 // stream, tenants, uploads, health and draining.
 #include <signal.h>
 
+#include <chrono>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -280,8 +281,16 @@ TEST_F(ServiceTest, DroppedStreamResumesWithoutRepeatingOrSkipping) {
     ExpectSameDecision(r.action().decision(), expected[i],
                        absl::StrCat("resumed ", i + 1));
   }
+  // The server counts the open stream (the cancelled one may still be closing).
+  EXPECT_GE(alpha_->GetServerStatus()->open_streams(), 1u);
   EXPECT_TRUE(stream->Finish().ok());
   EXPECT_EQ(alpha_->GetRobot(session.id(), "resumer")->seq(), 30u);
+  uint64_t open = 1;
+  for (int i = 0; i < 100 && open != 0; ++i) {  // at most 5 s for the handlers to end
+    open = alpha_->GetServerStatus()->open_streams();
+    if (open != 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(open, 0u);
 }
 
 TEST_F(ServiceTest, BatchedUpdatesAnswerLikeSingleOnesInOrder) {

@@ -25,7 +25,7 @@ int RunStatus(const RemoteArgs& args) {
     std::cout << "opportune-server " << s->version()
               << (s->serving() ? ", serving" : ", draining")
               << "\n  sessions: " << s->sessions() << ", robots: " << s->robots()
-              << ", blobs: " << s->blobs()
+              << ", blobs: " << s->blobs() << ", open streams: " << s->open_streams()
               << "\n  automaton cache: " << cache(s->automaton_cache())
               << "\n  plan cache: " << cache(s->plan_cache()) << "\n";
     return absl::OkStatus();
