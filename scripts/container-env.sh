@@ -20,7 +20,6 @@
 # - runtime runc: crun refuses this host's hybrid cgroup layout;
 # - cgroupfs: no systemd user session to ask for cgroups;
 # - ulimits no higher than the host's (podman's defaults are refused);
-# - no pause image to pull for pods (podman-compose makes one pod per project).
 CONTAINER_STATE_DIR=${CONTAINER_STATE_DIR:-/var/tmp/opportune-containers}
 CONTAINER_RESTRICTED=${CONTAINER_RESTRICTED:-1}
 
@@ -53,7 +52,6 @@ default_ulimits = ["nofile=$CONTAINER_NOFILE:$CONTAINER_NOFILE", "nproc=$CONTAIN
 runtime = "runc"
 cgroup_manager = "cgroupfs"
 events_logger = "file"
-infra_image = "localhost/opportune-pause:latest"
 EOF
     export CONTAINERS_CONF="$CONTAINER_STATE_DIR/containers.conf"
   fi
@@ -99,8 +97,8 @@ container_check() {
 
 # debian:12 (debootstrap minbase) and debian:12-slim (the same, without documentation,
 # man pages, locales, apt lists and caches, and with dpkg told to leave them out of
-# every package installed later: the way Debian's own slim images are made), plus the
-# pause image podman-compose's pods need. Kept between runs; made when missing.
+# every package installed later: the way Debian's own slim images are made). Kept
+# between runs; made when missing.
 container_base_images() {
   container_write_config
   if ! podman image exists debian:12 || ! podman image exists debian:12-slim; then
@@ -117,16 +115,6 @@ container_base_images() {
     container_slim "$root"
     tar -C "$root" -c . | podman import - debian:12-slim >/dev/null
     rm -rf "$root"
-  fi
-  if ! podman image exists localhost/opportune-pause:latest; then
-    # A pod's infra container only sleeps: catatonit is in Debian's podman package.
-    local pause="$CONTAINER_STATE_DIR/pause"
-    rm -rf "$pause" && mkdir -p "$pause"
-    cp /usr/libexec/podman/catatonit "$pause/catatonit"
-    printf 'FROM scratch\nCOPY catatonit /catatonit\nENTRYPOINT ["/catatonit", "-P"]\n' \
-      > "$pause/Containerfile"
-    podman build "${CONTAINER_BUILD_FLAGS[@]}" -t localhost/opportune-pause:latest "$pause" >/dev/null
-    rm -rf "$pause"
   fi
 }
 

@@ -56,13 +56,15 @@ for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
 done
 npm_ci() {
-  # The TypeScript client's packages, from the lock file (npm's registry).
+  # From the lock files (npm's registry): the TypeScript client's packages, and the
+  # offline validator of the Kubernetes manifests (deploy/k8s-validate).
   if $build_only; then return; fi
   local dir
-  dir="$(dirname "$0")/../clients/typescript"
-  if [ ! -d "$dir/node_modules" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules" ]; then
-    (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error && touch node_modules)
-  fi
+  for dir in "$(dirname "$0")/../clients/typescript" "$(dirname "$0")/../deploy/k8s-validate"; do
+    if [ ! -d "$dir/node_modules" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules" ]; then
+      (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error && touch node_modules)
+    fi
+  done
 }
 if [ ${#missing[@]} -eq 0 ]; then
   npm_ci

@@ -66,6 +66,20 @@ if(NOT OPPORTUNE_SANITIZE)
     ${CMAKE_CURRENT_SOURCE_DIR}/deploy/runtime_packages_test.sh ${PROJECT_SOURCE_DIR}/Dockerfile
     $<TARGET_FILE:opportune-server> $<TARGET_FILE:opportune>)
   set_tests_properties(dockerfile_runtime_packages PROPERTIES LABELS unit)
+  # The image and the compose stack built and run with podman (its own time, about
+  # ten minutes, most of it building the image; alone, so it measures like an
+  # operator's build). container_client_test is its host side, run phase by phase.
+  add_executable(container_client_test deploy/container_client_test.cc)
+  target_link_libraries(container_client_test PRIVATE opportune_server_test_support
+                        GTest::gtest GTest::gtest_main)
+  add_test(NAME container_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/container_test.sh
+           ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+  set_tests_properties(container_test PROPERTIES LABELS "slow;container" TIMEOUT 2700
+                       RUN_SERIAL TRUE)
+  # The Kubernetes manifests against the API's schemas, offline (deploy/k8s-validate).
+  add_test(NAME k8s_manifests COMMAND bash
+           ${CMAKE_CURRENT_SOURCE_DIR}/deploy/k8s_manifests_test.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(k8s_manifests PROPERTIES LABELS unit)
 endif()
 # The build's include check refuses an include its dependency lists do not allow.
 add_test(NAME layering_check_refuses_wrong_includes

@@ -60,7 +60,8 @@ absl::Status CreateFleetRobots(client::Client& client, const FleetRun& run) {
 
 FleetOutcome DriveFleet(const client::ClientOptions& options,
                         const std::vector<FleetRun>& runs, int under_way_after,
-                        const std::function<void()>& under_way) {
+                        const std::function<void()>& under_way,
+                        std::chrono::milliseconds round_pause) {
   std::atomic<int> errors{0}, mismatches{0}, acknowledged{0}, running{0};
   std::mutex failures_mu;
   FleetOutcome outcome;
@@ -81,12 +82,36 @@ FleetOutcome DriveFleet(const client::ClientOptions& options,
       }
       const uint64_t steps = run.robots.front().updates.size();
       std::vector<uint64_t> next(run.robots.size(), 1);
+      // Where the server is: at the start (a fleet may resume a run) and after a broken
+      // stream. Waits at most 30 s per robot for a replica to answer.
+      auto resume = [&]() -> bool {
+        for (size_t r = 0; r < run.robots.size(); ++r) {
+          absl::StatusOr<v1::Robot> robot = (*c)->GetRobot(run.session, run.robots[r].id);
+          for (int attempt = 0; !robot.ok() && attempt < 300; ++attempt) {
+            ++errors;
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+            robot = (*c)->GetRobot(run.session, run.robots[r].id);
+          }
+          if (!robot.ok()) {  // no replica answers: fail instead of waiting forever
+            fail(absl::StrCat("no replica answers for ", run.robots[r].id, ": ",
+                              robot.status().ToString()));
+            return false;
+          }
+          next[r] = robot->seq() + 1;
+        }
+        return true;
+      };
+      if (!resume()) {
+        --running;
+        return;
+      }
       std::unique_ptr<client::ActionStream> stream = (*c)->OpenActionStream(run.session);
       for (int guard = 0; guard < 2000; ++guard) {
         bool done = true;
         for (uint64_t n : next) done = done && n > steps;
         if (done) break;
         bool broken = false;
+        bool resync = false;  // an update was refused: ask where the server is
         for (size_t r = 0; r < run.robots.size() && !broken; ++r) {
           if (next[r] <= steps)
             broken = !stream->Send(run.robots[r].updates[next[r] - 1]);
@@ -100,6 +125,7 @@ FleetOutcome DriveFleet(const client::ClientOptions& options,
           }
           if (resp.has_error()) {
             ++errors;  // e.g. the replica went down between read and write
+            resync = true;
             continue;
           }
           const v1::Decision& want = run.robots[r].expected[next[r] - 1];
@@ -111,25 +137,25 @@ FleetOutcome DriveFleet(const client::ClientOptions& options,
           ++next[r];
           ++acknowledged;
         }
-        if (!broken) continue;
+        if (!broken) {
+          if (round_pause.count() > 0) std::this_thread::sleep_for(round_pause);
+          if (resync && !resume()) {
+            stream->Cancel();
+            stream->Finish().IgnoreError();
+            --running;
+            return;
+          }
+          continue;
+        }
         ++errors;
         stream->Cancel();
         stream->Finish().IgnoreError();
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
-        for (size_t r = 0; r < run.robots.size(); ++r) {  // where did the server get?
-          absl::StatusOr<v1::Robot> robot = (*c)->GetRobot(run.session, run.robots[r].id);
-          for (int attempt = 0; !robot.ok() && attempt < 300; ++attempt) {  // 30 s
-            ++errors;
-            std::this_thread::sleep_for(std::chrono::milliseconds(100));
-            robot = (*c)->GetRobot(run.session, run.robots[r].id);
-          }
-          if (!robot.ok()) {  // no replica answers: fail instead of waiting forever
-            fail(absl::StrCat("no replica answers for ", run.robots[r].id, ": ",
-                              robot.status().ToString()));
-            --running;
-            return;
-          }
-          next[r] = robot->seq() + 1;
+        if (!resume()) {
+          stream->Cancel();
+          stream->Finish().IgnoreError();
+          --running;
+          return;
         }
         stream = (*c)->OpenActionStream(run.session);
       }

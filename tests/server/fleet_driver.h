@@ -6,6 +6,7 @@
 #ifndef OPPORTUNE_TESTS_SERVER_FLEET_DRIVER_H_
 #define OPPORTUNE_TESTS_SERVER_FLEET_DRIVER_H_
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -43,12 +44,15 @@ struct FleetOutcome {
   int acknowledged = 0;  // updates answered with an action
   std::vector<std::string> failures;  // a robot no replica answered for, and why
 };
-// Streams every run to its last update. `under_way` is called once, from the calling
-// thread, when `under_way_after` updates have been acknowledged (the moment to kill
-// a replica). Waits at most 30 s for a replica after a broken stream.
+// Streams every run to its last update, from where the server is (GetRobot), pausing
+// `round_pause` after each step of a run's robots (a fleet that lasts long enough for
+// something to happen to it). `under_way` is called once, from the calling thread,
+// when `under_way_after` updates have been acknowledged (the moment to kill a
+// replica). Waits at most 30 s for a replica after a broken stream.
 FleetOutcome DriveFleet(const client::ClientOptions& options,
                         const std::vector<FleetRun>& runs, int under_way_after,
-                        const std::function<void()>& under_way);
+                        const std::function<void()>& under_way,
+                        std::chrono::milliseconds round_pause = {});
 
 // Every robot exists, at its last update, with the local executor's last decision.
 void ExpectFleetFinished(client::Client& client, const std::vector<FleetRun>& runs);
