@@ -28,6 +28,7 @@ packages=(
   libssl-dev           # SHA-256 of uploads; TLS comes with gRPC
   openssl              # the tests make their own TLS certificates
   python3-grpcio python3-protobuf python3-pytest   # the Python client and its tests
+  python3-build python3-setuptools python3-wheel python3-venv mypy   # its wheel, checked
   clang-format clang-tidy
   # The container test (tests/deploy/container_test.sh): podman with runc, base images
   # made with debootstrap, the compose stack with podman-compose.

@@ -76,6 +76,12 @@ if(NOT OPPORTUNE_SANITIZE)
            ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
   set_tests_properties(container_test PROPERTIES LABELS "slow;container" TIMEOUT 2700
                        RUN_SERIAL TRUE)
+  # examples/cleaning-robot.json (shipped with the clients, whose fleet examples move
+  # robots by it) is the conversion of examples/cleaning-robot.grid, not a copy that
+  # can drift.
+  add_test(NAME example_json_model_is_the_gridworld COMMAND sh -c
+    "$<TARGET_FILE:opportune> mdp --to json ${PROJECT_SOURCE_DIR}/examples/cleaning-robot.grid | cmp - ${PROJECT_SOURCE_DIR}/examples/cleaning-robot.json")
+  set_tests_properties(example_json_model_is_the_gridworld PROPERTIES LABELS unit)
   # The Kubernetes manifests against the API's schemas, offline (deploy/k8s-validate).
   add_test(NAME k8s_manifests COMMAND bash
            ${CMAKE_CURRENT_SOURCE_DIR}/deploy/k8s_manifests_test.sh ${PROJECT_SOURCE_DIR})

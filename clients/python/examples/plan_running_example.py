@@ -1,4 +1,4 @@
-#!/usr/bin/python3
+#!/usr/bin/env python3
 """Plans the paper's running example through an opportune-server.
 
     clients/python/examples/plan_running_example.py 127.0.0.1:50051
@@ -7,23 +7,18 @@ Creates a PO2 session for the cleaning robot, asks what to do from (2,1) and (2,
 then walks one robot along the server's advice, printing each decision and why.
 """
 
+from __future__ import annotations
+
 import os
 import sys
 
-from opportune_client import Client, Update
-
-EXAMPLES = os.path.join(os.path.dirname(__file__), "..", "..", "..", "examples")
+from opportune_client import Client, Update, running_example
 
 
-def read(name):
-    with open(os.path.join(EXAMPLES, name)) as f:
-        return f.read()
-
-
-def main(target):
+def main(target: str) -> None:
     with Client(target, token=os.environ.get("OPPORTUNE_TOKEN")) as client:
         session = client.create_session(
-            Client.gridworld(read("cleaning-robot.grid")), read("po2.pref"),
+            Client.gridworld(running_example("cleaning-robot.grid")), running_example("po2.pref"),
             spec_name="po2.pref", name="running example (Python)",
             progress=lambda phase, f: print(f"  {f:4.0%} {phase}", file=sys.stderr))
         print(f"session {session.id}: {session.model_states} model states, "
@@ -42,6 +37,8 @@ def main(target):
         for seq in (1, 2):
             state = moves[(decision.state, decision.action)]
             result = stream.send([Update("py-demo", seq, state, decision.action)])[0]
+            if result.result is None:
+                raise SystemExit(f"step {seq} failed: {result.error}")
             decision = result.result.decision
             print(f"step {seq}: at {decision.state}, {decision.rule}, do {decision.action}"
                   f"{' (improved!)' if decision.improved else ''}; secured {decision.secured}")

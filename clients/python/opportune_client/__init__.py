@@ -1,41 +1,46 @@
 """Python client for the opportune planning service (opportune.v1.Planner).
 
-    from opportune_client import Client, Update
+    from opportune_client import Client, Update, running_example
 
-    with Client("127.0.0.1:50051", token="...") as client:
-        session = client.create_session(Client.gridworld(open("robot.grid").read()),
-                                        open("po1.pref").read())
+    with Client("127.0.0.1:50051") as client:
+        grid, po1 = running_example("cleaning-robot.grid"), running_example("po1.pref")
+        session = client.create_session(Client.gridworld(grid), po1)
         robot = client.create_robot(session.id, "x=2,y=1,battery=4", robot_id="r1")
-        result = client.act(session.id, "x=1,y=1,battery=3", robot="r1", seq=1,
-                            action=robot.decision.action)
-        print(result.decision.rule, result.decision.action, result.decision.explanation)
+        print(robot.decision.rule, robot.decision.action, robot.decision.explanation)
 
+`AsyncClient` (opportune_client.aio) has the same methods for asyncio code, an async
+iterator over the action stream and `FleetStream`, one stream many robots share.
 Errors are raised as OpportuneError with the gRPC code, the server's reason
 (e.g. "STALE_SEQUENCE"), the field at fault, the field violations and the metadata
-(e.g. expected_seq). Stubs are generated at build time by Debian's protoc and
-grpc_python_plugin (see clients/python/README.md).
+(e.g. expected_seq). The wheel carries stubs generated from the service's proto.
 """
 
-from opportune_client.client import (
-    ActionResult,
-    Client,
-    Decision,
-    OpportuneError,
-    Robot,
-    RobotStream,
-    Session,
-    StreamResult,
-    Update,
-)
+from importlib import resources
+
+from opportune_client.aio import AsyncClient, FleetStream
+from opportune_client.client import Client, RobotStream
+from opportune_client.errors import OpportuneError
+from opportune_client.results import (ActionResult, Decision, Robot, Session, StreamResult,
+                                      Update)
+
+
+def running_example(name: str) -> str:
+    """A file of the paper's running example, shipped with the package:
+    "cleaning-robot.grid", "po1.pref" or "po2.pref"."""
+    return resources.files("opportune_client.data").joinpath(name).read_text()
+
 
 __all__ = [
     "ActionResult",
+    "AsyncClient",
     "Client",
     "Decision",
+    "FleetStream",
     "OpportuneError",
     "Robot",
     "RobotStream",
     "Session",
     "StreamResult",
     "Update",
+    "running_example",
 ]

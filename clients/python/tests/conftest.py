@@ -1,4 +1,9 @@
-"""Fixtures: a real opportune-server on a loopback port, stopped after the test."""
+"""Fixtures: a real opportune-server on a loopback port, stopped after the test.
+
+The tests run against the installed package (clients/python/tests/package_test.sh
+installs the wheel into a fresh virtual environment and runs them from a scratch
+directory); the server binary comes from OPPORTUNE_SERVER_BINARY.
+"""
 
 import os
 import signal
@@ -8,13 +13,11 @@ import time
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
-EXAMPLES = os.path.join(ROOT, "examples")
+from opportune_client import running_example
 
 
 def read_example(name):
-    with open(os.path.join(EXAMPLES, name)) as f:
-        return f.read()
+    return running_example(name)
 
 
 class Server:
@@ -26,6 +29,7 @@ class Server:
         self.start()
 
     def start(self, port=0):
+        """Starts the server (again, on `port` to keep the address a client knows)."""
         if os.path.exists(self.port_file):
             os.remove(self.port_file)
         self.process = subprocess.Popen(

@@ -156,7 +156,7 @@ def test_uploads_are_chunked_and_deduplicated(server):
         first = client.upload(text, chunk=64 << 10)
         assert not first["deduplicated"] and first["size"] == len(text)
         assert client.upload(text)["deduplicated"]
-        from opportune.v1 import opportune_pb2 as pb
+        from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
         model = pb.ModelSource(gridworld=pb.Content(blob_sha256=first["sha256"]))
         session = client.create_session(model, read_example("po1.pref"))
         assert session.model_states == 125
