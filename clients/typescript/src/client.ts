@@ -1,47 +1,59 @@
-// TypeScript client for the opportune planning service: the same shape as the Python
-// client. The wire contract is read from proto/ at run time with @grpc/proto-loader
-// (grpc-tools, which would generate code, does not install here); results are typed
-// below, errors carry the server's google.rpc.Status details, and the action stream is
-// an async iterator. RobotStream resumes after a dropped stream or a restart.
+// TypeScript client for the opportune planning service, the same shape as the Python
+// client. Messages and the service come from src/generated (ts-proto, generated from
+// the proto at package build time: no proto is read at run time); results are plain
+// objects, errors carry the server's google.rpc.Status details, the action stream is
+// an async iterator, and RobotStream resumes after a dropped stream or a restart.
 import * as fs from "fs";
-import * as path from "path";
 import * as crypto from "crypto";
 import * as grpc from "@grpc/grpc-js";
-import * as protoLoader from "@grpc/proto-loader";
-import * as protobuf from "protobufjs";
+import {
+  ActionResponse,
+  CreateSessionRequest,
+  DeepPartial,
+  Decision as WireDecision,
+  ExportFormat,
+  GetActionRequest,
+  Mode as WireMode,
+  ModelSource,
+  PlannerClient,
+  Robot as WireRobot,
+  RobotUpdate,
+  Rule,
+  ServerStatus,
+  Session as WireSession,
+  StreamActionsResponse,
+  ValidateSpecificationResponse,
+  Verdict,
+} from "./generated/opportune/v1/opportune";
+import { BadRequest, ErrorInfo, Status as RpcStatus } from "./generated/google/rpc/status";
 
-const PROTO_ROOT = process.env.OPPORTUNE_PROTO_DIR ?? path.resolve(__dirname, "../../../../proto");
 export const SESSION_HEADER = "x-opportune-session";
-
-const definition = protoLoader.loadSync("opportune/v1/opportune.proto", {
-  includeDirs: [PROTO_ROOT],
-  keepCase: false,
-  longs: Number,
-  enums: String,
-  defaults: true,
-  oneofs: true,
-});
-// eslint-disable-next-line @typescript-eslint/no-explicit-any
-const loaded = grpc.loadPackageDefinition(definition) as any;
-const PlannerClient = loaded.opportune.v1.Planner as grpc.ServiceClientConstructor;
-
-const statusRoot = new protobuf.Root();
-statusRoot.resolvePath = (_origin, target) => path.join(PROTO_ROOT, target);
-statusRoot.loadSync("google/rpc/status.proto");
-const RpcStatus = statusRoot.lookupType("google.rpc.Status");
-const BadRequest = statusRoot.lookupType("google.rpc.BadRequest");
-const ErrorInfo = statusRoot.lookupType("google.rpc.ErrorInfo");
+// A message is shown up to this many characters (a broken server may send megabytes).
+export const MAX_MESSAGE_CHARS = 4096;
 
 export type Mode = "almost-sure" | "positive" | undefined;
-const MODES: Record<string, string> = {
-  "almost-sure": "MODE_ALMOST_SURE_ONLY",
-  positive: "MODE_ALLOW_POSITIVE",
+const MODES: Record<string, WireMode> = {
+  "almost-sure": WireMode.MODE_ALMOST_SURE_ONLY,
+  positive: WireMode.MODE_ALLOW_POSITIVE,
 };
-const RULES: Record<string, string> = {
-  RULE_SASI: "SASI",
-  RULE_SPI: "SPI",
-  RULE_ALMOST_SURE: "almost-sure",
-  RULE_NO_WINNING_ACTION: "no winning action",
+const mode = (m: Mode): WireMode => (m ? MODES[m] : WireMode.MODE_UNSPECIFIED);
+const RULES: Partial<Record<Rule, string>> = {
+  [Rule.RULE_SASI]: "SASI",
+  [Rule.RULE_SPI]: "SPI",
+  [Rule.RULE_ALMOST_SURE]: "almost-sure",
+  [Rule.RULE_NO_WINNING_ACTION]: "no winning action",
+};
+const FORMATS = {
+  dot: ExportFormat.EXPORT_FORMAT_DOT,
+  graph: ExportFormat.EXPORT_FORMAT_GRAPH,
+  json: ExportFormat.EXPORT_FORMAT_JSON,
+  hoa: ExportFormat.EXPORT_FORMAT_HOA,
+};
+const VERDICTS: Partial<Record<Verdict, string>> = {
+  [Verdict.VERDICT_BETTER]: "better",
+  [Verdict.VERDICT_WORSE]: "worse",
+  [Verdict.VERDICT_INDIFFERENT]: "indifferent",
+  [Verdict.VERDICT_INCOMPARABLE]: "incomparable",
 };
 
 export interface Decision {
@@ -87,8 +99,7 @@ export interface Session {
   automatonCacheHit: boolean;
   planCacheHit: boolean;
   robots: number;
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any
-  raw: any;
+  raw: WireSession; // everything else
 }
 
 export interface Update {
@@ -106,101 +117,131 @@ export interface StreamResult {
   error?: OpportuneError;
 }
 
+const bounded = (text: string): string =>
+  text.length <= MAX_MESSAGE_CHARS
+    ? text
+    : `${text.slice(0, MAX_MESSAGE_CHARS)}... (${text.length - MAX_MESSAGE_CHARS} more characters)`;
+
+// Every failed call, with the server's details when they decode: a message that is not
+// valid UTF-8, a huge message or details that do not decode fall back to what the
+// transport reports; decoding never throws out of here.
 export class OpportuneError extends Error {
+  readonly details: string;
+
   constructor(
     readonly code: grpc.status,
-    readonly details: string,
+    details: string,
     readonly reason = "",
     readonly violations: Array<{ field: string; description: string }> = [],
     readonly metadata: Record<string, string> = {},
   ) {
+    const text = bounded(details);
     super(
-      `${grpc.status[code]}: ${details}${reason ? ` [${reason}]` : ""}` +
+      `${grpc.status[code] ?? code}: ${text}${reason ? ` [${reason}]` : ""}` +
         (violations.length ? ` (field ${violations[0].field})` : ""),
     );
+    this.details = text;
   }
 
   get field(): string {
     return this.violations.length ? this.violations[0].field : "";
   }
 
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any
-  static fromRpcStatus(status: any): OpportuneError {
+  static fromRpcStatus(status: RpcStatus): OpportuneError {
     let reason = "";
     let metadata: Record<string, string> = {};
     const violations: Array<{ field: string; description: string }> = [];
-    for (const detail of status.details ?? []) {
-      const value = detail.value instanceof Uint8Array ? detail.value : Buffer.from(detail.value ?? []);
-      const url: string = detail.typeUrl ?? detail.type_url ?? "";
-      if (url.endsWith("google.rpc.BadRequest")) {
-        // eslint-disable-next-line @typescript-eslint/no-explicit-any
-        const bad = BadRequest.toObject(BadRequest.decode(value)) as any;
-        for (const v of bad.fieldViolations ?? []) violations.push({ field: v.field, description: v.description });
-      } else if (url.endsWith("google.rpc.ErrorInfo")) {
-        // eslint-disable-next-line @typescript-eslint/no-explicit-any
-        const info = ErrorInfo.toObject(ErrorInfo.decode(value)) as any;
-        reason = info.reason ?? "";
-        metadata = info.metadata ?? {};
+    for (const detail of status.details) {
+      try {
+        if (detail.typeUrl.endsWith("/google.rpc.BadRequest")) {
+          for (const v of BadRequest.decode(detail.value).fieldViolations) {
+            violations.push({ field: v.field, description: v.description });
+          }
+        } else if (detail.typeUrl.endsWith("/google.rpc.ErrorInfo")) {
+          const info = ErrorInfo.decode(detail.value);
+          reason = info.reason;
+          metadata = info.metadata;
+        }
+      } catch {
+        continue; // one undecodable detail does not hide the others
       }
     }
-    return new OpportuneError(status.code as grpc.status, status.message ?? "", reason, violations, metadata);
+    return new OpportuneError(status.code as grpc.status, status.message, reason, violations, metadata);
   }
 
-  static fromGrpc(error: grpc.ServiceError): OpportuneError {
-    const bin = error.metadata?.get("grpc-status-details-bin");
-    if (bin && bin.length > 0) {
-      const status = RpcStatus.toObject(RpcStatus.decode(bin[0] as Buffer), { defaults: true });
-      return OpportuneError.fromRpcStatus(status);
+  static fromGrpc(error: Partial<grpc.ServiceError>): OpportuneError {
+    const fallback = new OpportuneError(
+      error.code ?? grpc.status.UNKNOWN,
+      String(error.details ?? error.message ?? ""),
+    );
+    const bin = error.metadata?.get("grpc-status-details-bin") ?? [];
+    if (bin.length === 0 || !(bin[0] instanceof Buffer)) return fallback;
+    try {
+      return OpportuneError.fromRpcStatus(RpcStatus.decode(bin[0]));
+    } catch {
+      return fallback;
     }
-    return new OpportuneError(error.code, error.details ?? error.message);
   }
 }
 
-// eslint-disable-next-line @typescript-eslint/no-explicit-any
-function decision(d: any): Decision {
+const decision = (d: WireDecision | undefined): Decision => {
+  const w = d ?? WireDecision.fromPartial({});
   return {
-    state: d.state,
-    automatonState: d.automatonState,
-    rule: RULES[d.rule] ?? "?",
-    action: d.action,
-    actions: d.actions,
-    aim: d.aim,
-    improvementTargets: d.improvementTargets,
-    secured: d.secured,
-    node: d.node,
-    improved: d.improved,
-    replanned: d.replanned,
-    guaranteed: d.guaranteed,
-    possible: d.possible,
-    explanation: d.explanation,
+    state: w.state,
+    automatonState: w.automatonState,
+    rule: RULES[w.rule] ?? "?",
+    action: w.action,
+    actions: w.actions,
+    aim: w.aim,
+    improvementTargets: w.improvementTargets,
+    secured: w.secured,
+    node: w.node,
+    improved: w.improved,
+    replanned: w.replanned,
+    guaranteed: w.guaranteed,
+    possible: w.possible,
+    explanation: w.explanation,
   };
-}
-
-// eslint-disable-next-line @typescript-eslint/no-explicit-any
-const actionResult = (a: any): ActionResult => ({
+};
+const actionResult = (a: ActionResponse): ActionResult => ({
   sessionId: a.sessionId,
   robotId: a.robotId,
   seq: a.seq,
   decision: decision(a.decision),
   replayed: a.replayed,
 });
-// eslint-disable-next-line @typescript-eslint/no-explicit-any
-const robot = (r: any): Robot => ({ sessionId: r.sessionId, robotId: r.robotId, seq: r.seq, decision: decision(r.decision) });
-// eslint-disable-next-line @typescript-eslint/no-explicit-any
-const session = (s: any): Session => ({
+const robot = (r: WireRobot): Robot => ({
+  sessionId: r.sessionId,
+  robotId: r.robotId,
+  seq: r.seq,
+  decision: decision(r.decision),
+});
+const session = (s: WireSession): Session => ({
   id: s.id,
   tenant: s.tenant,
   displayName: s.displayName,
   solved: s.solved,
   modelStates: s.sizes?.modelStates ?? 0,
   productStates: s.sizes?.productStates ?? 0,
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any
-  nodes: (s.nodes ?? []).map((n: any) => n.name),
+  nodes: s.nodes.map((n) => n.name),
   automatonCacheHit: s.automatonCacheHit,
   planCacheHit: s.planCacheHit,
   robots: s.robots,
   raw: s,
 });
+const robotUpdate = (sessionId: string, u: Update): RobotUpdate =>
+  RobotUpdate.fromPartial({
+    sessionId,
+    robotId: u.robotId,
+    seq: u.seq,
+    state: u.state,
+    action: u.action ?? "",
+    resync: u.resync ?? false,
+  });
+const streamResult = (r: StreamActionsResponse): StreamResult =>
+  r.error
+    ? { robotId: r.robotId, seq: r.seq, error: OpportuneError.fromRpcStatus(r.error) }
+    : { robotId: r.robotId, seq: r.seq, result: actionResult(r.action ?? ActionResponse.fromPartial({})) };
 
 export interface ClientOptions {
   token?: string;
@@ -212,9 +253,15 @@ export interface ClientOptions {
   sessionTimeoutMs?: number;
 }
 
+type Unary<Req, Res> = (
+  request: Req,
+  metadata: grpc.Metadata,
+  options: Partial<grpc.CallOptions>,
+  callback: (error: grpc.ServiceError | null, response: Res) => void,
+) => grpc.ClientUnaryCall;
+
 export class Client {
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any
-  private readonly stub: any;
+  private readonly stub: PlannerClient;
   private readonly timeoutMs: number;
   private readonly sessionTimeoutMs: number;
 
@@ -256,42 +303,36 @@ export class Client {
     return new Date(Date.now() + ms);
   }
 
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any
-  private unary<T>(method: string, request: any, sessionId = "", timeoutMs = this.timeoutMs): Promise<T> {
+  private unary<Req, Res>(
+    method: Unary<Req, Res>,
+    request: Req,
+    sessionId = "",
+    timeoutMs = this.timeoutMs,
+  ): Promise<Res> {
     return new Promise((resolve, reject) => {
-      this.stub[method](
-        request,
-        this.metadata(sessionId),
-        { deadline: this.deadline(timeoutMs) },
-        (error: grpc.ServiceError | null, response: T) => {
-          if (error) reject(OpportuneError.fromGrpc(error));
-          else resolve(response);
-        },
-      );
+      method.call(this.stub, request, this.metadata(sessionId), { deadline: this.deadline(timeoutMs) }, (error, response) => {
+        if (error) reject(OpportuneError.fromGrpc(error));
+        else resolve(response);
+      });
     });
   }
 
-  static gridworld(text: string) {
-    return { gridworld: { inline: Buffer.from(text) } };
+  static gridworld(text: string): ModelSource {
+    return ModelSource.fromPartial({ gridworld: { inline: Buffer.from(text) } });
   }
 
-  static jsonModel(text: string) {
-    return { json: { inline: Buffer.from(text) } };
+  static jsonModel(text: string): ModelSource {
+    return ModelSource.fromPartial({ json: { inline: Buffer.from(text) } });
   }
 
   // Uploads a file in chunks; the server deduplicates by SHA-256.
   upload(data: Buffer, chunk = 1 << 20): Promise<{ sha256: string; size: number; deduplicated: boolean }> {
     const sha256 = crypto.createHash("sha256").update(data).digest("hex");
     return new Promise((resolve, reject) => {
-      const call = this.stub.UploadBlob(
-        this.metadata(),
-        { deadline: this.deadline(this.sessionTimeoutMs) },
-        // eslint-disable-next-line @typescript-eslint/no-explicit-any
-        (error: grpc.ServiceError | null, blob: any) => {
-          if (error) reject(OpportuneError.fromGrpc(error));
-          else resolve({ sha256: blob.sha256, size: blob.size, deduplicated: blob.deduplicated });
-        },
-      );
+      const call = this.stub.uploadBlob(this.metadata(), { deadline: this.deadline(this.sessionTimeoutMs) }, (error, blob) => {
+        if (error) reject(OpportuneError.fromGrpc(error));
+        else resolve({ sha256: blob.sha256, size: blob.size, deduplicated: blob.deduplicated });
+      });
       call.write({ header: { sha256, size: data.length } });
       for (let offset = 0; offset < data.length; offset += chunk) {
         call.write({ chunk: data.subarray(offset, offset + chunk) });
@@ -300,14 +341,12 @@ export class Client {
     });
   }
 
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any
-  validateSpecification(text: string, name = "specification"): Promise<any> {
-    return this.unary("ValidateSpecification", { specification: { text, name } });
+  validateSpecification(text: string, name = "specification"): Promise<ValidateSpecificationResponse> {
+    return this.unary(this.stub.validateSpecification, { specification: { text, name } });
   }
 
   createSession(
-    // eslint-disable-next-line @typescript-eslint/no-explicit-any
-    model: any,
+    model: DeepPartial<ModelSource>,
     specification: string,
     opts: {
       specName?: string;
@@ -318,69 +357,56 @@ export class Client {
       progress?: (phase: string, fraction: number) => void;
     } = {},
   ): Promise<Session> {
-    const request = {
+    const request = CreateSessionRequest.fromPartial({
       model,
       specification: { text: specification, name: opts.specName ?? "specification" },
-      options: {
-        mode: opts.mode ? MODES[opts.mode] : "MODE_UNSPECIFIED",
-        starts: opts.starts ?? [],
-        planFromInitialStates: opts.fromInitial ?? false,
-      },
+      options: { mode: mode(opts.mode), starts: opts.starts ?? [], planFromInitialStates: opts.fromInitial ?? false },
       displayName: opts.name ?? "",
-    };
+    });
     return new Promise((resolve, reject) => {
-      const call = this.stub.CreateSession(request, this.metadata(), {
-        deadline: this.deadline(this.sessionTimeoutMs),
-      });
-      // eslint-disable-next-line @typescript-eslint/no-explicit-any
-      let result: any = null;
-      // eslint-disable-next-line @typescript-eslint/no-explicit-any
-      call.on("data", (m: any) => {
+      const call = this.stub.createSession(request, this.metadata(), { deadline: this.deadline(this.sessionTimeoutMs) });
+      let result: WireSession | undefined;
+      call.on("data", (m: { progress?: { phase: string; fraction: number }; session?: WireSession }) => {
         if (m.progress && opts.progress) opts.progress(m.progress.phase, m.progress.fraction);
         if (m.session) result = m.session;
       });
       call.on("error", (e: grpc.ServiceError) => reject(OpportuneError.fromGrpc(e)));
-      call.on("end", () => (result ? resolve(session(result)) : reject(new Error("no session summary"))));
+      call.on("end", () =>
+        result
+          ? resolve(session(result))
+          : reject(new OpportuneError(grpc.status.INTERNAL, "the server ended CreateSession without a session")),
+      );
     });
   }
 
   async getSession(sessionId: string): Promise<Session> {
-    return session(await this.unary("GetSession", { sessionId }, sessionId));
+    return session(await this.unary(this.stub.getSession, { sessionId }, sessionId));
   }
 
   async listSessions(): Promise<Session[]> {
-    // eslint-disable-next-line @typescript-eslint/no-explicit-any
-    const r: any = await this.unary("ListSessions", {});
-    return r.sessions.map(session);
+    return (await this.unary(this.stub.listSessions, {})).sessions.map(session);
   }
 
   async deleteSession(sessionId: string): Promise<void> {
-    await this.unary("DeleteSession", { sessionId }, sessionId);
+    await this.unary(this.stub.deleteSession, { sessionId }, sessionId);
   }
 
-  async createRobot(sessionId: string, state: string, robotId = "", mode?: Mode): Promise<Robot> {
+  async createRobot(sessionId: string, state: string, robotId = "", m?: Mode): Promise<Robot> {
     return robot(
-      await this.unary(
-        "CreateRobot",
-        { sessionId, robotId, state, mode: mode ? MODES[mode] : "MODE_UNSPECIFIED" },
-        sessionId,
-        this.sessionTimeoutMs,
-      ),
+      await this.unary(this.stub.createRobot, { sessionId, robotId, state, mode: mode(m) }, sessionId, this.sessionTimeoutMs),
     );
   }
 
   async getRobot(sessionId: string, robotId: string): Promise<Robot> {
-    return robot(await this.unary("GetRobot", { sessionId, robotId }, sessionId));
+    return robot(await this.unary(this.stub.getRobot, { sessionId, robotId }, sessionId));
   }
 
   async listRobots(sessionId: string): Promise<Robot[]> {
-    // eslint-disable-next-line @typescript-eslint/no-explicit-any
-    const r: any = await this.unary("ListRobots", { sessionId }, sessionId);
-    return r.robots.map(robot);
+    return (await this.unary(this.stub.listRobots, { sessionId }, sessionId)).robots.map(robot);
   }
 
   async deleteRobot(sessionId: string, robotId: string): Promise<void> {
-    await this.unary("DeleteRobot", { sessionId, robotId }, sessionId);
+    await this.unary(this.stub.deleteRobot, { sessionId, robotId }, sessionId);
   }
 
   // A robot's update `seq` (observed `state` after `action`), or without a robot the
@@ -390,30 +416,22 @@ export class Client {
     state: string,
     opts: { robot?: string; seq?: number; action?: string; resync?: boolean; mode?: Mode } = {},
   ): Promise<ActionResult> {
-    return actionResult(
-      await this.unary(
-        "GetAction",
-        {
-          sessionId,
-          state,
-          robotId: opts.robot ?? "",
-          seq: opts.seq ?? 0,
-          action: opts.action ?? "",
-          resync: opts.resync ?? false,
-          mode: opts.mode ? MODES[opts.mode] : "MODE_UNSPECIFIED",
-        },
-        sessionId,
-        this.sessionTimeoutMs,
-      ),
-    );
+    const request = GetActionRequest.fromPartial({
+      sessionId,
+      state,
+      robotId: opts.robot ?? "",
+      seq: opts.seq ?? 0,
+      action: opts.action ?? "",
+      resync: opts.resync ?? false,
+      mode: mode(opts.mode),
+    });
+    return actionResult(await this.unary(this.stub.getAction, request, sessionId, this.sessionTimeoutMs));
   }
 
   // Sends the updates on one stream; yields one result per update, in order. A failed
   // update yields its error and the stream goes on.
   async *stream(sessionId: string, updates: Iterable<Update>): AsyncGenerator<StreamResult> {
-    const call = this.stub.StreamActions(this.metadata(sessionId), {
-      deadline: this.deadline(this.sessionTimeoutMs),
-    });
+    const call = this.stub.streamActions(this.metadata(sessionId), { deadline: this.deadline(this.sessionTimeoutMs) });
     let failure: OpportuneError | null = null;
     call.on("error", (e: grpc.ServiceError) => {
       failure = OpportuneError.fromGrpc(e);
@@ -421,7 +439,7 @@ export class Client {
     for (const u of updates) call.write(robotUpdate(sessionId, u));
     call.end();
     try {
-      for await (const r of call) yield streamResult(r);
+      for await (const r of call) yield streamResult(r as StreamActionsResponse);
     } catch (e) {
       throw failure ?? OpportuneError.fromGrpc(e as grpc.ServiceError);
     }
@@ -433,9 +451,7 @@ export class Client {
   // refuses whole (BATCH_TOO_LARGE) yields that error for each of its updates, none
   // applied; the stream goes on.
   async *streamBatches(sessionId: string, batches: Iterable<Update[]>): AsyncGenerator<StreamResult[]> {
-    const call = this.stub.StreamActionBatches(this.metadata(sessionId), {
-      deadline: this.deadline(this.sessionTimeoutMs),
-    });
+    const call = this.stub.streamActionBatches(this.metadata(sessionId), { deadline: this.deadline(this.sessionTimeoutMs) });
     let failure: OpportuneError | null = null;
     call.on("error", (e: grpc.ServiceError) => {
       failure = OpportuneError.fromGrpc(e);
@@ -454,7 +470,7 @@ export class Client {
           const error = OpportuneError.fromRpcStatus(answer.error);
           yield batch.map((u) => ({ robotId: u.robotId, seq: u.seq, error }));
         } else {
-          yield (answer.results ?? []).map(streamResult);
+          yield (answer.results as StreamActionsResponse[]).map(streamResult);
         }
       }
     } catch (e) {
@@ -467,45 +483,28 @@ export class Client {
     return new RobotStream(this, sessionId, retries, backoffMs);
   }
 
-  async export(sessionId: string, format: "dot" | "graph" | "json" | "hoa" = "graph"): Promise<string> {
-    const formats = { dot: "EXPORT_FORMAT_DOT", graph: "EXPORT_FORMAT_GRAPH", json: "EXPORT_FORMAT_JSON", hoa: "EXPORT_FORMAT_HOA" };
-    // eslint-disable-next-line @typescript-eslint/no-explicit-any
-    const r: any = await this.unary("ExportAutomaton", { sessionId, format: formats[format] }, sessionId);
-    return r.content;
+  async export(sessionId: string, format: keyof typeof FORMATS = "graph"): Promise<string> {
+    return (await this.unary(this.stub.exportAutomaton, { sessionId, format: FORMATS[format] }, sessionId)).content;
   }
 
   // "better", "worse", "indifferent" or "incomparable".
   async compare(sessionId: string, a: string[], b: string[]): Promise<string> {
-    // eslint-disable-next-line @typescript-eslint/no-explicit-any
-    const r: any = await this.unary("CompareOutcomes", { sessionId, a, b }, sessionId);
-    return String(r.verdict).replace("VERDICT_", "").toLowerCase();
+    const r = await this.unary(this.stub.compareOutcomes, { sessionId, a, b }, sessionId);
+    return VERDICTS[r.verdict] ?? "?";
   }
 
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any
-  status(): Promise<any> {
-    return this.unary("GetServerStatus", {});
+  status(): Promise<ServerStatus> {
+    return this.unary(this.stub.getServerStatus, {});
   }
 }
 
-const RETRYABLE = new Set([grpc.status.UNAVAILABLE, grpc.status.CANCELLED, grpc.status.DEADLINE_EXCEEDED, grpc.status.ABORTED, grpc.status.INTERNAL]);
-
-// eslint-disable-next-line @typescript-eslint/no-explicit-any
-function robotUpdate(sessionId: string, u: Update): any {
-  return {
-    sessionId,
-    robotId: u.robotId,
-    seq: u.seq,
-    state: u.state,
-    action: u.action ?? "",
-    resync: u.resync ?? false,
-  };
-}
-
-// eslint-disable-next-line @typescript-eslint/no-explicit-any
-function streamResult(r: any): StreamResult {
-  if (r.error) return { robotId: r.robotId, seq: Number(r.seq), error: OpportuneError.fromRpcStatus(r.error) };
-  return { robotId: r.robotId, seq: Number(r.seq), result: actionResult(r.action) };
-}
+const RETRYABLE = new Set([
+  grpc.status.UNAVAILABLE,
+  grpc.status.CANCELLED,
+  grpc.status.DEADLINE_EXCEEDED,
+  grpc.status.ABORTED,
+  grpc.status.INTERNAL,
+]);
 
 // Updates over a stream that survives reconnections: one update per robot per send
 // (robots are pipelined; a robot's next step needs the answer to its previous one).

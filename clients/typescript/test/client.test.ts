@@ -7,10 +7,9 @@ import * as os from "os";
 import * as path from "path";
 import { spawn, ChildProcess } from "child_process";
 import * as grpc from "@grpc/grpc-js";
-import { Client, OpportuneError, StreamResult } from "../src";
+import { Client, OpportuneError, StreamResult, runningExample } from "../dist";
 
-const EXAMPLES = process.env.OPPORTUNE_EXAMPLES_DIR ?? path.resolve(__dirname, "../../../../examples");
-const example = (name: string) => fs.readFileSync(path.join(EXAMPLES, name), "utf8");
+const example = (name: "cleaning-robot.grid" | "po1.pref" | "po2.pref") => runningExample(name);
 
 class Server {
   readonly dir = fs.mkdtempSync(path.join(os.tmpdir(), "opportune-ts-"));
@@ -62,7 +61,7 @@ async function withServer(args: string[], body: (s: Server) => Promise<void>) {
   }
 }
 
-const runningExample = (client: Client, spec = "po1.pref", mode?: "positive") =>
+const createRunningExample = (client: Client, spec: "po1.pref" | "po2.pref" = "po1.pref", mode?: "positive") =>
   client.createSession(Client.gridworld(example("cleaning-robot.grid")), example(spec), { specName: spec, mode });
 
 test("create a session and ask for actions", () =>
@@ -91,7 +90,7 @@ test("create a session and ask for actions", () =>
 test("robot updates, replays and error details", () =>
   withServer(["--store=memory"], async (server) => {
     const client = new Client(server.target);
-    const session = await runningExample(client, "po2.pref");
+    const session = await createRunningExample(client, "po2.pref");
     const robot = await client.createRobot(session.id, "x=2,y=3,battery=3", "ts-robot");
     assert.deepEqual([robot.seq, robot.decision.rule, robot.decision.action], [0, "SASI", "north"]);
     const first = await client.act(session.id, "x=2,y=4,battery=2", { robot: "ts-robot", seq: 1, action: "north" });
@@ -126,7 +125,7 @@ test("robot updates, replays and error details", () =>
 test("the stream yields results and errors in order", () =>
   withServer(["--store=memory"], async (server) => {
     const client = new Client(server.target);
-    const session = await runningExample(client);
+    const session = await createRunningExample(client);
     await client.createRobot(session.id, "2,1,4", "s");
     const results = [];
     for await (const r of client.stream(session.id, [
@@ -146,7 +145,7 @@ test("the stream yields results and errors in order", () =>
 test("batched streams answer per update and refuse oversized batches", () =>
   withServer(["--store=memory", "--max-batch-updates=4"], async (server) => {
     const client = new Client(server.target);
-    const session = await runningExample(client);
+    const session = await createRunningExample(client);
     await client.createRobot(session.id, "2,1,4", "b1");
     await client.createRobot(session.id, "2,1,4", "b2");
     const tooMany = Array(5).fill({ robotId: "b1", seq: 2, state: "x=0,y=1,battery=2", action: "west" });
@@ -177,7 +176,7 @@ test("a robot stream resumes after the server is killed and restarted", async ()
   await server.start();
   try {
     const client = new Client(server.target);
-    const session = await runningExample(client, "po2.pref");
+    const session = await createRunningExample(client, "po2.pref");
     const robots = ["f0", "f1", "f2"];
     for (const r of robots) await client.createRobot(session.id, "x=2,y=3,battery=3", r);
     const stream = client.robotStream(session.id, 20, 50);
