@@ -207,8 +207,9 @@ grpc::Status PlannerService::ValidateSpecification(
   if (!tenant.ok()) return Finish("ValidateSpecification", start, tenant.status());
   absl::StatusOr<v1::ValidateSpecificationResponse> validated =
       manager_->ValidateSpecification(request->specification(), StopWorkFor(context));
+  const absl::Status status = validated.status();
   if (validated.ok()) *response = *std::move(validated);
-  return Finish("ValidateSpecification", start, validated.status());
+  return Finish("ValidateSpecification", start, status);
 }
 
 grpc::Status PlannerService::CreateSession(

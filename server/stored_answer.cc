@@ -49,7 +49,7 @@ absl::StatusOr<StoredAnswer> DecodeStoredAnswer(absl::string_view bytes) {
     return absl::DataLossError("a stored answer is unreadable");
   }
   google::protobuf::UnknownFieldSet* unknown =
-      answer.response.GetReflection()->MutableUnknownFields(&answer.response);
+      v1::ActionResponse::GetReflection()->MutableUnknownFields(&answer.response);
   for (int i = 0; i < unknown->field_count(); ++i) {
     const google::protobuf::UnknownField& f = unknown->field(i);
     if (f.number() == kFingerprintField &&

@@ -15,7 +15,7 @@ bool IsContinuation(unsigned char c) { return (c & 0xC0) == 0x80; }
 size_t AppendEscaped(absl::string_view s, size_t limit, std::string& out) {
   size_t i = 0;
   while (i < s.size()) {
-    const unsigned char c = static_cast<unsigned char>(s[i]);
+    const auto c = static_cast<unsigned char>(s[i]);
     const size_t n = Utf8SequenceLength(s.substr(i));
     const bool control = n == 1 && (c < 0x20 || c == 0x7F) && c != '\n' && c != '\t';
     if (n == 0 || control) {
