@@ -64,6 +64,8 @@ add_library(opportune_planning
   planning/product_build/product_arrays.cc
   planning/node_regions.cc
   planning/improvement.cc
+  planning/strongly_connected_components.cc
+  planning/max_reachability.cc
   planning/plan.cc
   planning/executor.cc
   planning/simulation.cc

@@ -17,6 +17,7 @@ packages=(
   build-essential cmake ninja-build pkg-config
   libabsl-dev          # Status/StatusOr, containers, synchronization, strings
   libgtest-dev libgmock-dev libbenchmark-dev
+  libgmp-dev           # exact rationals: the oracle of the quantitative solver's tests
   libcli11-dev         # the command-line parser of the `opportune` tool
   nlohmann-json3-dev   # JSON export (and later the JSON model format)
   liblzma-dev          # reads PRISM exports compressed with xz (the QVBS models)

@@ -50,6 +50,16 @@ target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT
 # Its oracles and stress tests loop in the test files themselves (three times slower
 # at the sanitizer build's -O0).
 opportune_compute_bound(planning_test)
+# The quantitative solver against exact rationals (GMP: Debian's libgmp-dev, the
+# standard multiprecision library; a rational linear solver by hand would be the
+# oracle's own risk).
+add_library(opportune_exact_oracle support/exact_reachability.cc)
+target_include_directories(opportune_exact_oracle PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(opportune_exact_oracle PUBLIC gmpxx gmp)
+opportune_compute_bound(opportune_exact_oracle)
+opportune_test(quantitative_test LABEL unit LIBRARIES opportune_planning opportune_exact_oracle
+  SOURCES planning/max_reachability_test.cc)
+opportune_compute_bound(quantitative_test)
 
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -DVERSION=${PROJECT_VERSION}

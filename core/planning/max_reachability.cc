@@ -1,0 +1,342 @@
+#include "core/planning/max_reachability.h"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+
+#include "absl/strings/str_cat.h"
+#include "core/planning/strongly_connected_components.h"
+
+namespace opportune::planning {
+namespace {
+
+constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
+// Widening of computed bounds against floating-point rounding: per exactly solved
+// state, and per iterated component.
+constexpr double kExactSlack = 1e-14;
+constexpr double kIteratedSlack = 1e-12;
+
+// What the solver works on: the states whose value is neither 0 nor 1 ("maybe"), the
+// collapsed quotient over them, and the values fixed so far.
+class Solver {
+ public:
+  Solver(mdp::GraphView m, const Predecessors& pred, const MaxReachabilityQuery& q,
+         MaxReachabilityResult& out)
+      : m_(m), pred_(pred), q_(q), out_(out), cls_(m.num_states(), kNone) {}
+
+  absl::Status Run() {
+    Precompute();
+    CollapseEndComponents();
+    BuildQuotient();
+    if (absl::Status s = SolveComponents(); !s.ok()) return s;
+    ChooseStrategy();
+    return absl::OkStatus();
+  }
+
+ private:
+  bool Enabled(ChoiceIndex c) const {
+    return q_.enabled == nullptr || q_.enabled->Test(c);
+  }
+  bool Exits(StateIndex u, StateIndex v) const {
+    return q_.exits != nullptr && q_.exits->Exits(u, v);
+  }
+  bool Maybe(StateIndex s) const { return cls_[s] != kNone; }
+
+  // Step 1: the exact 0s and 1s, and the maybe states (numbered: cls_ holds their
+  // position until the quotient renumbers them).
+  void Precompute() {
+    const size_t n = m_.num_states();
+    ReachabilityQuery rq;
+    rq.target = q_.target;
+    rq.enabled = q_.enabled;
+    rq.exits = q_.exits;
+    const ReachabilityResult positive = PositiveRegion(m_, pred_, rq);
+    const ReachabilityResult sure = AlmostSureRegion(m_, pred_, rq);
+    out_.positive = positive.region;
+    out_.almost_sure = sure.region;
+    out_.lo.assign(n, 0.0);
+    out_.hi.assign(n, 0.0);
+    out_.strategy.assign(n, kNoChoice);
+    for (StateIndex s = 0; s < n; ++s) {
+      if (q_.target->Test(s) || sure.region.Test(s)) {
+        out_.lo[s] = out_.hi[s] = 1.0;
+        if (!q_.target->Test(s)) out_.strategy[s] = sure.strategy[s];
+      } else if (positive.region.Test(s)) {
+        cls_[s] = static_cast<uint32_t>(maybe_.size());
+        maybe_.push_back(s);
+      }
+    }
+  }
+
+  // Step 2: the maximal end components among the maybe states. A choice may stay in
+  // one if it is enabled, exits nowhere and enters only maybe states; rounds remove
+  // the choices that leave their state's component until none does.
+  void CollapseEndComponents() {
+    const auto k = static_cast<uint32_t>(maybe_.size());
+    internal_ = Bitset(m_.num_choices());
+    for (const StateIndex s : maybe_) {
+      for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+        if (!Enabled(c)) continue;
+        bool stays = true;
+        for (size_t t = m_.transition_begin(c); t < m_.transition_end(c) && stays; ++t) {
+          const StateIndex v = m_.successor(t);
+          stays = !Exits(s, v) && Maybe(v);
+        }
+        if (stays) internal_.Set(c);
+      }
+    }
+    Components scc;
+    for (bool changed = true; changed;) {
+      std::vector<uint32_t> begin(k + 1, 0);
+      std::vector<uint32_t> edges;
+      for (uint32_t i = 0; i < k; ++i) {
+        const StateIndex s = maybe_[i];
+        for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+          if (!internal_.Test(c)) continue;
+          for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
+            edges.push_back(cls_[m_.successor(t)]);
+          }
+        }
+        begin[i + 1] = static_cast<uint32_t>(edges.size());
+      }
+      scc = StronglyConnectedComponents(begin, edges);
+      changed = false;
+      for (uint32_t i = 0; i < k; ++i) {
+        const StateIndex s = maybe_[i];
+        for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+          if (!internal_.Test(c)) continue;
+          for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
+            if (scc.of[cls_[m_.successor(t)]] != scc.of[i]) {
+              internal_.Reset(c);
+              changed = true;
+              break;
+            }
+          }
+        }
+      }
+    }
+    // A component is an end component iff one of its states kept an internal choice.
+    std::vector<bool> is_end(scc.count, false);
+    for (uint32_t i = 0; i < k; ++i) {
+      const StateIndex s = maybe_[i];
+      for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+        if (internal_.Test(c)) is_end[scc.of[i]] = true;
+      }
+    }
+    // Quotient classes: one per end component, one per other maybe state.
+    std::vector<uint32_t> class_of_component(scc.count, kNone);
+    std::vector<uint32_t> class_of_state(k);
+    for (uint32_t i = 0; i < k; ++i) {
+      const uint32_t comp = scc.of[i];
+      if (is_end[comp]) {
+        if (class_of_component[comp] == kNone) {
+          class_of_component[comp] = num_classes_++;
+          end_component_.push_back(true);
+          ++out_.end_components;
+        }
+        class_of_state[i] = class_of_component[comp];
+      } else {
+        class_of_state[i] = num_classes_++;
+        end_component_.push_back(false);
+      }
+    }
+    for (uint32_t i = 0; i < k; ++i) cls_[maybe_[i]] = class_of_state[i];
+  }
+
+  // The quotient's choices: per class, its members' enabled choices that do not stay.
+  void BuildQuotient() {
+    members_.assign(num_classes_, {});
+    for (const StateIndex s : maybe_) members_[cls_[s]].push_back(s);
+    choices_.assign(num_classes_, {});
+    for (uint32_t k = 0; k < num_classes_; ++k) {
+      for (const StateIndex s : members_[k]) {
+        for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+          if (Enabled(c) && !internal_.Test(c)) choices_[k].push_back(c);
+        }
+      }
+    }
+    lo_.assign(num_classes_, 0.0);
+    hi_.assign(num_classes_, 1.0);
+  }
+
+  // Sum over choice c's transitions of p * value, where value is 1 for an exit, the
+  // bound of a maybe successor's class (0 for `self`, whose part is returned in
+  // `stay`), and the fixed value otherwise.
+  double Sum(ChoiceIndex c, const std::vector<double>& bound, uint32_t self,
+             double* stay) const {
+    const StateIndex u = m_.state_of_choice(c);
+    double sum = 0;
+    for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
+      const StateIndex v = m_.successor(t);
+      const double p = q_.probability[t];
+      if (Exits(u, v)) {
+        sum += p;
+      } else if (Maybe(v)) {
+        if (cls_[v] == self && stay != nullptr) {
+          *stay += p;
+        } else {
+          sum += p * bound[cls_[v]];
+        }
+      } else {
+        sum += p * out_.lo[v];  // fixed: lo = hi
+      }
+    }
+    return sum;
+  }
+
+  // Step 3: components of the quotient, successors first.
+  absl::Status SolveComponents() {
+    std::vector<uint32_t> begin(num_classes_ + 1, 0);
+    std::vector<uint32_t> edges;
+    for (uint32_t k = 0; k < num_classes_; ++k) {
+      for (const ChoiceIndex c : choices_[k]) {
+        for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
+          const StateIndex v = m_.successor(t);
+          if (!Exits(m_.state_of_choice(c), v) && Maybe(v)) edges.push_back(cls_[v]);
+        }
+      }
+      begin[k + 1] = static_cast<uint32_t>(edges.size());
+    }
+    const Components scc = StronglyConnectedComponents(begin, edges);
+    out_.components = scc.count;
+    std::vector<std::vector<uint32_t>> classes(scc.count);
+    for (uint32_t k = 0; k < num_classes_; ++k) classes[scc.of[k]].push_back(k);
+    for (const std::vector<uint32_t>& component : classes) {
+      if (component.size() == 1) {
+        SolveOne(component[0]);
+      } else if (absl::Status s = Iterate(component); !s.ok()) {
+        return s;
+      }
+    }
+    for (const StateIndex s : maybe_) {
+      out_.lo[s] = lo_[cls_[s]];
+      out_.hi[s] = hi_[cls_[s]];
+    }
+    return absl::OkStatus();
+  }
+
+  // A class alone in its component: v = max over choices of r / (1 - q), q the
+  // choice's probability of staying in the class (below 1: staying for sure would be
+  // an end component, collapsed).
+  void SolveOne(uint32_t k) {
+    double lo = 0;
+    double hi = 0;
+    for (const ChoiceIndex c : choices_[k]) {
+      double stay_lo = 0;
+      double stay_hi = 0;
+      const double r_lo = Sum(c, lo_, k, &stay_lo);
+      const double r_hi = Sum(c, hi_, k, &stay_hi);
+      lo = std::max(lo, r_lo / (1 - stay_lo));
+      hi = std::max(hi, r_hi / (1 - stay_hi));
+    }
+    lo_[k] = std::max(0.0, lo - kExactSlack);
+    hi_[k] = std::min(1.0, hi + kExactSlack);
+  }
+
+  // Interval iteration over one component: Gauss-Seidel sweeps of both bounds until
+  // every gap is at most epsilon.
+  absl::Status Iterate(const std::vector<uint32_t>& component) {
+    ++out_.iterated_components;
+    for (const uint32_t k : component) {
+      lo_[k] = 0;
+      hi_[k] = 1;
+    }
+    for (;;) {
+      if (q_.should_stop && q_.should_stop()) {
+        return absl::CancelledError(
+            "cancelled while computing improvement probabilities");
+      }
+      ++out_.sweeps;
+      double gap = 0;
+      for (const uint32_t k : component) {
+        double lo = 0;
+        double hi = 0;
+        for (const ChoiceIndex c : choices_[k]) {
+          lo = std::max(lo, Sum(c, lo_, kNone, nullptr));
+          hi = std::max(hi, Sum(c, hi_, kNone, nullptr));
+        }
+        lo_[k] = std::max(lo_[k], lo);  // monotone: rounding never undoes progress
+        hi_[k] = std::min(hi_[k], hi);
+        gap = std::max(gap, hi_[k] - lo_[k]);
+      }
+      if (gap <= q_.epsilon - 2 * kIteratedSlack) break;
+    }
+    for (const uint32_t k : component) {
+      lo_[k] = std::max(0.0, lo_[k] - kIteratedSlack);
+      hi_[k] = std::min(1.0, hi_[k] + kIteratedSlack);
+    }
+    return absl::OkStatus();
+  }
+
+  // Step 4: greedy for the lower bounds in the quotient; inside an end component, the
+  // members walk to the one that owns the chosen leaving choice.
+  void ChooseStrategy() {
+    for (uint32_t k = 0; k < num_classes_; ++k) {
+      ChoiceIndex best = kNoChoice;
+      double best_value = -1;
+      for (const ChoiceIndex c : choices_[k]) {
+        double stay = 0;
+        const double r = Sum(c, lo_, k, &stay);
+        const double value = r / (1 - stay);
+        if (value > best_value) {
+          best_value = value;
+          best = c;
+        }
+      }
+      if (best == kNoChoice) continue;
+      const StateIndex owner = m_.state_of_choice(best);
+      out_.strategy[owner] = best;
+      if (!end_component_[k]) continue;
+      // Breadth-first backwards from the owner over the component's own choices:
+      // each member takes a choice that can get it one step closer.
+      std::deque<StateIndex> queue = {owner};
+      while (!queue.empty()) {
+        const StateIndex v = queue.front();
+        queue.pop_front();
+        for (const ChoiceIndex* c = pred_.begin(v); c != pred_.end(v); ++c) {
+          const StateIndex w = m_.state_of_choice(*c);
+          if (!internal_.Test(*c) || cls_[w] != k || out_.strategy[w] != kNoChoice)
+            continue;
+          out_.strategy[w] = *c;
+          queue.push_back(w);
+        }
+      }
+    }
+  }
+
+  mdp::GraphView m_;
+  const Predecessors& pred_;
+  const MaxReachabilityQuery& q_;
+  MaxReachabilityResult& out_;
+  std::vector<StateIndex> maybe_;
+  std::vector<uint32_t> cls_;  // per state: its quotient class, kNone if not maybe
+  Bitset internal_;            // per choice: stays in a maximal end component
+  uint32_t num_classes_ = 0;
+  std::vector<bool> end_component_;                // per class
+  std::vector<std::vector<StateIndex>> members_;   // per class
+  std::vector<std::vector<ChoiceIndex>> choices_;  // per class: the quotient's choices
+  std::vector<double> lo_;                         // per class
+  std::vector<double> hi_;
+};
+
+}  // namespace
+
+absl::StatusOr<MaxReachabilityResult> MaxReachability(mdp::GraphView m,
+                                                      const Predecessors& pred,
+                                                      const MaxReachabilityQuery& q) {
+  if (q.target == nullptr || q.probability == nullptr) {
+    return absl::InvalidArgumentError("MaxReachability needs a target and probabilities");
+  }
+  if (!(q.epsilon > 0 && q.epsilon < 1) || q.epsilon < 1e-10) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("epsilon must be in [1e-10, 1), not ", q.epsilon,
+                     " (below 1e-10 the bounds' floating-point slack would exceed it)"));
+  }
+  MaxReachabilityResult out;
+  Solver solver(m, pred, q, out);
+  if (absl::Status s = solver.Run(); !s.ok()) return s;
+  return out;
+}
+
+}  // namespace opportune::planning
