@@ -66,6 +66,7 @@ add_library(opportune_planning
   planning/improvement.cc
   planning/strongly_connected_components.cc
   planning/max_reachability.cc
+  planning/improvement_probability.cc
   planning/plan.cc
   planning/executor.cc
   planning/simulation.cc

@@ -6,6 +6,18 @@
 namespace opportune::testing {
 namespace {
 
+// The exact probabilities of a choice's transitions, normalized to sum to 1.
+std::vector<mpq_class> Distribution(const ExactChoice& c) {
+  std::vector<mpq_class> p;
+  mpq_class sum = 0;
+  for (const ExactTransition& t : c.transitions) {
+    p.emplace_back(t.probability);
+    sum += p.back();
+  }
+  for (mpq_class& x : p) x /= sum;
+  return p;
+}
+
 // The states from which some strategy (or, with `strategy`, that strategy) reaches the
 // target with positive probability: the least fixed point of "target, or a choice
 // with a transition that exits or enters the set".
@@ -51,8 +63,11 @@ std::vector<mpq_class> Solve(const ExactMdp& m, const std::vector<int>& choice,
   for (int i = 0; i < k; ++i) {
     const int s = states[i];
     a[i][i] += 1;
-    for (const ExactTransition& t : m.choices[s][choice[s]].transitions) {
-      const mpq_class p(t.probability);
+    const ExactChoice& c = m.choices[s][choice[s]];
+    const std::vector<mpq_class> distribution = Distribution(c);
+    for (size_t j = 0; j < c.transitions.size(); ++j) {
+      const ExactTransition& t = c.transitions[j];
+      const mpq_class& p = distribution[j];
       if (t.exits || m.target[t.successor]) {
         a[i][k] += p;
       } else if (unknown[t.successor]) {
@@ -82,9 +97,11 @@ std::vector<mpq_class> Solve(const ExactMdp& m, const std::vector<int>& choice,
 }
 
 mpq_class ChoiceValue(const ExactChoice& c, const std::vector<mpq_class>& x) {
+  const std::vector<mpq_class> distribution = Distribution(c);
   mpq_class v = 0;
-  for (const ExactTransition& t : c.transitions) {
-    v += mpq_class(t.probability) * (t.exits ? mpq_class(1) : x[t.successor]);
+  for (size_t j = 0; j < c.transitions.size(); ++j) {
+    const ExactTransition& t = c.transitions[j];
+    v += distribution[j] * (t.exits ? mpq_class(1) : x[t.successor]);
   }
   return v;
 }

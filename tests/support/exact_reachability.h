@@ -5,7 +5,9 @@
 //
 // A transition may "exit": it reaches the target by itself, whatever its successor
 // (the improvement MDP's improving transitions). Probabilities are the doubles the
-// algorithm under test reads, converted exactly.
+// algorithm under test reads, converted exactly, each choice's divided by their exact
+// sum (a model's doubles sum to 1 only within a tolerance; the distribution meant is
+// the normalized one).
 #ifndef OPPORTUNE_TESTS_SUPPORT_EXACT_REACHABILITY_H_
 #define OPPORTUNE_TESTS_SUPPORT_EXACT_REACHABILITY_H_
 

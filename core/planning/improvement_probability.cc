@@ -1,0 +1,40 @@
+#include "core/planning/improvement_probability.h"
+
+namespace opportune::planning {
+
+std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp& model) {
+  std::vector<double> probability(product.num_transitions());
+  const mdp::GraphView g = product.graph();
+  for (ChoiceIndex c = 0; c < g.num_choices(); ++c) {
+    // Normalized: a model's distributions sum to 1 only within its tolerance (1/3 as a
+    // double three times is more than 1), and the bounds are certified for the
+    // distribution the model means.
+    double sum = 0;
+    for (size_t t = g.transition_begin(c); t < g.transition_end(c); ++t) {
+      probability[t] = model.probability(product.ModelTransition(model, c, t));
+      sum += probability[t];
+    }
+    for (size_t t = g.transition_begin(c); t < g.transition_end(c); ++t)
+      probability[t] /= sum;
+  }
+  return probability;
+}
+
+absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
+    const Plan& plan, double epsilon, const std::function<bool()>& should_stop) {
+  const Product& product = plan.product();
+  const std::vector<double> probability = ProductProbabilities(product, plan.model());
+  const Predecessors pred(product.graph());
+  const Bitset none(product.num_states());  // the top copy is reached by exits only
+  const ExitRelation exits = plan.regions().Exits();
+  MaxReachabilityQuery q;
+  q.target = &none;
+  q.enabled = &plan.improvement().enabled;
+  q.exits = &exits;
+  q.probability = probability.data();
+  q.epsilon = epsilon;
+  q.should_stop = should_stop;
+  return MaxReachability(product.graph(), pred, q);
+}
+
+}  // namespace opportune::planning

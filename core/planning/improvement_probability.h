@@ -1,0 +1,28 @@
+// p*(v), the quantitative side of opportunism (issue 22): on the improvement MDP
+// (worsening choices disabled, so no strategy can ever worsen), the maximal
+// probability of taking an improving transition from product state v, as a certified
+// interval, with a strategy that attains it (MaxReachability). SASI states have
+// p* = 1, SPI states 0 < p* <= 1, all others 0.
+#ifndef OPPORTUNE_CORE_PLANNING_IMPROVEMENT_PROBABILITY_H_
+#define OPPORTUNE_CORE_PLANNING_IMPROVEMENT_PROBABILITY_H_
+
+#include <functional>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/planning/max_reachability.h"
+#include "core/planning/plan.h"
+
+namespace opportune::planning {
+
+// Per product transition, its probability in the model, each choice's normalized to
+// sum to 1.
+std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp& model);
+
+absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
+    const Plan& plan, double epsilon = 1e-6,
+    const std::function<bool()>& should_stop = {});
+
+}  // namespace opportune::planning
+
+#endif  // OPPORTUNE_CORE_PLANNING_IMPROVEMENT_PROBABILITY_H_
