@@ -20,6 +20,9 @@ echo
 echo "== The whole planning pipeline on the battery family, 5 outcomes (bench/pipeline_bench)"
 "$build/bench/pipeline_bench"
 echo
+echo "== Quantitative opportunism: p* certified to 1e-6, against a pass and plain value iteration (bench/quantitative_bench)"
+"$build/bench/quantitative_bench"
+echo
 echo "== The planning service on loopback: sessions, action latency, stream throughput (bench/service_bench)"
 "$build/bench/service_bench"
 echo

@@ -144,20 +144,32 @@ class Solver {
     for (uint32_t i = 0; i < k; ++i) cls_[maybe_[i]] = class_of_state[i];
   }
 
-  // The quotient's choices: per class, its members' enabled choices that do not stay.
+  // The quotient's choices: per class, its members' enabled choices that do not stay
+  // (rows of one array, in state order within a class).
   void BuildQuotient() {
-    members_.assign(num_classes_, {});
-    for (const StateIndex s : maybe_) members_[cls_[s]].push_back(s);
-    choices_.assign(num_classes_, {});
-    for (uint32_t k = 0; k < num_classes_; ++k) {
-      for (const StateIndex s : members_[k]) {
-        for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
-          if (Enabled(c) && !internal_.Test(c)) choices_[k].push_back(c);
-        }
+    choice_begin_.assign(num_classes_ + 1, 0);
+    for (const StateIndex s : maybe_) {
+      for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+        if (Enabled(c) && !internal_.Test(c)) ++choice_begin_[cls_[s] + 1];
+      }
+    }
+    for (uint32_t k = 0; k < num_classes_; ++k) choice_begin_[k + 1] += choice_begin_[k];
+    choices_.resize(choice_begin_[num_classes_]);
+    std::vector<uint32_t> next(choice_begin_.begin(), choice_begin_.end() - 1);
+    for (const StateIndex s : maybe_) {
+      for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+        if (Enabled(c) && !internal_.Test(c)) choices_[next[cls_[s]]++] = c;
       }
     }
     lo_.assign(num_classes_, 0.0);
     hi_.assign(num_classes_, 1.0);
+  }
+  // The quotient's choices of class k.
+  const ChoiceIndex* ChoicesBegin(uint32_t k) const {
+    return choices_.data() + choice_begin_[k];
+  }
+  const ChoiceIndex* ChoicesEnd(uint32_t k) const {
+    return choices_.data() + choice_begin_[k + 1];
   }
 
   // Sum over choice c's transitions of p * value, where value is 1 for an exit, the
@@ -190,22 +202,29 @@ class Solver {
     std::vector<uint32_t> begin(num_classes_ + 1, 0);
     std::vector<uint32_t> edges;
     for (uint32_t k = 0; k < num_classes_; ++k) {
-      for (const ChoiceIndex c : choices_[k]) {
-        for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
+      for (const ChoiceIndex* c = ChoicesBegin(k); c != ChoicesEnd(k); ++c) {
+        for (size_t t = m_.transition_begin(*c); t < m_.transition_end(*c); ++t) {
           const StateIndex v = m_.successor(t);
-          if (!Exits(m_.state_of_choice(c), v) && Maybe(v)) edges.push_back(cls_[v]);
+          if (!Exits(m_.state_of_choice(*c), v) && Maybe(v)) edges.push_back(cls_[v]);
         }
       }
       begin[k + 1] = static_cast<uint32_t>(edges.size());
     }
     const Components scc = StronglyConnectedComponents(begin, edges);
     out_.components = scc.count;
-    std::vector<std::vector<uint32_t>> classes(scc.count);
-    for (uint32_t k = 0; k < num_classes_; ++k) classes[scc.of[k]].push_back(k);
-    for (const std::vector<uint32_t>& component : classes) {
-      if (component.size() == 1) {
-        SolveOne(component[0]);
-      } else if (absl::Status s = Iterate(component); !s.ok()) {
+    // The classes of each component, rows of one array in component order.
+    std::vector<uint32_t> component_begin(scc.count + 1, 0);
+    for (uint32_t k = 0; k < num_classes_; ++k) ++component_begin[scc.of[k] + 1];
+    for (uint32_t i = 0; i < scc.count; ++i) component_begin[i + 1] += component_begin[i];
+    std::vector<uint32_t> classes(num_classes_);
+    std::vector<uint32_t> next(component_begin.begin(), component_begin.end() - 1);
+    for (uint32_t k = 0; k < num_classes_; ++k) classes[next[scc.of[k]]++] = k;
+    for (uint32_t i = 0; i < scc.count; ++i) {
+      const uint32_t* first = classes.data() + component_begin[i];
+      const uint32_t* last = classes.data() + component_begin[i + 1];
+      if (last - first == 1) {
+        SolveOne(*first);
+      } else if (absl::Status s = Iterate(first, last); !s.ok()) {
         return s;
       }
     }
@@ -222,7 +241,8 @@ class Solver {
   void SolveOne(uint32_t k) {
     double lo = 0;
     double hi = 0;
-    for (const ChoiceIndex c : choices_[k]) {
+    for (const ChoiceIndex* choice = ChoicesBegin(k); choice != ChoicesEnd(k); ++choice) {
+      const ChoiceIndex c = *choice;
       double stay_lo = 0;
       double stay_hi = 0;
       const double r_lo = Sum(c, lo_, k, &stay_lo);
@@ -236,11 +256,11 @@ class Solver {
 
   // Interval iteration over one component: Gauss-Seidel sweeps of both bounds until
   // every gap is at most epsilon.
-  absl::Status Iterate(const std::vector<uint32_t>& component) {
+  absl::Status Iterate(const uint32_t* first, const uint32_t* last) {
     ++out_.iterated_components;
-    for (const uint32_t k : component) {
-      lo_[k] = 0;
-      hi_[k] = 1;
+    for (const uint32_t* k = first; k != last; ++k) {
+      lo_[*k] = 0;
+      hi_[*k] = 1;
     }
     for (;;) {
       if (q_.should_stop && q_.should_stop()) {
@@ -249,12 +269,13 @@ class Solver {
       }
       ++out_.sweeps;
       double gap = 0;
-      for (const uint32_t k : component) {
+      for (const uint32_t* kp = first; kp != last; ++kp) {
+        const uint32_t k = *kp;
         double lo = 0;
         double hi = 0;
-        for (const ChoiceIndex c : choices_[k]) {
-          lo = std::max(lo, Sum(c, lo_, kNone, nullptr));
-          hi = std::max(hi, Sum(c, hi_, kNone, nullptr));
+        for (const ChoiceIndex* c = ChoicesBegin(k); c != ChoicesEnd(k); ++c) {
+          lo = std::max(lo, Sum(*c, lo_, kNone, nullptr));
+          hi = std::max(hi, Sum(*c, hi_, kNone, nullptr));
         }
         lo_[k] = std::max(lo_[k], lo);  // monotone: rounding never undoes progress
         hi_[k] = std::min(hi_[k], hi);
@@ -262,9 +283,9 @@ class Solver {
       }
       if (gap <= q_.epsilon - 2 * kIteratedSlack) break;
     }
-    for (const uint32_t k : component) {
-      lo_[k] = std::max(0.0, lo_[k] - kIteratedSlack);
-      hi_[k] = std::min(1.0, hi_[k] + kIteratedSlack);
+    for (const uint32_t* k = first; k != last; ++k) {
+      lo_[*k] = std::max(0.0, lo_[*k] - kIteratedSlack);
+      hi_[*k] = std::min(1.0, hi_[*k] + kIteratedSlack);
     }
     return absl::OkStatus();
   }
@@ -275,7 +296,9 @@ class Solver {
     for (uint32_t k = 0; k < num_classes_; ++k) {
       ChoiceIndex best = kNoChoice;
       double best_value = -1;
-      for (const ChoiceIndex c : choices_[k]) {
+      for (const ChoiceIndex* choice = ChoicesBegin(k); choice != ChoicesEnd(k);
+           ++choice) {
+        const ChoiceIndex c = *choice;
         double stay = 0;
         const double r = Sum(c, lo_, k, &stay);
         const double value = r / (1 - stay);
@@ -313,10 +336,10 @@ class Solver {
   std::vector<uint32_t> cls_;  // per state: its quotient class, kNone if not maybe
   Bitset internal_;            // per choice: stays in a maximal end component
   uint32_t num_classes_ = 0;
-  std::vector<bool> end_component_;                // per class
-  std::vector<std::vector<StateIndex>> members_;   // per class
-  std::vector<std::vector<ChoiceIndex>> choices_;  // per class: the quotient's choices
-  std::vector<double> lo_;                         // per class
+  std::vector<bool> end_component_;     // per class
+  std::vector<uint32_t> choice_begin_;  // per class, and one past the last
+  std::vector<ChoiceIndex> choices_;    // the quotient's choices, class by class
+  std::vector<double> lo_;              // per class
   std::vector<double> hi_;
 };
 
