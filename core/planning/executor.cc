@@ -4,6 +4,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/util/bounded_text.h"
 
@@ -26,7 +27,17 @@ const char* RuleName(Rule rule) {
 Executor::Executor(std::shared_ptr<const Plan> plan, Mode mode)
     : plan_(std::move(plan)), mode_(mode) {}
 
+absl::Status Executor::CheckMode() const {
+  if (mode_ == Mode::kMaxProbability && plan_->improvement_probability() == nullptr) {
+    return absl::FailedPreconditionError(
+        "the max-probability mode needs a plan solved with improvement probabilities "
+        "(SolveOptions::improvement_probabilities)");
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<Decision> Executor::Start(mdp::StateIndex model_state) {
+  if (absl::Status mode = CheckMode(); !mode.ok()) return mode;
   absl::StatusOr<StateIndex> v = plan_->StartState(model_state);
   if (!v.ok()) return v.status();
   last_ = Decide(*v, /*improved=*/false, /*force_replan=*/true);
@@ -35,6 +46,7 @@ absl::StatusOr<Decision> Executor::Start(mdp::StateIndex model_state) {
 
 absl::StatusOr<Decision> Executor::Resync(mdp::StateIndex model_state,
                                           uint32_t automaton_state) {
+  if (absl::Status mode = CheckMode(); !mode.ok()) return mode;
   if (model_state >= plan_->model().num_states()) {
     return absl::InvalidArgumentError(
         absl::StrCat("state ", model_state, " is out of range (the model has ",
@@ -49,6 +61,7 @@ absl::StatusOr<Decision> Executor::Resync(mdp::StateIndex model_state,
 absl::StatusOr<Decision> Executor::Restore(mdp::StateIndex model_state,
                                            uint32_t automaton_state, Rule rule, int aim,
                                            bool improved) {
+  if (absl::Status mode = CheckMode(); !mode.ok()) return mode;
   if (model_state >= plan_->model().num_states()) {
     return absl::InvalidArgumentError(
         absl::StrCat("state ", model_state, " is out of range (the model has ",
@@ -79,6 +92,7 @@ absl::StatusOr<Decision> Executor::Restore(mdp::StateIndex model_state,
 
 absl::StatusOr<Decision> Executor::Observe(mdp::StateIndex next,
                                            const std::string& action) {
+  if (absl::Status mode = CheckMode(); !mode.ok()) return mode;
   if (!last_.has_value()) {
     return absl::FailedPreconditionError(
         "the executor has not started: call Start first");
@@ -158,7 +172,9 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
       }
     }
   }
-  const bool allow_positive = mode_ == Mode::kAllowPositive;
+  const bool allow_positive = mode_ != Mode::kAlmostSureOnly;
+  const MaxReachabilityResult* probability = plan.improvement_probability();
+  if (probability != nullptr) d.improvement_probability = probability->lo[v];
   // Does the committed rule still apply?
   bool keep = !force_replan && !improved && last_.has_value();
   if (keep) {
@@ -216,6 +232,18 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
                                    ") with probability 1 and never a worsening");
       break;
     case Rule::kSpi:
+      if (mode_ == Mode::kMaxProbability) {
+        // The max-probability strategy's choice: it attains p* (within epsilon) and,
+        // inside an end component, walks out of it instead of circling.
+        canonical = probability->strategy[v];
+        product_choices.push_back(canonical);
+        d.explanation =
+            absl::StrCat("SPI (max-probability): improvement over ", mp_name,
+                         " (towards one of ", target_names, ") with probability ",
+                         absl::StrFormat("%.2f", probability->lo[v]),
+                         ", the best available, and never a worsening; SASI undefined");
+        break;
+      }
       collect(imp.spi.permissive);
       canonical = imp.spi.strategy[v];
       d.explanation =

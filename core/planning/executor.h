@@ -30,6 +30,9 @@ const char* RuleName(Rule rule);  // "SASI", "SPI", "almost-sure", "no winning a
 enum class Mode {
   kAlmostSureOnly,  // SASI, else the almost-sure fallback
   kAllowPositive,   // SASI, else SPI, else the almost-sure fallback
+  // SASI, else the SPI action of highest improvement probability p* (the plan must be
+  // solved with SolveOptions::improvement_probabilities), else the fallback.
+  kMaxProbability,
 };
 
 struct Decision {
@@ -54,6 +57,9 @@ struct Decision {
   bool replanned = false;
   int guaranteed = 0;  // improvements guaranteed in sequence from here (almost surely)
   int possible = 0;    // improvements possible in sequence (positive probability)
+  // p*(v): the best probability of an improvement from here (its certified lower
+  // bound), or -1 when the plan was solved without probabilities.
+  double improvement_probability = -1;
   std::string explanation;
 };
 
@@ -80,6 +86,8 @@ class Executor {
   Mode mode() const { return mode_; }
 
  private:
+  // FAILED_PRECONDITION for the max-probability mode on a plan without probabilities.
+  absl::Status CheckMode() const;
   Decision Decide(StateIndex v, bool improved, bool force_replan);
   // The almost-sure fallback's aim among MP(Z_v) (non-empty).
   int FallbackAim(const std::vector<int>& mp) const;

@@ -1,5 +1,7 @@
 #include "core/planning/improvement_probability.h"
 
+#include "absl/strings/str_cat.h"
+
 namespace opportune::planning {
 
 std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp& model) {
@@ -31,6 +33,24 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
   q.target = &none;
   q.enabled = &plan.improvement().enabled;
   q.exits = &exits;
+  q.probability = probability.data();
+  q.epsilon = epsilon;
+  q.should_stop = should_stop;
+  return MaxReachability(product.graph(), pred, q);
+}
+
+absl::StatusOr<MaxReachabilityResult> NodeProbability(
+    const Plan& plan, int node, double epsilon,
+    const std::function<bool()>& should_stop) {
+  if (node < 0 || node >= plan.regions().num_nodes()) {
+    return absl::InvalidArgumentError(absl::StrCat("no preference node ", node));
+  }
+  const Product& product = plan.product();
+  const std::vector<double> probability = ProductProbabilities(product, plan.model());
+  const Predecessors pred(product.graph());
+  MaxReachabilityQuery q;
+  q.target = &plan.regions().almost_sure[size_t(node)].region;
+  q.enabled = &plan.improvement().enabled;
   q.probability = probability.data();
   q.epsilon = epsilon;
   q.should_stop = should_stop;

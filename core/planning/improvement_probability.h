@@ -23,6 +23,13 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
     const Plan& plan, double epsilon = 1e-6,
     const std::function<bool()>& should_stop = {});
 
+// p*_W(v) for the local node W: the maximal probability of reaching a state from
+// which W can be secured almost surely, never worsening on the way (the improvement
+// MDP's choices).
+absl::StatusOr<MaxReachabilityResult> NodeProbability(
+    const Plan& plan, int node, double epsilon = 1e-6,
+    const std::function<bool()>& should_stop = {});
+
 }  // namespace opportune::planning
 
 #endif  // OPPORTUNE_CORE_PLANNING_IMPROVEMENT_PROBABILITY_H_

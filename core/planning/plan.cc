@@ -7,6 +7,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "core/planning/improvement_probability.h"
 #include "core/preferences/preference_export.h"
 #include "core/util/parallel_for.h"
 
@@ -63,6 +64,13 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
       SolveImprovement(p, plan->regions_, pred, improvement_options);
   if (!improvement.ok()) return improvement.status();
   plan->improvement_ = *std::move(improvement);
+  if (options.improvement_probabilities) {
+    phase("probabilities", 0.9);
+    absl::StatusOr<MaxReachabilityResult> probability =
+        ImprovementProbability(*plan, options.probability_epsilon, options.should_stop);
+    if (!probability.ok()) return probability.status();
+    plan->improvement_probability_ = *std::move(probability);
+  }
   phase(nullptr, 1.0);
   if (options.progress) options.progress("done", 1.0);
   return std::shared_ptr<const Plan>(std::move(plan));

@@ -7,6 +7,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "absl/strings/string_view.h"
 #include "core/mdp/mdp.h"
 #include "core/planning/improvement.h"
+#include "core/planning/max_reachability.h"
 #include "core/planning/node_regions.h"
 #include "core/planning/product.h"
 #include "core/preferences/preference_automaton.h"
@@ -32,6 +34,11 @@ struct SolveOptions {
   int threads = 0;
   // Called when a phase starts, with the phase's name and the fraction done overall.
   std::function<void(absl::string_view phase, double fraction)> progress;
+  // Also compute p*(v), the maximal probability of an improvement from each product
+  // state, certified to `probability_epsilon` (ImprovementProbability): what the
+  // max-probability executor mode plays by.
+  bool improvement_probabilities = false;
+  double probability_epsilon = 1e-6;
 };
 
 struct PhaseTime {
@@ -51,6 +58,10 @@ class Plan {
   const Product& product() const { return product_; }
   const NodeRegions& regions() const { return regions_; }
   const ImprovementSolution& improvement() const { return improvement_; }
+  // p*(v) with its strategy, or nullptr if not asked for (SolveOptions).
+  const MaxReachabilityResult* improvement_probability() const {
+    return improvement_probability_.has_value() ? &*improvement_probability_ : nullptr;
+  }
   const std::vector<PhaseTime>& phases() const { return phases_; }
 
   // The product state of (model state, automaton state), or NOT_FOUND when the pair is
@@ -75,6 +86,7 @@ class Plan {
   Product product_;
   NodeRegions regions_;
   ImprovementSolution improvement_;
+  std::optional<MaxReachabilityResult> improvement_probability_;
   std::vector<PhaseTime> phases_;
 };
 

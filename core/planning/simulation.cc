@@ -45,6 +45,7 @@ absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& pla
     Executor executor(plan, options.mode);
     absl::StatusOr<Decision> d = executor.Start(start);
     if (!d.ok()) return d.status();
+    bool improved = false;
     for (int step = 0; step < options.max_steps && !Terminal(m, d->model_state); ++step) {
       const mdp::ChoiceIndex c =
           d->choices[size_t(std::find(d->actions.begin(), d->actions.end(), d->action) -
@@ -57,8 +58,10 @@ absl::StatusOr<SimulationResult> Simulate(const std::shared_ptr<const Plan>& pla
       result.opportunistic_worsening +=
           regions.Improves(d->product_state, before) ? 1 : 0;
       result.opportunistic_improvements += d->improved ? 1 : 0;
+      improved = improved || d->improved;
       ++result.steps;
     }
+    result.opportunistic_improved_episodes += improved ? 1 : 0;
     ++result.opportunistic[Slot(regions, d->product_state)];
 
     // Baseline: the almost-sure strategy of the start's first most-preferred node,

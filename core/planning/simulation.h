@@ -29,6 +29,7 @@ struct SimulationResult {
   std::vector<size_t> baseline;
   size_t opportunistic_worsening = 0;  // worsening transitions taken (SASI/SPI: none)
   size_t opportunistic_improvements = 0;
+  size_t opportunistic_improved_episodes = 0;  // episodes with at least one improvement
   size_t steps = 0;
 };
 

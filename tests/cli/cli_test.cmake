@@ -107,6 +107,13 @@ expect_run(plan_po1_spi 0 "rule:        SPI" ${OPPORTUNE} plan "${grid}" --spec 
 expect_run(plan_bad_state 2 "give every state variable" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=2)
 expect_run(plan_bad_spec 2 "cannot open" ${OPPORTUNE} plan "${grid}" --spec "${dir}/none.pref")
 expect_run(simulate_po2 0 "worsening transitions: 0" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state 2,1,4 --episodes 200)
+# Quantitative opportunism: p* and p*_W at a state where an improvement is a gamble,
+# the max-probability executor's rationale, and three policies side by side.
+expect_run(plan_probabilities 0 "p*:          0.500000" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --probabilities)
+expect_run(plan_node_probabilities 0 "p*_W:        {B~C} 0.666667, {D} 0.166667, {F} 0.500000" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=2,y=1,battery=4 --probabilities)
+expect_run(plan_max_probability 0 "with probability 0.50, the best available" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability)
+expect_run(simulate_three_policies 0 "at least one improvement" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability --episodes 500)
+expect_run(plan_bad_opportunism 1 "--opportunism: greedy not in" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --opportunism greedy)
 expect_run(draw_grid 0 "" ${OPPORTUNE} draw "${grid}" --spec "${examples}/po1.pref" --battery 4 -o "${dir}/po1.svg")
 file(READ "${dir}/po1.svg" svg)
 if(NOT svg MATCHES "data-cell=\"2,1\" data-action=\"west\" data-rule=\"SASI\"")

@@ -4,11 +4,15 @@
 // choices of the improvement MDP (never a worsening) and attains p* within epsilon.
 #include "core/planning/improvement_probability.h"
 
+#include <cmath>
+#include <iostream>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "core/mdp/gridworld.h"
+#include "core/planning/executor.h"
+#include "core/planning/simulation.h"
 #include "gtest/gtest.h"
 #include "tests/support/exact_reachability.h"
 #include "tests/support/examples.h"
@@ -77,6 +81,70 @@ TEST(ImprovementProbability, RunningExampleMatchesTheExactValuesAndTheRegions) {
     }
     EXPECT_GT(some_between, 0) << "no state where SPI is a gamble";
   }
+}
+
+// 100,000 seeded episodes of the max-probability executor, spread over start states
+// where an improvement is a gamble (0 < p* < 1) and the initial state: the observed
+// frequency of at least one improvement lies within a 99.9% binomial confidence
+// interval of p* (z = 3.29), and is at least the qualitative executor's (within the
+// same interval), which plays some SPI action rather than the best one.
+TEST(ImprovementProbability, TheMaxProbabilityExecutorImprovesAsOftenAsPStarSays) {
+  for (const std::string spec : {"po1.pref", "po2.pref"}) {
+    SCOPED_TRACE(spec);
+    auto model = std::make_shared<const mdp::Mdp>(
+        mdp::BuildGridworld(
+            mdp::ParseGridworld(testing::ReadExample("cleaning-robot.grid")).value())
+            .value());
+    SolveOptions options;
+    options.improvement_probabilities = true;
+    for (mdp::StateIndex s = 0; s < model->num_states(); ++s) options.starts.push_back(s);
+    const std::shared_ptr<const Plan> plan =
+        Plan::Solve(model, testing::AutomatonOf(testing::ReadExample(spec)).value(),
+                    options)
+            .value();
+    const MaxReachabilityResult& p = *plan->improvement_probability();
+    std::vector<mdp::StateIndex> starts = {model->initial_states().front()};
+    for (mdp::StateIndex s = 0; s < model->num_states() && starts.size() < 4; ++s) {
+      const StateIndex v = plan->StartState(s).value();
+      if (p.lo[v] > 0.05 && p.hi[v] < 0.95) starts.push_back(s);
+    }
+    ASSERT_GE(starts.size(), 2u) << "no start where an improvement is a gamble";
+    const int episodes = 100000 / int(starts.size()) / 2;  // two specifications
+    for (const mdp::StateIndex s : starts) {
+      SCOPED_TRACE(model->StateName(s));
+      const double p_star = p.lo[plan->StartState(s).value()];
+      SimulationOptions sim;
+      sim.episodes = episodes;
+      sim.seed = 7 + s;
+      sim.mode = Mode::kMaxProbability;
+      const SimulationResult best = Simulate(plan, s, sim).value();
+      sim.mode = Mode::kAllowPositive;
+      const SimulationResult qualitative = Simulate(plan, s, sim).value();
+      const double f = double(best.opportunistic_improved_episodes) / episodes;
+      const double q = double(qualitative.opportunistic_improved_episodes) / episodes;
+      const double half_width = 3.29 * std::sqrt(p_star * (1 - p_star) / episodes) + 1e-6;
+      std::cout << spec << " from " << model->StateName(s) << ": p* = " << p_star
+                << ", max-probability " << f << ", qualitative " << q << " (" << episodes
+                << " episodes each)\n";
+      EXPECT_NEAR(f, p_star, half_width) << "max-probability executor";
+      EXPECT_GE(f, q - 2 * half_width) << "qualitative executor did better";
+      EXPECT_EQ(best.opportunistic_worsening, 0u);
+    }
+  }
+}
+
+// The mode needs the probabilities, and says so.
+TEST(ImprovementProbability, TheMaxProbabilityModeRefusesAPlanWithoutThem) {
+  auto model = std::make_shared<const mdp::Mdp>(
+      mdp::BuildGridworld(
+          mdp::ParseGridworld(testing::ReadExample("cleaning-robot.grid")).value())
+          .value());
+  const std::shared_ptr<const Plan> plan =
+      Plan::Solve(model, testing::AutomatonOf(testing::ReadExample("po1.pref")).value())
+          .value();
+  Executor executor(plan, Mode::kMaxProbability);
+  EXPECT_EQ(executor.Start(model->initial_states().front()).status().code(),
+            absl::StatusCode::kFailedPrecondition);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include "core/mdp/gridworld.h"
 #include "core/planning/executor.h"
 #include "core/planning/gridworld_picture.h"
+#include "core/planning/improvement_probability.h"
 #include "core/planning/plan.h"
 #include "core/planning/simulation.h"
 #include "core/preferences/preference_automaton.h"
@@ -41,6 +42,8 @@ absl::StatusOr<Problem> Load(const PlanArgs& args) {
   if (p.starts.empty()) p.starts = model->initial_states();
   planning::SolveOptions options;
   options.starts = p.starts;
+  options.improvement_probabilities =
+      args.probabilities || args.opportunism == "max-probability";
   absl::StatusOr<std::shared_ptr<const planning::Plan>> plan =
       planning::Plan::Solve(model, *automaton, options);
   if (!plan.ok()) return plan.status();
@@ -65,6 +68,19 @@ std::string Names(const planning::Plan& plan, const std::vector<int>& nodes) {
   names.reserve(nodes.size());
   for (int n : nodes) names.push_back(plan.NodeName(n));
   return absl::StrCat("[", absl::StrJoin(names, ", "), "]");
+}
+
+planning::Mode ModeOf(const PlanArgs& args) {
+  if (args.opportunism == "max-probability") return planning::Mode::kMaxProbability;
+  return args.positive ? planning::Mode::kAllowPositive : planning::Mode::kAlmostSureOnly;
+}
+
+void AddOpportunism(CLI::App* cmd, PlanArgs& args) {
+  cmd->add_option(
+         "--opportunism", args.opportunism,
+         "qualitative (SASI, else SPI with --positive) or max-probability (SASI, "
+         "else the SPI action with the best probability of an improvement)")
+      ->check(CLI::IsMember({"qualitative", "max-probability"}));
 }
 
 }  // namespace
@@ -94,6 +110,10 @@ CLI::App* RegisterPlan(CLI::App& app, PlanArgs& args) {
                   "(repeatable; default: the model's initial states)");
   cmd->add_flag("--positive", args.positive,
                 "Allow positive-probability improvement (SPI) when SASI is undefined");
+  AddOpportunism(cmd, args);
+  cmd->add_flag("--probabilities", args.probabilities,
+                "Print p*, the best probability of an improvement (certified to 1e-6), "
+                "and p*_W, the best probability of securing each better node W");
   return cmd;
 }
 
@@ -112,6 +132,10 @@ CLI::App* RegisterSimulate(CLI::App& app, PlanArgs& args) {
   cmd->add_option("--spec", args.spec, "Preference specification")->required();
   cmd->add_option("--state", args.states, "The start state (default: the first initial)");
   cmd->add_flag("--positive", args.positive, "Allow SPI when SASI is undefined");
+  cmd->add_option("--opportunism", args.opportunism,
+                  "qualitative, or max-probability: then three policies side by side "
+                  "(baseline, qualitative with SPI, max-probability)")
+      ->check(CLI::IsMember({"qualitative", "max-probability"}));
   cmd->add_option("--episodes", args.episodes, "Episodes (default 1000)")
       ->check(CLI::Range(1, 10000000));
   cmd->add_option("--steps", args.steps, "Steps per episode at most (default 100)")
@@ -179,9 +203,18 @@ int RunPlan(const PlanArgs& args) {
   if (!p.ok()) return Fail("plan", p.status());
   const planning::Plan& plan = *p->plan;
   PrintSizes(plan);
+  // p*_W per node, solved once for all asked states.
+  std::vector<planning::MaxReachabilityResult> node_probability;
+  if (args.probabilities) {
+    for (int w = 0; w < plan.regions().num_nodes(); ++w) {
+      absl::StatusOr<planning::MaxReachabilityResult> r =
+          planning::NodeProbability(plan, w);
+      if (!r.ok()) return Fail("plan", r.status());
+      node_probability.push_back(*std::move(r));
+    }
+  }
   for (mdp::StateIndex s : p->starts) {
-    planning::Executor executor(p->plan, args.positive ? planning::Mode::kAllowPositive
-                                                       : planning::Mode::kAlmostSureOnly);
+    planning::Executor executor(p->plan, ModeOf(args));
     absl::StatusOr<planning::Decision> d = executor.Start(s);
     if (!d.ok()) return Fail("plan", d.status());
     std::cout << "\nat " << plan.model().StateName(s) << " (nothing satisfied yet):\n"
@@ -198,9 +231,63 @@ int RunPlan(const PlanArgs& args) {
                 << Names(plan, d->improvement_targets) << "\n";
     }
     std::cout << "  improvements in sequence: " << d->guaranteed << " guaranteed, "
-              << d->possible << " possible\n"
-              << "  why:         " << d->explanation << "\n";
+              << d->possible << " possible\n";
+    if (args.probabilities) {
+      const planning::MaxReachabilityResult& best = *plan.improvement_probability();
+      std::cout << absl::StrFormat("  p*:          %.6f (in [%.6f, %.6f])\n",
+                                   best.lo[d->product_state], best.lo[d->product_state],
+                                   best.hi[d->product_state]);
+      std::vector<std::string> per_node;
+      for (int w : d->improvement_targets) {
+        per_node.push_back(
+            absl::StrFormat("%s %.6f", plan.NodeName(w),
+                            node_probability[size_t(w)].lo[d->product_state]));
+      }
+      if (!per_node.empty()) {
+        std::cout << "  p*_W:        " << absl::StrJoin(per_node, ", ") << "\n";
+      }
+    }
+    std::cout << "  why:         " << d->explanation << "\n";
   }
+  return 0;
+}
+
+// Baseline, qualitative (SASI, else SPI) and max-probability side by side, on the
+// same seed: the final nodes and the frequency of at least one improvement.
+int SimulateThreePolicies(const PlanArgs& args, const Problem& p,
+                          planning::SimulationOptions options) {
+  const planning::Plan& plan = *p.plan;
+  options.mode = planning::Mode::kAllowPositive;
+  absl::StatusOr<planning::SimulationResult> qualitative =
+      planning::Simulate(p.plan, p.starts.front(), options);
+  if (!qualitative.ok()) return Fail("simulate", qualitative.status());
+  options.mode = planning::Mode::kMaxProbability;
+  absl::StatusOr<planning::SimulationResult> best =
+      planning::Simulate(p.plan, p.starts.front(), options);
+  if (!best.ok()) return Fail("simulate", best.status());
+  const planning::StateIndex v0 = plan.StartState(p.starts.front()).value();
+  std::cout << "\n"
+            << args.episodes << " episodes per policy from "
+            << plan.model().StateName(p.starts.front()) << " (seed " << args.seed
+            << "); p* = "
+            << absl::StrFormat("%.6f", plan.improvement_probability()->lo[v0]) << "\n";
+  std::cout << absl::StrFormat("  %-28s %10s %12s %16s\n", "final node", "baseline",
+                               "qualitative", "max-probability");
+  const int k = plan.regions().num_nodes();
+  auto percent = [&](size_t count) { return 100.0 * double(count) / args.episodes; };
+  for (int n = 0; n <= k; ++n) {
+    const size_t b = qualitative->baseline[size_t(n)];
+    const size_t q = qualitative->opportunistic[size_t(n)];
+    const size_t m = best->opportunistic[size_t(n)];
+    if (b == 0 && q == 0 && m == 0) continue;
+    std::cout << absl::StrFormat("  %-28s %9.1f%% %11.1f%% %15.1f%%\n",
+                                 n == k ? "no node" : plan.NodeName(n), percent(b),
+                                 percent(q), percent(m));
+  }
+  std::cout << absl::StrFormat("  %-28s %10s %11.1f%% %15.1f%%\n",
+                               "at least one improvement", "-",
+                               percent(qualitative->opportunistic_improved_episodes),
+                               percent(best->opportunistic_improved_episodes));
   return 0;
 }
 
@@ -216,8 +303,9 @@ int RunSimulate(const PlanArgs& args) {
   options.episodes = args.episodes;
   options.max_steps = args.steps;
   options.seed = args.seed;
-  options.mode =
-      args.positive ? planning::Mode::kAllowPositive : planning::Mode::kAlmostSureOnly;
+  if (args.opportunism == "max-probability")
+    return SimulateThreePolicies(args, *p, options);
+  options.mode = ModeOf(args);
   absl::StatusOr<planning::SimulationResult> r =
       planning::Simulate(p->plan, p->starts.front(), options);
   if (!r.ok()) return Fail("simulate", r.status());

@@ -17,6 +17,10 @@ struct PlanArgs {
   std::string spec;
   std::vector<std::string> states;
   bool positive = false;
+  // "qualitative" (SASI, else SPI with --positive) or "max-probability" (SASI, else the
+  // SPI action of highest p*); plan: --probabilities prints p* and p*_W.
+  std::string opportunism = "qualitative";
+  bool probabilities = false;
   // simulate only
   int episodes = 1000;
   int steps = 100;
