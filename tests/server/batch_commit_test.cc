@@ -9,6 +9,7 @@
 #include "server/metrics.h"
 #include "server/session_manager.h"
 #include "server/session_store.h"
+#include "tests/server/forwarding_store.h"
 #include "tests/server/server_process.h"
 #include "tests/support/never_stop.h"
 
@@ -17,65 +18,24 @@ namespace {
 
 // A memory store whose write groups keep their robot updates until the group ends
 // and then, while `fail` is set, drop them and fail as a broken commit would.
-class FlakyCommitStore : public SessionStore {
+class FlakyCommitStore : public testing::ForwardingStore {
  public:
   std::atomic<bool> fail{false};
 
-  absl::Status PutBlob(absl::string_view sha, absl::string_view data) override {
-    return inner_->PutBlob(sha, data);
-  }
-  absl::StatusOr<bool> HasBlob(absl::string_view sha) override {
-    return inner_->HasBlob(sha);
-  }
-  absl::StatusOr<std::string> GetBlob(absl::string_view sha) override {
-    return inner_->GetBlob(sha);
-  }
-  absl::StatusOr<uint64_t> CountBlobs() override { return inner_->CountBlobs(); }
-  absl::Status PutSession(const StoredSession& s) override {
-    return inner_->PutSession(s);
-  }
-  absl::Status DeleteSession(absl::string_view id) override {
-    return inner_->DeleteSession(id);
-  }
-  absl::StatusOr<std::vector<StoredSession>> LoadSessions() override {
-    return inner_->LoadSessions();
-  }
-  absl::StatusOr<StoredSession> LoadSession(absl::string_view id) override {
-    return inner_->LoadSession(id);
-  }
-  absl::Status CreateRobot(const StoredRobot& r) override {
-    return inner_->CreateRobot(r);
-  }
   absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected) override {
     if (DeferUpdate(this, r, expected)) return absl::OkStatus();
-    return inner_->UpdateRobot(r, expected);
-  }
-  absl::Status DeleteRobot(absl::string_view s, absl::string_view r) override {
-    return inner_->DeleteRobot(s, r);
-  }
-  absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
-    return inner_->LoadRobots();
-  }
-  absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(absl::string_view s) override {
-    return inner_->LoadRobotsOf(s);
-  }
-  absl::StatusOr<StoredRobot> LoadRobot(absl::string_view s,
-                                        absl::string_view r) override {
-    return inner_->LoadRobot(s, r);
+    return ForwardingStore::UpdateRobot(r, expected);
   }
   absl::Status WriteGroup(const std::function<void()>& writes) override {
     const std::vector<DeferredUpdate> updates = CollectUpdates(this, writes);
     if (fail) return absl::InternalError("session store: disk I/O error (injected)");
     for (const DeferredUpdate& u : updates) {
-      if (absl::Status s = inner_->UpdateRobot(u.robot, u.expected_seq); !s.ok()) {
+      if (absl::Status s = inner().UpdateRobot(u.robot, u.expected_seq); !s.ok()) {
         return s;
       }
     }
     return absl::OkStatus();
   }
-
- private:
-  std::unique_ptr<SessionStore> inner_ = NewMemorySessionStore();
 };
 
 using testing::NeverStop;

@@ -18,6 +18,7 @@
 #include "server/session_state.h"
 #include "server/session_store.h"
 #include "server/specification_compiler.h"
+#include "tests/server/forwarding_store.h"
 #include "tests/server/server_process.h"
 #include "tests/support/never_stop.h"
 
@@ -30,60 +31,19 @@ constexpr char kStart[] = "x=2,y=1,battery=4";
 
 // A store to share between "replicas" in one process: shared() as Redis is, and
 // writes of robots that can be made to fail.
-class TestStore : public SessionStore {
+class TestStore : public testing::ForwardingStore {
  public:
   explicit TestStore(bool shared) : shared_(shared) {}
   bool fail_updates = false;
 
-  absl::Status PutBlob(absl::string_view sha, absl::string_view data) override {
-    return inner_->PutBlob(sha, data);
-  }
-  absl::StatusOr<bool> HasBlob(absl::string_view sha) override {
-    return inner_->HasBlob(sha);
-  }
-  absl::StatusOr<std::string> GetBlob(absl::string_view sha) override {
-    return inner_->GetBlob(sha);
-  }
-  absl::StatusOr<uint64_t> CountBlobs() override { return inner_->CountBlobs(); }
-  absl::Status PutSession(const StoredSession& s) override {
-    return inner_->PutSession(s);
-  }
-  absl::Status DeleteSession(absl::string_view id) override {
-    return inner_->DeleteSession(id);
-  }
-  absl::StatusOr<std::vector<StoredSession>> LoadSessions() override {
-    return inner_->LoadSessions();
-  }
-  absl::StatusOr<StoredSession> LoadSession(absl::string_view id) override {
-    return inner_->LoadSession(id);
-  }
-  absl::Status CreateRobot(const StoredRobot& r) override {
-    return inner_->CreateRobot(r);
-  }
   absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
     if (fail_updates) return absl::UnavailableError("the disk is gone");
-    return inner_->UpdateRobot(r, expected_seq);
-  }
-  absl::Status DeleteRobot(absl::string_view session_id,
-                           absl::string_view robot_id) override {
-    return inner_->DeleteRobot(session_id, robot_id);
-  }
-  absl::StatusOr<std::vector<StoredRobot>> LoadRobots() override {
-    return inner_->LoadRobots();
-  }
-  absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(
-      absl::string_view session_id) override {
-    return inner_->LoadRobotsOf(session_id);
-  }
-  absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
-                                        absl::string_view robot_id) override {
-    return inner_->LoadRobot(session_id, robot_id);
+    return ForwardingStore::UpdateRobot(r, expected_seq);
   }
   bool shared() const override { return shared_; }
 
  private:
   bool shared_;
-  std::unique_ptr<SessionStore> inner_ = NewMemorySessionStore();
 };
 
 // The running example's plan, solved as a session's is.
