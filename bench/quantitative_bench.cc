@@ -81,7 +81,9 @@ int Run(const std::string& name, const mdp::GridworldSpec& spec, const char* tex
   const planning::ReachabilityQuery spi{&none, nullptr, &p.improvement().enabled, &exits};
   const double pass = Best([&] { planning::PositiveRegion(g, pred, spi); });
   absl::StatusOr<planning::MaxReachabilityResult> r = absl::UnknownError("");
-  const double solve = Best([&] { r = planning::ImprovementProbability(p); });
+  // With the predecessor lists at hand, as in Plan::Solve.
+  const double solve =
+      Best([&] { r = planning::ImprovementProbability(p, pred, 1e-6, {}); });
   if (!r.ok()) return 1;
   double width = 0;
   size_t between = 0;

@@ -24,9 +24,15 @@ std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp&
 
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
     const Plan& plan, double epsilon, const std::function<bool()>& should_stop) {
+  const Predecessors pred(plan.product().graph());
+  return ImprovementProbability(plan, pred, epsilon, should_stop);
+}
+
+absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
+    const Plan& plan, const Predecessors& pred, double epsilon,
+    const std::function<bool()>& should_stop) {
   const Product& product = plan.product();
   const std::vector<double> probability = ProductProbabilities(product, plan.model());
-  const Predecessors pred(product.graph());
   const Bitset none(product.num_states());  // the top copy is reached by exits only
   const ExitRelation exits = plan.regions().Exits();
   MaxReachabilityQuery q;
@@ -36,6 +42,9 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
   q.probability = probability.data();
   q.epsilon = epsilon;
   q.should_stop = should_stop;
+  // SPI and SASI are this query's positive and almost-sure regions.
+  q.positive = &plan.improvement().spi;
+  q.almost_sure = &plan.improvement().sasi;
   return MaxReachability(product.graph(), pred, q);
 }
 

@@ -22,6 +22,10 @@ std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp&
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
     const Plan& plan, double epsilon = 1e-6,
     const std::function<bool()>& should_stop = {});
+// The same with the product's predecessor lists at hand (Plan::Solve has them).
+absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
+    const Plan& plan, const Predecessors& pred, double epsilon,
+    const std::function<bool()>& should_stop);
 
 // p*_W(v) for the local node W: the maximal probability of reaching a state from
 // which W can be secured almost surely, never worsening on the way (the improvement

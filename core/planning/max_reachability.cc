@@ -4,6 +4,7 @@
 #include <cmath>
 #include <deque>
 #include <limits>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "core/planning/strongly_connected_components.h"
@@ -51,8 +52,14 @@ class Solver {
     rq.target = q_.target;
     rq.enabled = q_.enabled;
     rq.exits = q_.exits;
-    const ReachabilityResult positive = PositiveRegion(m_, pred_, rq);
-    const ReachabilityResult sure = AlmostSureRegion(m_, pred_, rq);
+    ReachabilityResult computed_positive;
+    ReachabilityResult computed_sure;
+    if (q_.positive == nullptr) computed_positive = PositiveRegion(m_, pred_, rq);
+    if (q_.almost_sure == nullptr) computed_sure = AlmostSureRegion(m_, pred_, rq);
+    const ReachabilityResult& positive =
+        q_.positive != nullptr ? *q_.positive : computed_positive;
+    const ReachabilityResult& sure =
+        q_.almost_sure != nullptr ? *q_.almost_sure : computed_sure;
     out_.positive = positive.region;
     out_.almost_sure = sure.region;
     out_.lo.assign(n, 0.0);
@@ -75,6 +82,11 @@ class Solver {
   void CollapseEndComponents() {
     const auto k = static_cast<uint32_t>(maybe_.size());
     internal_ = Bitset(m_.num_choices());
+    if (Acyclic()) {  // no end component: every maybe state is its own class
+      num_classes_ = k;
+      end_component_.assign(k, false);
+      return;
+    }
     for (const StateIndex s : maybe_) {
       for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
         if (!Enabled(c)) continue;
@@ -144,6 +156,34 @@ class Solver {
     for (uint32_t i = 0; i < k; ++i) cls_[maybe_[i]] = class_of_state[i];
   }
 
+  // Most products (battery models) have no cycle among the maybe states at all, hence
+  // no end component: one search over every enabled choice shows it, and its
+  // components are then the quotient's (SolveComponents reuses them).
+  bool Acyclic() {
+    const auto k = static_cast<uint32_t>(maybe_.size());
+    std::vector<uint32_t> begin(k + 1, 0);
+    std::vector<uint32_t> edges;
+    bool self_loop = false;
+    for (uint32_t i = 0; i < k; ++i) {
+      const StateIndex s = maybe_[i];
+      for (ChoiceIndex c = m_.choice_begin(s); c < m_.choice_end(s); ++c) {
+        if (!Enabled(c)) continue;
+        for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
+          const StateIndex v = m_.successor(t);
+          if (Exits(s, v) || !Maybe(v)) continue;
+          edges.push_back(cls_[v]);
+          self_loop = self_loop || v == s;
+        }
+      }
+      begin[i + 1] = static_cast<uint32_t>(edges.size());
+    }
+    if (self_loop) return false;
+    Components components = StronglyConnectedComponents(begin, edges);
+    if (components.count != k) return false;
+    acyclic_components_ = std::move(components);
+    return true;
+  }
+
   // The quotient's choices: per class, its members' enabled choices that do not stay
   // (rows of one array, in state order within a class).
   void BuildQuotient() {
@@ -199,6 +239,7 @@ class Solver {
 
   // Step 3: components of the quotient, successors first.
   absl::Status SolveComponents() {
+    if (acyclic_components_.has_value()) return Solve(*acyclic_components_);
     std::vector<uint32_t> begin(num_classes_ + 1, 0);
     std::vector<uint32_t> edges;
     for (uint32_t k = 0; k < num_classes_; ++k) {
@@ -210,7 +251,10 @@ class Solver {
       }
       begin[k + 1] = static_cast<uint32_t>(edges.size());
     }
-    const Components scc = StronglyConnectedComponents(begin, edges);
+    return Solve(StronglyConnectedComponents(begin, edges));
+  }
+
+  absl::Status Solve(const Components& scc) {
     out_.components = scc.count;
     // The classes of each component, rows of one array in component order.
     std::vector<uint32_t> component_begin(scc.count + 1, 0);
@@ -336,10 +380,11 @@ class Solver {
   std::vector<uint32_t> cls_;  // per state: its quotient class, kNone if not maybe
   Bitset internal_;            // per choice: stays in a maximal end component
   uint32_t num_classes_ = 0;
-  std::vector<bool> end_component_;     // per class
-  std::vector<uint32_t> choice_begin_;  // per class, and one past the last
-  std::vector<ChoiceIndex> choices_;    // the quotient's choices, class by class
-  std::vector<double> lo_;              // per class
+  std::vector<bool> end_component_;               // per class
+  std::optional<Components> acyclic_components_;  // set when there is no cycle
+  std::vector<uint32_t> choice_begin_;            // per class, and one past the last
+  std::vector<ChoiceIndex> choices_;  // the quotient's choices, class by class
+  std::vector<double> lo_;            // per class
   std::vector<double> hi_;
 };
 

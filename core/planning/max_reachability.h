@@ -52,6 +52,11 @@ struct MaxReachabilityQuery {
   double epsilon = 1e-6;  // in (0, 1)
   // Polled once per sweep of an iterated component; true cancels with CANCELLED.
   std::function<bool()> should_stop;
+  // Optional: this query's positive and almost-sure regions (with its almost-sure
+  // strategy) when the caller has them, as the improvement MDP's SPI and SASI are;
+  // they are then not computed again. The caller vouches that they are this query's.
+  const ReachabilityResult* positive = nullptr;
+  const ReachabilityResult* almost_sure = nullptr;
 };
 
 struct MaxReachabilityResult {

@@ -66,8 +66,8 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   plan->improvement_ = *std::move(improvement);
   if (options.improvement_probabilities) {
     phase("probabilities", 0.9);
-    absl::StatusOr<MaxReachabilityResult> probability =
-        ImprovementProbability(*plan, options.probability_epsilon, options.should_stop);
+    absl::StatusOr<MaxReachabilityResult> probability = ImprovementProbability(
+        *plan, pred, options.probability_epsilon, options.should_stop);
     if (!probability.ok()) return probability.status();
     plan->improvement_probability_ = *std::move(probability);
   }
