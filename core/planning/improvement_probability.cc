@@ -1,7 +1,5 @@
 #include "core/planning/improvement_probability.h"
 
-#include "absl/strings/str_cat.h"
-
 namespace opportune::planning {
 
 std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp& model) {
@@ -48,22 +46,24 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
   return MaxReachability(product.graph(), pred, q);
 }
 
-absl::StatusOr<MaxReachabilityResult> NodeProbability(
-    const Plan& plan, int node, double epsilon,
-    const std::function<bool()>& should_stop) {
-  if (node < 0 || node >= plan.regions().num_nodes()) {
-    return absl::InvalidArgumentError(absl::StrCat("no preference node ", node));
-  }
+absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
+    const Plan& plan, double epsilon, const std::function<bool()>& should_stop) {
   const Product& product = plan.product();
   const std::vector<double> probability = ProductProbabilities(product, plan.model());
   const Predecessors pred(product.graph());
-  MaxReachabilityQuery q;
-  q.target = &plan.regions().almost_sure[size_t(node)].region;
-  q.enabled = &plan.improvement().enabled;
-  q.probability = probability.data();
-  q.epsilon = epsilon;
-  q.should_stop = should_stop;
-  return MaxReachability(product.graph(), pred, q);
+  std::vector<MaxReachabilityResult> out;
+  for (const ReachabilityResult& secured : plan.regions().almost_sure) {
+    MaxReachabilityQuery q;
+    q.target = &secured.region;
+    q.enabled = &plan.improvement().enabled;
+    q.probability = probability.data();
+    q.epsilon = epsilon;
+    q.should_stop = should_stop;
+    absl::StatusOr<MaxReachabilityResult> r = MaxReachability(product.graph(), pred, q);
+    if (!r.ok()) return r.status();
+    out.push_back(*std::move(r));
+  }
+  return out;
 }
 
 }  // namespace opportune::planning

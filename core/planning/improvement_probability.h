@@ -27,11 +27,11 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
     const Plan& plan, const Predecessors& pred, double epsilon,
     const std::function<bool()>& should_stop);
 
-// p*_W(v) for the local node W: the maximal probability of reaching a state from
-// which W can be secured almost surely, never worsening on the way (the improvement
-// MDP's choices).
-absl::StatusOr<MaxReachabilityResult> NodeProbability(
-    const Plan& plan, int node, double epsilon = 1e-6,
+// p*_W(v) for every local node W (index W): the maximal probability of reaching a
+// state from which W can be secured almost surely, never worsening on the way (the
+// improvement MDP's choices). The probabilities and predecessor lists are built once.
+absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
+    const Plan& plan, double epsilon = 1e-6,
     const std::function<bool()>& should_stop = {});
 
 }  // namespace opportune::planning

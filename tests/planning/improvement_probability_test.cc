@@ -83,6 +83,47 @@ TEST(ImprovementProbability, RunningExampleMatchesTheExactValuesAndTheRegions) {
   }
 }
 
+// p*_W for every node W of PO1 and PO2, exactly: the best probability of reaching
+// where W is secured almost surely, over the improvement MDP's choices only.
+TEST(ImprovementProbability, NodeProbabilitiesMatchTheExactValues) {
+  for (const std::string spec : {"po1.pref", "po2.pref"}) {
+    SCOPED_TRACE(spec);
+    const std::shared_ptr<const Plan> plan = RunningExample(spec);
+    absl::StatusOr<std::vector<MaxReachabilityResult>> r = NodeProbabilities(*plan);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_EQ(r->size(), size_t(plan->regions().num_nodes()));
+    const Product& p = plan->product();
+    const mdp::GraphView g = p.graph();
+    const std::vector<double> probability = ProductProbabilities(p, plan->model());
+    int gambles = 0;
+    for (int w = 0; w < plan->regions().num_nodes(); ++w) {
+      testing::ExactMdp m;
+      m.choices.resize(p.num_states());
+      m.target.assign(p.num_states(), false);
+      for (StateIndex s = 0; s < p.num_states(); ++s) {
+        m.target[s] = plan->regions().almost_sure[size_t(w)].region.Test(s);
+        for (ChoiceIndex c = g.choice_begin(s); c < g.choice_end(s); ++c) {
+          if (!plan->improvement().enabled.Test(c)) continue;
+          testing::ExactChoice choice;
+          for (size_t t = g.transition_begin(c); t < g.transition_end(c); ++t) {
+            choice.transitions.push_back({int(g.successor(t)), probability[t], false});
+          }
+          m.choices[s].push_back(choice);
+        }
+      }
+      const std::vector<mpq_class> exact = testing::ExactMaxReachability(m);
+      const MaxReachabilityResult& got = (*r)[size_t(w)];
+      for (StateIndex s = 0; s < p.num_states(); ++s) {
+        EXPECT_LE(mpq_class(got.lo[s]), exact[s]) << "node " << w << " state " << s;
+        EXPECT_GE(mpq_class(got.hi[s]), exact[s]) << "node " << w << " state " << s;
+        EXPECT_LE(got.hi[s] - got.lo[s], 1e-6);
+        if (exact[s] > 0 && exact[s] < 1) ++gambles;
+      }
+    }
+    EXPECT_GT(gambles, 0);
+  }
+}
+
 // 100,000 seeded episodes of the max-probability executor, spread over start states
 // where an improvement is a gamble (0 < p* < 1) and the initial state: the observed
 // frequency of at least one improvement lies within a 99.9% binomial confidence

@@ -206,12 +206,10 @@ int RunPlan(const PlanArgs& args) {
   // p*_W per node, solved once for all asked states.
   std::vector<planning::MaxReachabilityResult> node_probability;
   if (args.probabilities) {
-    for (int w = 0; w < plan.regions().num_nodes(); ++w) {
-      absl::StatusOr<planning::MaxReachabilityResult> r =
-          planning::NodeProbability(plan, w);
-      if (!r.ok()) return Fail("plan", r.status());
-      node_probability.push_back(*std::move(r));
-    }
+    absl::StatusOr<std::vector<planning::MaxReachabilityResult>> r =
+        planning::NodeProbabilities(plan);
+    if (!r.ok()) return Fail("plan", r.status());
+    node_probability = *std::move(r);
   }
   for (mdp::StateIndex s : p->starts) {
     planning::Executor executor(p->plan, ModeOf(args));

@@ -25,8 +25,7 @@ import grpc.aio
 
 from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
 from opportune_client._generated.opportune.v1 import opportune_pb2_grpc as pb_grpc
-from opportune_client.client import (RETRYABLE, channel_credentials, channel_options,
-                                     model_source)
+from opportune_client.client import RETRYABLE, model_source, open_channel
 from opportune_client.errors import OpportuneError
 from opportune_client.results import (FORMATS, MODES, VERDICTS, ActionResult, Robot, Session,
                                       StreamResult, Update, call_metadata, robot_update,
@@ -44,12 +43,8 @@ class AsyncClient:
         self._token = token
         self._timeout = timeout
         self._session_timeout = session_timeout
-        options = channel_options(server_name)
-        if tls_ca:
-            self._channel = grpc.aio.secure_channel(
-                target, channel_credentials(tls_ca, tls_cert, tls_key), options)
-        else:
-            self._channel = grpc.aio.insecure_channel(target, options)
+        self._channel = open_channel(grpc.aio, target, tls_ca, tls_cert, tls_key,
+                                     server_name)
         # The generated stub is untyped (grpc_python_plugin writes no annotations).
         self._stub: Any = pb_grpc.PlannerStub(self._channel)  # type: ignore[no-untyped-call]
 

@@ -46,6 +46,18 @@ def channel_options(server_name: Optional[str]) -> List[tuple[str, Any]]:
     return options
 
 
+def open_channel(channels: Any, target: str, tls_ca: Optional[str],
+                 tls_cert: Optional[str], tls_key: Optional[str],
+                 server_name: Optional[str]) -> Any:
+    """A channel to `target` from `channels`: the grpc module, or grpc.aio for asyncio
+    (both have the same two constructors). TLS when a CA file is given."""
+    options = channel_options(server_name)
+    if tls_ca:
+        return channels.secure_channel(
+            target, channel_credentials(tls_ca, tls_cert, tls_key), options)
+    return channels.insecure_channel(target, options)
+
+
 def model_source(kind: str, data: bytes) -> pb.ModelSource:
     content = pb.Content(inline=data)
     if kind == "json":
@@ -64,12 +76,7 @@ class Client:
         self._token = token
         self._timeout = timeout
         self._session_timeout = session_timeout
-        options = channel_options(server_name)
-        if tls_ca:
-            self._channel = grpc.secure_channel(
-                target, channel_credentials(tls_ca, tls_cert, tls_key), options)
-        else:
-            self._channel = grpc.insecure_channel(target, options)
+        self._channel = open_channel(grpc, target, tls_ca, tls_cert, tls_key, server_name)
         # The generated stub is untyped (grpc_python_plugin writes no annotations).
         self._stub: Any = pb_grpc.PlannerStub(self._channel)  # type: ignore[no-untyped-call]
 
