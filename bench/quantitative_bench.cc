@@ -2,8 +2,9 @@
 // epsilon = 1e-6 (ImprovementProbability), as a ratio to one backward pass over the
 // same improvement MDP (the positive region of its improving transitions, which is
 // what SPI costs), on the battery family (acyclic apart from absorbing states: the
-// goal is at most 3 passes) and the slippery family (cyclic). Next to it, plain value
-// iteration on the same model, stopped when no value changes by more than 1e-6: its
+// goal is at most 3 passes), the slippery family (cyclic, but p* in {0, 1}) and the
+// gambles family (cyclic, p* strictly between 0 and 1 where iterated). Next to it, plain
+// value iteration on the same model, stopped when no value changes by more than 1e-6: its
 // sweeps, and its largest error, which only the certified bounds can tell.
 #include <algorithm>
 #include <cstdio>
@@ -29,6 +30,9 @@ constexpr char kBatterySpec[] =
 // qualitative precomputation settles every state and nothing is iterated.
 constexpr char kSlipperySpec[] =
     "outcome A = F a\noutcome B = F b\noutcome C = F c\nB > A\nC > A\n";
+// The gambles family (cyclic, p* strictly between 0 and 1 on strongly connected parts):
+// b before any hazard c is better than a.
+constexpr char kGamblesSpec[] = "outcome A = F a\noutcome B = !c U b\nB > A\n";
 
 // Plain value iteration from 0 (Gauss-Seidel), stopped on small changes: sweeps.
 int PlainValueIteration(const planning::Plan& plan,
@@ -81,9 +85,12 @@ int Run(const std::string& name, const mdp::GridworldSpec& spec, const char* tex
   const planning::ReachabilityQuery spi{&none, nullptr, &p.improvement().enabled, &exits};
   const double pass = Best([&] { planning::PositiveRegion(g, pred, spi); });
   absl::StatusOr<planning::MaxReachabilityResult> r = absl::UnknownError("");
-  // With the predecessor lists at hand, as in Plan::Solve.
-  const double solve =
-      Best([&] { r = planning::ImprovementProbability(p, pred, 1e-6, {}); });
+  // With the predecessor lists at hand, as in Plan::Solve; the transition
+  // probabilities are part of the solve.
+  const double solve = Best([&] {
+    r = planning::ImprovementProbability(
+        p, pred, planning::ProductProbabilities(p.product(), p.model()), 1e-6, {});
+  });
   if (!r.ok()) return 1;
   double width = 0;
   size_t between = 0;
@@ -130,6 +137,14 @@ int main() {
     if (InChild([&] {
           return Run(absl::StrCat("slippery-", n), opportune::testing::Slippery(n),
                      opportune::bench::kSlipperySpec);
+        }) != 0) {
+      return 1;
+    }
+  }
+  for (int32_t n : {100, 250, 500}) {
+    if (InChild([&] {
+          return Run(absl::StrCat("gambles-", n), opportune::testing::Gambles(n),
+                     opportune::bench::kGamblesSpec);
         }) != 0) {
       return 1;
     }

@@ -23,14 +23,15 @@ std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp&
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
     const Plan& plan, double epsilon, const std::function<bool()>& should_stop) {
   const Predecessors pred(plan.product().graph());
-  return ImprovementProbability(plan, pred, epsilon, should_stop);
+  return ImprovementProbability(plan, pred,
+                                ProductProbabilities(plan.product(), plan.model()),
+                                epsilon, should_stop);
 }
 
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
-    const Plan& plan, const Predecessors& pred, double epsilon,
-    const std::function<bool()>& should_stop) {
+    const Plan& plan, const Predecessors& pred, const std::vector<double>& probability,
+    double epsilon, const std::function<bool()>& should_stop) {
   const Product& product = plan.product();
-  const std::vector<double> probability = ProductProbabilities(product, plan.model());
   const Bitset none(product.num_states());  // the top copy is reached by exits only
   const ExitRelation exits = plan.regions().Exits();
   MaxReachabilityQuery q;
@@ -48,9 +49,15 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
 
 absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
     const Plan& plan, double epsilon, const std::function<bool()>& should_stop) {
+  const Predecessors pred(plan.product().graph());
+  return NodeProbabilities(plan, pred, ProductProbabilities(plan.product(), plan.model()),
+                           epsilon, should_stop);
+}
+
+absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
+    const Plan& plan, const Predecessors& pred, const std::vector<double>& probability,
+    double epsilon, const std::function<bool()>& should_stop) {
   const Product& product = plan.product();
-  const std::vector<double> probability = ProductProbabilities(product, plan.model());
-  const Predecessors pred(product.graph());
   std::vector<MaxReachabilityResult> out;
   for (const ReachabilityResult& secured : plan.regions().almost_sure) {
     MaxReachabilityQuery q;

@@ -22,10 +22,11 @@ std::vector<double> ProductProbabilities(const Product& product, const mdp::Mdp&
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
     const Plan& plan, double epsilon = 1e-6,
     const std::function<bool()>& should_stop = {});
-// The same with the product's predecessor lists at hand (Plan::Solve has them).
+// The same with the product's predecessor lists and its ProductProbabilities at hand
+// (Plan::Solve has them).
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
-    const Plan& plan, const Predecessors& pred, double epsilon,
-    const std::function<bool()>& should_stop);
+    const Plan& plan, const Predecessors& pred, const std::vector<double>& probability,
+    double epsilon, const std::function<bool()>& should_stop);
 
 // p*_W(v) for every local node W (index W): the maximal probability of reaching a
 // state from which W can be secured almost surely, never worsening on the way (the
@@ -33,6 +34,9 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
 absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
     const Plan& plan, double epsilon = 1e-6,
     const std::function<bool()>& should_stop = {});
+absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
+    const Plan& plan, const Predecessors& pred, const std::vector<double>& probability,
+    double epsilon, const std::function<bool()>& should_stop);
 
 }  // namespace opportune::planning
 

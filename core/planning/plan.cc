@@ -64,12 +64,21 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
       SolveImprovement(p, plan->regions_, pred, improvement_options);
   if (!improvement.ok()) return improvement.status();
   plan->improvement_ = *std::move(improvement);
-  if (options.improvement_probabilities) {
+  if (options.improvement_probabilities || options.node_probabilities) {
     phase("probabilities", 0.9);
-    absl::StatusOr<MaxReachabilityResult> probability = ImprovementProbability(
-        *plan, pred, options.probability_epsilon, options.should_stop);
-    if (!probability.ok()) return probability.status();
-    plan->improvement_probability_ = *std::move(probability);
+    const std::vector<double> probability = ProductProbabilities(p, m);
+    if (options.improvement_probabilities) {
+      absl::StatusOr<MaxReachabilityResult> best = ImprovementProbability(
+          *plan, pred, probability, options.probability_epsilon, options.should_stop);
+      if (!best.ok()) return best.status();
+      plan->improvement_probability_ = *std::move(best);
+    }
+    if (options.node_probabilities) {
+      absl::StatusOr<std::vector<MaxReachabilityResult>> per_node = NodeProbabilities(
+          *plan, pred, probability, options.probability_epsilon, options.should_stop);
+      if (!per_node.ok()) return per_node.status();
+      plan->node_probabilities_ = *std::move(per_node);
+    }
   }
   phase(nullptr, 1.0);
   if (options.progress) options.progress("done", 1.0);

@@ -38,6 +38,9 @@ struct SolveOptions {
   // state, certified to `probability_epsilon` (ImprovementProbability): what the
   // max-probability executor mode plays by.
   bool improvement_probabilities = false;
+  // Also compute p*_W(v) for every node W (NodeProbabilities): what decisions report
+  // per node on request.
+  bool node_probabilities = false;
   double probability_epsilon = 1e-6;
 };
 
@@ -61,6 +64,10 @@ class Plan {
   // p*(v) with its strategy, or nullptr if not asked for (SolveOptions).
   const MaxReachabilityResult* improvement_probability() const {
     return improvement_probability_.has_value() ? &*improvement_probability_ : nullptr;
+  }
+  // p*_W(v) per local node W (index W), or nullptr if not asked for (SolveOptions).
+  const std::vector<MaxReachabilityResult>* node_probabilities() const {
+    return node_probabilities_.has_value() ? &*node_probabilities_ : nullptr;
   }
   const std::vector<PhaseTime>& phases() const { return phases_; }
 
@@ -87,6 +94,7 @@ class Plan {
   NodeRegions regions_;
   ImprovementSolution improvement_;
   std::optional<MaxReachabilityResult> improvement_probability_;
+  std::optional<std::vector<MaxReachabilityResult>> node_probabilities_;
   std::vector<PhaseTime> phases_;
 };
 

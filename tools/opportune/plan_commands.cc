@@ -10,7 +10,6 @@
 #include "core/mdp/gridworld.h"
 #include "core/planning/executor.h"
 #include "core/planning/gridworld_picture.h"
-#include "core/planning/improvement_probability.h"
 #include "core/planning/plan.h"
 #include "core/planning/simulation.h"
 #include "core/preferences/preference_automaton.h"
@@ -44,6 +43,7 @@ absl::StatusOr<Problem> Load(const PlanArgs& args) {
   options.starts = p.starts;
   options.improvement_probabilities =
       args.probabilities || args.opportunism == "max-probability";
+  options.node_probabilities = args.probabilities;
   absl::StatusOr<std::shared_ptr<const planning::Plan>> plan =
       planning::Plan::Solve(model, *automaton, options);
   if (!plan.ok()) return plan.status();
@@ -203,14 +203,6 @@ int RunPlan(const PlanArgs& args) {
   if (!p.ok()) return Fail("plan", p.status());
   const planning::Plan& plan = *p->plan;
   PrintSizes(plan);
-  // p*_W per node, solved once for all asked states.
-  std::vector<planning::MaxReachabilityResult> node_probability;
-  if (args.probabilities) {
-    absl::StatusOr<std::vector<planning::MaxReachabilityResult>> r =
-        planning::NodeProbabilities(plan);
-    if (!r.ok()) return Fail("plan", r.status());
-    node_probability = *std::move(r);
-  }
   for (mdp::StateIndex s : p->starts) {
     planning::Executor executor(p->plan, ModeOf(args));
     absl::StatusOr<planning::Decision> d = executor.Start(s);
@@ -237,9 +229,9 @@ int RunPlan(const PlanArgs& args) {
                                    best.hi[d->product_state]);
       std::vector<std::string> per_node;
       for (int w : d->improvement_targets) {
-        per_node.push_back(
-            absl::StrFormat("%s %.6f", plan.NodeName(w),
-                            node_probability[size_t(w)].lo[d->product_state]));
+        per_node.push_back(absl::StrFormat(
+            "%s %.6f", plan.NodeName(w),
+            (*plan.node_probabilities())[size_t(w)].lo[d->product_state]));
       }
       if (!per_node.empty()) {
         std::cout << "  p*_W:        " << absl::StrJoin(per_node, ", ") << "\n";
