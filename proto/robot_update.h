@@ -16,6 +16,7 @@ inline opportune::v1::GetActionRequest ActionRequestOf(
   request.set_state(update.state());
   request.set_action(update.action());
   request.set_resync(update.resync());
+  request.set_with_node_probabilities(update.with_node_probabilities());
   return request;
 }
 

@@ -29,7 +29,27 @@ planning::Rule RuleFromProto(v1::Rule rule) {
   }
 }
 
-v1::Decision DecisionToProto(const planning::Plan& plan, const planning::Decision& d) {
+namespace {
+
+v1::ProbabilityBounds Bounds(const planning::MaxReachabilityResult& r,
+                             planning::StateIndex v) {
+  v1::ProbabilityBounds out;
+  out.set_lower(r.lo[v]);
+  out.set_upper(r.hi[v]);
+  return out;
+}
+
+}  // namespace
+
+std::optional<v1::ProbabilityBounds> ImprovementProbabilityOf(const planning::Plan& plan,
+                                                              planning::StateIndex v) {
+  const planning::MaxReachabilityResult* best = plan.improvement_probability();
+  if (best == nullptr) return std::nullopt;
+  return Bounds(*best, v);
+}
+
+v1::Decision DecisionToProto(const planning::Plan& plan, const planning::Decision& d,
+                             bool with_node_probabilities) {
   v1::Decision out;
   out.set_state(plan.model().StateName(d.model_state));
   out.set_automaton_state(d.automaton_state);
@@ -45,7 +65,25 @@ v1::Decision DecisionToProto(const planning::Plan& plan, const planning::Decisio
   out.set_guaranteed(d.guaranteed);
   out.set_possible(d.possible);
   out.set_explanation(d.explanation);
+  if (std::optional<v1::ProbabilityBounds> p =
+          ImprovementProbabilityOf(plan, d.product_state)) {
+    *out.mutable_improvement_probability() = *p;
+  }
+  if (with_node_probabilities) AddNodeProbabilities(plan, d, &out);
   return out;
+}
+
+void AddNodeProbabilities(const planning::Plan& plan, const planning::Decision& d,
+                          v1::Decision* out) {
+  const std::vector<planning::MaxReachabilityResult>* per_node =
+      plan.node_probabilities();
+  if (per_node == nullptr) return;
+  for (int w : d.improvement_targets) {
+    v1::NodeProbability* n = out->add_node_probabilities();
+    n->set_node(plan.NodeName(w));
+    *n->mutable_probability() =
+        Bounds((*per_node)[static_cast<size_t>(w)], d.product_state);
+  }
 }
 
 }  // namespace opportune::server

@@ -18,14 +18,26 @@ using planning::Plan;
 uint64_t PlanBytes(const Plan& plan) {
   // The product (4 bytes per transition, 8 per choice, 12 per state), the choice bit
   // sets, and per state and node a strategy entry and region bits; then the model.
+  // Each probability result: two bounds and a strategy entry per state, two bits.
   const planning::Product& p = plan.product();
   const uint64_t k = plan.regions().num_nodes();
+  const uint64_t results = (plan.improvement_probability() != nullptr ? 1 : 0) +
+                           (plan.node_probabilities() != nullptr ? k : 0);
   return p.num_transitions() * 4 + p.num_choices() * (8 + 1 + k / 8) +
-         p.num_states() * (24 + 5 * k) + plan.model().num_transitions() * 12 +
-         plan.model().num_states() * 24;
+         p.num_states() * (24 + 5 * k + 21 * results) +
+         plan.model().num_transitions() * 12 + plan.model().num_states() * 24;
 }
 
 }  // namespace
+
+bool ComputesImprovementProbabilities(const v1::SessionOptions& options) {
+  return options.improvement_probabilities() ||
+         options.mode() == v1::MODE_MAX_PROBABILITY;
+}
+
+double ProbabilityEpsilon(const v1::SessionOptions& options) {
+  return options.probability_epsilon() != 0 ? options.probability_epsilon() : 1e-6;
+}
 
 absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& request,
                                              const ProgressFn& progress,
@@ -56,8 +68,15 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
                         "give either starts or plan_from_initial_states, not both"),
                     "options.starts", "BAD_OPTIONS");
   }
-  if (options.mode() < 0 || options.mode() > v1::MODE_ALLOW_POSITIVE) {
+  if (options.mode() < 0 || options.mode() > v1::MODE_MAX_PROBABILITY) {
     return UnknownMode(options.mode(), "options.mode");
+  }
+  // Also refuses NaN.
+  if (const double e = options.probability_epsilon();
+      !(e == 0 || (e >= 1e-10 && e <= 0.1))) {
+    return BadField(absl::InvalidArgumentError(absl::StrCat(
+                        "probability_epsilon ", e, " is outside [1e-10, 0.1] (0: 1e-6)")),
+                    "options.probability_epsilon", "BAD_OPTIONS");
   }
   report("loading model", 0.0, "");
   absl::StatusOr<ResolvedModel> resolved =
@@ -72,10 +91,12 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
   SolvedPlan out;
   out.automaton_cache_hit = compiled->cache_hit;
   out.model_sha256 = resolved->sha256;
-  const std::string key =
-      absl::StrCat(resolved->sha256, "|", SpecificationKey(compiled->automaton->order()),
-                   "|", options.plan_from_initial_states() ? "initial" : "listed", ":",
-                   absl::StrJoin(options.starts(), ";"), "|rank:", options.max_rank());
+  const std::string key = absl::StrCat(
+      resolved->sha256, "|", SpecificationKey(compiled->automaton->order()), "|",
+      options.plan_from_initial_states() ? "initial" : "listed", ":",
+      absl::StrJoin(options.starts(), ";"), "|rank:", options.max_rank(),
+      "|p:", ComputesImprovementProbabilities(options) ? "best" : "",
+      options.node_probabilities() ? "+nodes" : "", ":", ProbabilityEpsilon(options));
   out.plan = plans_.Find(key);
   const uint64_t max_states = options.max_product_states() != 0
                                   ? options.max_product_states()
@@ -162,6 +183,9 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
   solve.max_product_states = max_states;
   solve.max_rank = options.max_rank() != 0 ? options.max_rank() : 8;
   solve.threads = limits_.solver_threads;
+  solve.improvement_probabilities = ComputesImprovementProbabilities(options);
+  solve.node_probabilities = options.node_probabilities();
+  solve.probability_epsilon = ProbabilityEpsilon(options);
   absl::Status stopped;
   solve.should_stop = [&] {
     stopped = stop();

@@ -23,6 +23,12 @@
 
 namespace opportune::server {
 
+// Whether a session's plan computes p*(v) (options.improvement_probabilities, or the
+// max-probability mode that plays by it).
+bool ComputesImprovementProbabilities(const v1::SessionOptions& options);
+// The certified intervals' width a session asks for (0: 1e-6).
+double ProbabilityEpsilon(const v1::SessionOptions& options);
+
 struct SolvedPlan {
   std::shared_ptr<const planning::Plan> plan;
   bool automaton_cache_hit = false;

@@ -16,11 +16,28 @@ namespace opportune::server {
 
 using planning::Plan;
 
+absl::Status RobotUpdates::CheckRequest(const SessionState& session, int mode,
+                                        bool with_node_probabilities) {
+  const v1::SessionOptions& options = session.request.options();
+  if (absl::Status s = CheckMode(mode == v1::MODE_UNSPECIFIED ? options.mode() : mode,
+                                 ComputesImprovementProbabilities(options), "mode");
+      !s.ok()) {
+    return s;
+  }
+  if (with_node_probabilities && !options.node_probabilities()) {
+    return NodeProbabilitiesNotComputed();
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<RobotUpdates::FreshStart> RobotUpdates::Start(SessionState& session,
                                                              const std::string& state,
                                                              int mode,
+                                                             bool with_node_probabilities,
                                                              const StopFn& stop) {
-  if (mode < 0 || mode > v1::MODE_ALLOW_POSITIVE) return UnknownMode(mode, "mode");
+  if (absl::Status s = CheckRequest(session, mode, with_node_probabilities); !s.ok()) {
+    return s;
+  }
   absl::StatusOr<std::shared_ptr<const Plan>> plan = plan_of_(session, stop);
   if (!plan.ok()) return plan.status();
   absl::StatusOr<mdp::StateIndex> s = mdp::ParseState((*plan)->model(), state);
@@ -40,10 +57,12 @@ absl::StatusOr<RobotUpdates::FreshStart> RobotUpdates::Start(SessionState& sessi
 }
 
 absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
+                                               const v1::CreateRobotRequest& request,
                                                const std::string& robot_id,
-                                               const std::string& state, int mode,
                                                size_t max_robots, const StopFn& stop) {
-  absl::StatusOr<FreshStart> start = Start(session, state, mode, stop);
+  const int mode = request.mode();
+  absl::StatusOr<FreshStart> start =
+      Start(session, request.state(), mode, request.with_node_probabilities(), stop);
   if (!start.ok()) return start.status();
   const planning::Decision& d = start->decision;
   auto robot = std::make_shared<RobotState>();
@@ -64,7 +83,11 @@ absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
   *robot->last.mutable_decision() = DecisionToProto(*start->plan, d);
   r.last_response = EncodeStoredAnswer(robot->last, "");
   robot->executor = std::make_unique<planning::Executor>(std::move(start->executor));
-  const v1::Robot out = RobotProto(session.id, robot_id, 0, mode, robot->last.decision());
+  // The per-node probabilities are the caller's view, not part of the stored answer.
+  const v1::Robot out = RobotProto(session.id, robot_id, 0, mode,
+                                   request.with_node_probabilities()
+                                       ? DecisionToProto(*start->plan, d, true)
+                                       : robot->last.decision());
   if (absl::Status s = registry_.AddRobot(session, robot, max_robots); !s.ok()) return s;
   return out;
 }
@@ -85,7 +108,13 @@ absl::StatusOr<v1::Robot> RobotUpdates::View(SessionState& session,
 absl::StatusOr<v1::ActionResponse> RobotUpdates::Act(SessionState& session,
                                                      const v1::GetActionRequest& request,
                                                      const StopFn& stop) {
-  if (request.mode() < 0 || request.mode() > v1::MODE_ALLOW_POSITIVE) {
+  // A robot keeps its own mode: the request's applies to stateless answers only.
+  if (absl::Status s =
+          CheckRequest(session, v1::MODE_UNSPECIFIED, request.with_node_probabilities());
+      !s.ok()) {
+    return s;
+  }
+  if (request.mode() < 0 || request.mode() > v1::MODE_MAX_PROBABILITY) {
     return UnknownMode(request.mode(), "mode");
   }
   absl::StatusOr<std::shared_ptr<RobotState>> found =
@@ -167,6 +196,11 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Apply(
   if (*step == SequenceStep::kReplay) {  // a retry of the last update: the same answer
     v1::ActionResponse replay = robot.last;
     replay.set_replayed(true);
+    if (request.with_node_probabilities()) {  // as asked now: the robot is still there
+      if (absl::Status s = EnsureExecutor(session, robot, stop); !s.ok()) return s;
+      AddNodeProbabilities(robot.executor->plan(), *robot.executor->last(),
+                           replay.mutable_decision());
+    }
     return replay;
   }
   if (absl::Status s = EnsureExecutor(session, robot, stop); !s.ok()) return s;
@@ -218,6 +252,9 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Apply(
   *robot.executor = std::move(stepped);
   robot.last = out;
   robot.last_update = std::move(fingerprint);
+  if (request.with_node_probabilities()) {
+    AddNodeProbabilities(plan, *d, out.mutable_decision());
+  }
   return out;
 }
 

@@ -34,18 +34,22 @@ class RobotUpdates {
       : store_(store), registry_(registry), plan_of_(std::move(plan_of)) {}
 
   // A fresh run at `state` (nothing satisfied yet) in `mode`: the plan, an executor
-  // and its first decision (new robots, stateless actions).
+  // and its first decision (new robots, stateless actions). Refuses a mode or
+  // per-node probabilities the session does not compute (CheckRequest).
   struct FreshStart {
     std::shared_ptr<const planning::Plan> plan;
     planning::Executor executor;
     planning::Decision decision;
   };
   absl::StatusOr<FreshStart> Start(SessionState& session, const std::string& state,
-                                   int mode, const StopFn& stop);
+                                   int mode, bool with_node_probabilities,
+                                   const StopFn& stop);
 
-  // A new robot at `state` with sequence number 0; `robot_id` already checked.
-  absl::StatusOr<v1::Robot> Create(SessionState& session, const std::string& robot_id,
-                                   const std::string& state, int mode, size_t max_robots,
+  // A new robot at request.state() with sequence number 0, named `robot_id` (already
+  // checked; the request's may be empty).
+  absl::StatusOr<v1::Robot> Create(SessionState& session,
+                                   const v1::CreateRobotRequest& request,
+                                   const std::string& robot_id, size_t max_robots,
                                    const StopFn& stop);
   // One update of a robot of `session` (request.robot_id() is not empty).
   absl::StatusOr<v1::ActionResponse> Act(SessionState& session,
@@ -55,6 +59,11 @@ class RobotUpdates {
   absl::StatusOr<v1::Robot> View(SessionState& session, const std::string& robot_id);
   // Puts the robot back to what the store holds (after a group commit failed).
   void Reload(SessionState& session, const std::string& robot_id);
+
+  // OK when the session computes what a request asks for: the probabilities `mode`
+  // plays by (MODE_UNSPECIFIED: the session's mode), and per-node probabilities.
+  static absl::Status CheckRequest(const SessionState& session, int mode,
+                                   bool with_node_probabilities);
 
  private:
   // One update under the robot's lock; Act retries it after a lost compare-and-set.

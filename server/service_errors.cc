@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/util/bounded_text.h"
+#include "opportune/v1/opportune.pb.h"
 #include "proto/status_details.h"
 
 namespace opportune::server {
@@ -28,6 +29,26 @@ absl::Status RobotNotFound(absl::string_view session_id, absl::string_view robot
 absl::Status UnknownMode(int mode, absl::string_view field) {
   return BadField(absl::InvalidArgumentError(absl::StrCat("unknown mode ", mode)), field,
                   "BAD_OPTIONS");
+}
+
+absl::Status CheckMode(int mode, bool session_has_probabilities,
+                       absl::string_view field) {
+  if (mode < 0 || mode > v1::MODE_MAX_PROBABILITY) return UnknownMode(mode, field);
+  if (mode == v1::MODE_MAX_PROBABILITY && !session_has_probabilities) {
+    return BadField(absl::FailedPreconditionError(
+                        "MODE_MAX_PROBABILITY needs the improvement probabilities, which "
+                        "this session does not compute (create it with "
+                        "options.improvement_probabilities or that mode)"),
+                    field, "PROBABILITIES_NOT_COMPUTED");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status NodeProbabilitiesNotComputed() {
+  return BadField(absl::FailedPreconditionError(
+                      "this session does not compute per-node probabilities (create it "
+                      "with options.node_probabilities)"),
+                  "with_node_probabilities", "NODE_PROBABILITIES_NOT_COMPUTED");
 }
 
 absl::Status ProductTooLarge(absl::Status s) {

@@ -16,6 +16,12 @@ absl::Status SessionNotFound(absl::string_view session_id);  // NOT_FOUND
 absl::Status RobotNotFound(absl::string_view session_id, absl::string_view robot_id);
 // A mode outside the enum (BAD_OPTIONS on `field`).
 absl::Status UnknownMode(int mode, absl::string_view field);
+// A mode outside the enum, or MODE_MAX_PROBABILITY in a session without improvement
+// probabilities (PROBABILITIES_NOT_COMPUTED), on request field `field`; OK otherwise.
+absl::Status CheckMode(int mode, bool session_has_probabilities, absl::string_view field);
+// Per-node probabilities asked of a session that does not compute them
+// (NODE_PROBABILITIES_NOT_COMPUTED on with_node_probabilities).
+absl::Status NodeProbabilitiesNotComputed();
 // A product above max_product_states (PRODUCT_TOO_LARGE on that option).
 absl::Status ProductTooLarge(absl::Status s);
 

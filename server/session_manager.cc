@@ -202,8 +202,7 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
                         "robot ids are 1 to 128 letters, digits, '-', '_' or '.'"),
                     "robot_id", "BAD_ROBOT_ID");
   }
-  return robots_.Create(session, robot_id, request.state(), request.mode(),
-                        limits_.max_robots_per_session, stop);
+  return robots_.Create(session, request, robot_id, limits_.max_robots_per_session, stop);
 }
 
 absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
@@ -261,11 +260,13 @@ absl::StatusOr<v1::ActionResponse> SessionManager::Act(
   SessionState& session = **found;
   if (request.robot_id().empty()) {  // stateless: a fresh start at the state
     absl::StatusOr<RobotUpdates::FreshStart> start =
-        robots_.Start(session, request.state(), request.mode(), stop);
+        robots_.Start(session, request.state(), request.mode(),
+                      request.with_node_probabilities(), stop);
     if (!start.ok()) return start.status();
     v1::ActionResponse out;
     out.set_session_id(session.id);
-    *out.mutable_decision() = DecisionToProto(*start->plan, start->decision);
+    *out.mutable_decision() =
+        DecisionToProto(*start->plan, start->decision, request.with_node_probabilities());
     return out;
   }
   return robots_.Act(session, request, stop);

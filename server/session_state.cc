@@ -18,8 +18,14 @@ v1::Session Describe(const SessionState& session) {
 planning::Mode ModeOf(const SessionState& session, int requested) {
   const int mode =
       requested != v1::MODE_UNSPECIFIED ? requested : session.request.options().mode();
-  return mode == v1::MODE_ALLOW_POSITIVE ? planning::Mode::kAllowPositive
-                                         : planning::Mode::kAlmostSureOnly;
+  switch (mode) {
+    case v1::MODE_ALLOW_POSITIVE:
+      return planning::Mode::kAllowPositive;
+    case v1::MODE_MAX_PROBABILITY:
+      return planning::Mode::kMaxProbability;
+    default:
+      return planning::Mode::kAlmostSureOnly;
+  }
 }
 
 }  // namespace opportune::server

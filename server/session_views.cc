@@ -35,6 +35,10 @@ v1::Session SummarizeSolved(const SolvedPlan& solved, planning::Mode mode) {
     start->set_action(d->action);
     start->set_guaranteed(d->guaranteed);
     start->set_possible(d->possible);
+    if (std::optional<v1::ProbabilityBounds> p =
+            ImprovementProbabilityOf(plan, d->product_state)) {
+      *start->mutable_improvement_probability() = *p;
+    }
   }
   summary.set_automaton_cache_hit(solved.automaton_cache_hit);
   summary.set_plan_cache_hit(solved.plan_cache_hit);

@@ -126,11 +126,12 @@ opportune_test(server_test LABEL integration
   LIBRARIES opportune_server opportune_server_test_support nlohmann_json::nlohmann_json
   SOURCES server/service_test.cc server/bad_input_test.cc server/crash_test.cc
           server/concurrency_test.cc server/tls_test.cc server/long_solve_test.cc
-          server/hostile_request_test.cc)
+          server/hostile_request_test.cc server/probabilities_service_test.cc)
 opportune_test(server_parts_test LABEL unit
   LIBRARIES opportune_server opportune_server_test_support
   SOURCES server/store_test.cc server/single_flight_test.cc server/batch_commit_test.cc
-          server/session_parts_test.cc server/robot_updates_test.cc)
+          server/session_parts_test.cc server/robot_updates_test.cc
+          server/proto_compatibility_test.cc)
 opportune_test(redis_store_test LABEL integration
   LIBRARIES opportune_server opportune_server_test_support SOURCES server/redis_test.cc)
 opportune_test(failover_test LABEL integration

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -88,6 +89,62 @@ TEST(CliRemoteTest, SessionsRobotsActionsFleetsExportsAndHealth) {
   server->reset();  // drains and stops
   r = RunCli("health" + at);
   EXPECT_EQ(r.status, 1);
+}
+
+// The lines of `out` that start with `prefix` (after indentation).
+std::vector<std::string> LinesStartingWith(const std::string& out,
+                                           absl::string_view prefix) {
+  std::vector<std::string> lines;
+  for (absl::string_view line : absl::StrSplit(out, '\n')) {
+    if (absl::StartsWith(absl::StripLeadingAsciiWhitespace(line), prefix)) {
+      lines.emplace_back(line);
+    }
+  }
+  return lines;
+}
+
+TEST(CliRemoteTest, QuantitativeOpportunismAnswersAsThePlannerOffline) {
+  const std::string dir = MakeTempDir("cli-probabilities");
+  auto server = ServerProcess::Start(dir, {"--store=memory"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  const std::string at = " --server " + (*server)->target();
+  const std::string examples = absl::StrCat(OPPORTUNE_SOURCE_DIR, "/examples/");
+  const std::string files =
+      absl::StrCat(examples, "cleaning-robot.grid --spec ", examples, "po2.pref");
+
+  Result r = RunCli(absl::StrCat("session create ", files,
+                                 " --opportunism max-probability --probabilities", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("p* 1.000000"));  // at the initial state: SASI
+  const std::string session(
+      absl::StripTrailingAsciiWhitespace(r.out.substr(r.out.rfind("s-"))));
+  const Result remote = RunCli(
+      absl::StrCat("act ", session, " --state x=0,y=0,battery=2 --probabilities", at));
+  ASSERT_EQ(remote.status, 0) << remote.out;
+  EXPECT_THAT(remote.out, HasSubstr("do:          north"));
+  EXPECT_THAT(remote.out, HasSubstr("p*:          0.500000"));
+  const Result local = RunCli(absl::StrCat("plan ", files,
+                                           " --state x=0,y=0,battery=2 --probabilities "
+                                           "--opportunism max-probability"));
+  ASSERT_EQ(local.status, 0) << local.out;
+  for (const char* line : {"p*:", "p*_W:", "do:", "why:"}) {
+    EXPECT_EQ(LinesStartingWith(remote.out, line), LinesStartingWith(local.out, line))
+        << line;
+    EXPECT_EQ(LinesStartingWith(remote.out, line).size(), 1u) << line;
+  }
+
+  r = RunCli(absl::StrCat("session create ", files, " --positive -q", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::string qualitative(absl::StripTrailingAsciiWhitespace(r.out));
+  r = RunCli(absl::StrCat("robot add ", qualitative,
+                          " --state x=0,y=0,battery=2 --opportunism max-probability",
+                          at));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.out, HasSubstr("[PROBABILITIES_NOT_COMPUTED] (field mode)"));
+  r = RunCli(absl::StrCat("act ", qualitative, " --state x=0,y=0,battery=2", at));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("do:          east"));
+  EXPECT_THAT(r.out, ::testing::Not(HasSubstr("p*")));
 }
 
 }  // namespace

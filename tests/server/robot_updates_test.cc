@@ -80,6 +80,12 @@ std::shared_ptr<SessionState> NewSession(SessionStore& store, const std::string&
   return session;
 }
 
+v1::CreateRobotRequest StartAt(const std::string& state) {
+  v1::CreateRobotRequest r;
+  r.set_state(state);
+  return r;
+}
+
 v1::GetActionRequest Update(const std::string& session, const std::string& robot,
                             uint64_t seq, const std::string& state,
                             const std::string& action) {
@@ -118,7 +124,8 @@ TEST(RobotUpdatesTest, UpdatesApplyReplayOrAreRefusedAndRefusalsChangeNothing) {
   Replica replica(store, plan);
   std::shared_ptr<SessionState> session = NewSession(store, "s-1", "t");
   replica.registry.Add(session);
-  ASSERT_TRUE(replica.updates.Create(*session, "r1", kStart, 0, 10, NeverStop).ok());
+  ASSERT_TRUE(
+      replica.updates.Create(*session, StartAt(kStart), "r1", 10, NeverStop).ok());
   planning::Executor oracle(plan, planning::Mode::kAlmostSureOnly);
   planning::Decision d =
       oracle.Start(mdp::ParseState(plan->model(), kStart).value()).value();
@@ -181,7 +188,8 @@ TEST(RobotUpdatesTest, AFailedStoreWriteLeavesTheRobotAsItWas) {
   Replica replica(store, plan);
   std::shared_ptr<SessionState> session = NewSession(store, "s-1", "t");
   replica.registry.Add(session);
-  ASSERT_TRUE(replica.updates.Create(*session, "r1", kStart, 0, 10, NeverStop).ok());
+  ASSERT_TRUE(
+      replica.updates.Create(*session, StartAt(kStart), "r1", 10, NeverStop).ok());
   planning::Executor oracle(plan, planning::Mode::kAlmostSureOnly);
   planning::Decision d =
       oracle.Start(mdp::ParseState(plan->model(), kStart).value()).value();
@@ -213,7 +221,7 @@ TEST(RobotUpdatesTest, ReplicasOnASharedStoreMoveReplayAndDeleteTheSameRobot) {
   Replica b(store, plan);
   std::shared_ptr<SessionState> session_a = NewSession(store, "s-1", "t");
   a.registry.Add(session_a);
-  ASSERT_TRUE(a.updates.Create(*session_a, "r1", kStart, 0, 10, NeverStop).ok());
+  ASSERT_TRUE(a.updates.Create(*session_a, StartAt(kStart), "r1", 10, NeverStop).ok());
   // B adopts the session and the robot from the store.
   absl::StatusOr<std::shared_ptr<SessionState>> found = b.registry.Find("t", "s-1");
   ASSERT_TRUE(found.ok()) << found.status();
@@ -280,15 +288,15 @@ TEST(SessionRegistryTest, FindsAcrossReplicasHidesOtherTenantsAndForgetsDeletion
   EXPECT_EQ(b.registry.num_sessions(), 1u);
 
   // Robots: the limit, and one id per session across replicas.
-  ASSERT_TRUE(a.updates.Create(*mine, "r1", kStart, 0, 2, NeverStop).ok());
+  ASSERT_TRUE(a.updates.Create(*mine, StartAt(kStart), "r1", 2, NeverStop).ok());
   SessionState& theirs = *b.registry.Find("t", "s-1").value();
-  EXPECT_EQ(
-      rpc::ReasonOf(b.updates.Create(theirs, "r1", kStart, 0, 2, NeverStop).status()),
-      "ROBOT_EXISTS");
-  ASSERT_TRUE(a.updates.Create(*mine, "r2", kStart, 0, 2, NeverStop).ok());
-  EXPECT_EQ(
-      rpc::ReasonOf(a.updates.Create(*mine, "r3", kStart, 0, 2, NeverStop).status()),
-      "TOO_MANY_ROBOTS");
+  EXPECT_EQ(rpc::ReasonOf(
+                b.updates.Create(theirs, StartAt(kStart), "r1", 2, NeverStop).status()),
+            "ROBOT_EXISTS");
+  ASSERT_TRUE(a.updates.Create(*mine, StartAt(kStart), "r2", 2, NeverStop).ok());
+  EXPECT_EQ(rpc::ReasonOf(
+                a.updates.Create(*mine, StartAt(kStart), "r3", 2, NeverStop).status()),
+            "TOO_MANY_ROBOTS");
   EXPECT_TRUE(b.registry.FindRobot(theirs, "r2").ok());  // created through A
 
   // Deleted through A: B's next confirmed look-up forgets it.
@@ -296,9 +304,9 @@ TEST(SessionRegistryTest, FindsAcrossReplicasHidesOtherTenantsAndForgetsDeletion
   a.registry.Forget(*mine);
   EXPECT_EQ(rpc::ReasonOf(b.registry.Find("t", "s-1").status()), "SESSION_NOT_FOUND");
   EXPECT_EQ(b.registry.num_sessions(), 0u);
-  EXPECT_EQ(
-      rpc::ReasonOf(a.updates.Create(*mine, "r4", kStart, 0, 9, NeverStop).status()),
-      "SESSION_NOT_FOUND");
+  EXPECT_EQ(rpc::ReasonOf(
+                a.updates.Create(*mine, StartAt(kStart), "r4", 9, NeverStop).status()),
+            "SESSION_NOT_FOUND");
 }
 
 }  // namespace

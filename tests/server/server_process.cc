@@ -228,11 +228,16 @@ v1::CreateSessionRequest RunningExampleRequest(const std::string& spec) {
   return r;
 }
 
-std::shared_ptr<const planning::Plan> RunningExamplePlan(const std::string& spec) {
+std::shared_ptr<const planning::Plan> RunningExamplePlan(const std::string& spec,
+                                                         bool probabilities) {
   auto model = std::make_shared<const mdp::Mdp>(
       mdp::BuildGridworld(mdp::ParseGridworld(ReadExample("cleaning-robot.grid")).value())
           .value());
-  return SolveFromEverywhere(model, AutomatonOf(ReadExample(spec)).value()).value();
+  planning::SolveOptions options;
+  options.improvement_probabilities = probabilities;
+  options.node_probabilities = probabilities;
+  return SolveFromEverywhere(model, AutomatonOf(ReadExample(spec)).value(), options)
+      .value();
 }
 
 }  // namespace opportune::testing

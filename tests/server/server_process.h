@@ -73,7 +73,10 @@ class ServerProcess {
 v1::CreateSessionRequest RunningExampleRequest(const std::string& spec = "po1.pref");
 // The running example solved here, from every state, as the server solves a session
 // (and as `opportune plan` does): the oracle the service's answers are compared with.
-std::shared_ptr<const planning::Plan> RunningExamplePlan(const std::string& spec);
+// With `probabilities`: also p* and p*_W, as a session with
+// improvement_probabilities and node_probabilities has them.
+std::shared_ptr<const planning::Plan> RunningExamplePlan(const std::string& spec,
+                                                         bool probabilities = false);
 
 }  // namespace opportune::testing
 

@@ -118,8 +118,9 @@ absl::StatusOr<std::shared_ptr<const preferences::PreferenceAutomaton>> Automato
 
 absl::StatusOr<std::shared_ptr<const planning::Plan>> SolveFromEverywhere(
     std::shared_ptr<const mdp::Mdp> model,
-    std::shared_ptr<const preferences::PreferenceAutomaton> automaton) {
-  planning::SolveOptions options;
+    std::shared_ptr<const preferences::PreferenceAutomaton> automaton,
+    planning::SolveOptions options) {
+  options.starts.clear();
   for (mdp::StateIndex s = 0; s < model->num_states(); ++s) options.starts.push_back(s);
   return planning::Plan::Solve(std::move(model), std::move(automaton), options);
 }

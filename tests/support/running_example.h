@@ -25,10 +25,11 @@ struct Claim {
 absl::StatusOr<std::shared_ptr<const preferences::PreferenceAutomaton>> AutomatonOf(
     const std::string& spec_text);
 
-// Solves on `model` from every state.
+// Solves on `model` from every state (with `options`' other fields).
 absl::StatusOr<std::shared_ptr<const planning::Plan>> SolveFromEverywhere(
     std::shared_ptr<const mdp::Mdp> model,
-    std::shared_ptr<const preferences::PreferenceAutomaton> automaton);
+    std::shared_ptr<const preferences::PreferenceAutomaton> automaton,
+    planning::SolveOptions options = {});
 
 // Every claim of the notes, section 7, evaluated on the two plans.
 std::vector<Claim> RunningExampleClaims(const planning::Plan& po1,

@@ -25,7 +25,8 @@ int RunAct(const RemoteArgs& args) {
       request.set_state(state);
       request.set_action(args.action);
       request.set_resync(args.resync);
-      if (args.positive) request.set_mode(v1::MODE_ALLOW_POSITIVE);
+      request.set_mode(ModeOf(args, v1::MODE_UNSPECIFIED));
+      request.set_with_node_probabilities(args.probabilities);
       absl::StatusOr<v1::ActionResponse> a = c.GetAction(request);
       if (!a.ok()) return a.status();
       std::cout << "at " << a->decision().state()
@@ -56,6 +57,9 @@ Subcommand AddActCommand(CLI::App& app) {
       ->required();
   act->add_option("--action", args->action, "The action the robot took");
   act->add_flag("--positive", args->positive, "Allow SPI (stateless answers only)");
+  AddOpportunism(act, *args);
+  act->add_flag("--probabilities", args->probabilities,
+                "With p*_W per node (the session must compute them)");
   act->add_flag("--resync", args->resync,
                 "The robot was moved: accept --state whatever the model says");
 

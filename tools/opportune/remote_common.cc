@@ -2,6 +2,8 @@
 
 #include <iostream>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -30,6 +32,19 @@ int WithClient(absl::string_view command, const client::ClientOptions& options,
   if (!c.ok()) return FailRemote(command, c.status());
   if (absl::Status s = call(**c); !s.ok()) return FailRemote(command, s);
   return 0;
+}
+
+void AddOpportunism(CLI::App* cmd, RemoteArgs& args) {
+  cmd->add_option("--opportunism", args.opportunism,
+                  "qualitative (SASI, else SPI with --positive) or max-probability "
+                  "(SASI, else the SPI action with the best probability of an "
+                  "improvement)")
+      ->check(CLI::IsMember({"qualitative", "max-probability"}));
+}
+
+v1::Mode ModeOf(const RemoteArgs& args, v1::Mode otherwise) {
+  if (args.opportunism == "max-probability") return v1::MODE_MAX_PROBABILITY;
+  return args.positive ? v1::MODE_ALLOW_POSITIVE : otherwise;
 }
 
 const char* RuleText(v1::Rule rule) {
@@ -63,8 +78,21 @@ void PrintDecision(const v1::Decision& d, absl::string_view indent) {
               << "\n";
   }
   std::cout << indent << "improvements in sequence: " << d.guaranteed() << " guaranteed, "
-            << d.possible() << " possible\n"
-            << indent << "why:         " << d.explanation() << "\n";
+            << d.possible() << " possible\n";
+  if (d.has_improvement_probability()) {  // as `opportune plan --probabilities` prints
+    const v1::ProbabilityBounds& p = d.improvement_probability();
+    std::cout << indent
+              << absl::StrFormat("p*:          %.6f (in [%.6f, %.6f])\n", p.lower(),
+                                 p.lower(), p.upper());
+  }
+  std::vector<std::string> per_node;
+  for (const v1::NodeProbability& n : d.node_probabilities()) {
+    per_node.push_back(absl::StrFormat("%s %.6f", n.node(), n.probability().lower()));
+  }
+  if (!per_node.empty()) {
+    std::cout << indent << "p*_W:        " << absl::StrJoin(per_node, ", ") << "\n";
+  }
+  std::cout << indent << "why:         " << d.explanation() << "\n";
 }
 
 void PrintSession(const v1::Session& s) {
@@ -95,7 +123,11 @@ void PrintSession(const v1::Session& s) {
   for (const v1::StartSummary& st : s.initial()) {
     std::cout << "  from " << st.state() << ": secures " << List(st.securable()) << " ("
               << RuleText(st.rule()) << ", " << st.action() << "), " << st.guaranteed()
-              << " improvements guaranteed, " << st.possible() << " possible\n";
+              << " improvements guaranteed, " << st.possible() << " possible";
+    if (st.has_improvement_probability()) {
+      std::cout << absl::StrFormat(", p* %.6f", st.improvement_probability().lower());
+    }
+    std::cout << "\n";
   }
 }
 

@@ -25,6 +25,9 @@ struct RemoteArgs {
   std::vector<std::string> starts;
   bool from_initial = false;
   bool positive = false;
+  std::string opportunism = "qualitative";  // or "max-probability"
+  bool probabilities = false;  // session create: p* and p*_W; robot add, act: p*_W
+  double epsilon = 0;          // of the certified intervals (0: the server's 1e-6)
   std::string name;
   bool quiet = false;
   // the session, robot and update others refer to
@@ -52,6 +55,11 @@ int FailRemote(absl::string_view command, const absl::Status& s);
 // Connects, runs `call` and reports what fails through FailRemote; 0 on success.
 int WithClient(absl::string_view command, const client::ClientOptions& options,
                absl::FunctionRef<absl::Status(client::Client&)> call);
+
+// --opportunism (qualitative, max-probability); --positive is then the qualitative mode.
+void AddOpportunism(CLI::App* cmd, RemoteArgs& args);
+// The mode --opportunism and --positive select; `otherwise` when neither does.
+v1::Mode ModeOf(const RemoteArgs& args, v1::Mode otherwise);
 
 const char* RuleText(v1::Rule rule);
 std::string List(const google::protobuf::RepeatedPtrField<std::string>& items);

@@ -18,7 +18,8 @@ int RunAddRobot(const RemoteArgs& args) {
     request.set_session_id(args.session);
     request.set_robot_id(args.robot);
     request.set_state(args.states.front());
-    if (args.positive) request.set_mode(v1::MODE_ALLOW_POSITIVE);
+    request.set_mode(ModeOf(args, v1::MODE_UNSPECIFIED));
+    request.set_with_node_probabilities(args.probabilities);
     absl::StatusOr<v1::Robot> r = c.CreateRobot(request);
     if (!r.ok()) return r.status();
     std::cout << "robot " << r->robot_id() << " at " << r->decision().state()
@@ -42,6 +43,9 @@ Subcommand AddRobotCommand(CLI::App& app) {
       ->required()
       ->expected(1);
   robot_add->add_flag("--positive", args->positive, "Allow SPI when SASI is undefined");
+  AddOpportunism(robot_add, *args);
+  robot_add->add_flag("--probabilities", args->probabilities,
+                      "With p*_W per node (the session must compute them)");
 
   AddConnection(robot_add, args->connection);
   return {robot_add, [args] { return RunAddRobot(*args); }};

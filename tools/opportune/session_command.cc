@@ -33,8 +33,10 @@ int RunCreateSession(const RemoteArgs& args) {
             args.spec.substr(args.spec.rfind('/') + 1));
         for (const std::string& s : args.starts) request.mutable_options()->add_starts(s);
         request.mutable_options()->set_plan_from_initial_states(args.from_initial);
-        request.mutable_options()->set_mode(args.positive ? v1::MODE_ALLOW_POSITIVE
-                                                          : v1::MODE_ALMOST_SURE_ONLY);
+        request.mutable_options()->set_mode(ModeOf(args, v1::MODE_ALMOST_SURE_ONLY));
+        request.mutable_options()->set_improvement_probabilities(args.probabilities);
+        request.mutable_options()->set_node_probabilities(args.probabilities);
+        request.mutable_options()->set_probability_epsilon(args.epsilon);
         request.set_display_name(args.name);
         const bool bar = isatty(STDERR_FILENO) != 0 && !args.quiet;
         auto progress = [&](const v1::Progress& p) {
@@ -113,6 +115,14 @@ std::vector<Subcommand> AddSessionCommands(CLI::App& app) {
                            "Plan from the model's initial states only");
   session_create->add_flag("--positive", args->positive,
                            "Session mode: allow SPI when SASI is undefined");
+  AddOpportunism(session_create, *args);
+  session_create->add_flag("--probabilities", args->probabilities,
+                           "Compute p* (in every decision) and p*_W (on request: "
+                           "--probabilities of robot add and act)");
+  session_create
+      ->add_option("--epsilon", args->epsilon,
+                   "Width of the probabilities' certified intervals (default 1e-6)")
+      ->check(CLI::Range(1e-10, 0.1));
   session_create->add_option("--name", args->name, "Display name");
   session_create->add_flag("-q,--quiet", args->quiet, "Print only the session id");
   CLI::App* session_list = session->add_subcommand("list", "The caller's sessions");

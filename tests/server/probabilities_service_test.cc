@@ -1,0 +1,370 @@
+// Quantitative opportunism through the service (issue 22): sessions in the
+// max-probability mode answer as the offline executor does, decisions carry p* with
+// certified bounds and, when asked, p*_W per node; sessions refuse what they do not
+// compute, before anything is applied; the plan cache keeps solutions with and without
+// probabilities apart.
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "core/planning/executor.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "proto/status_details.h"
+#include "server/decision_proto.h"
+#include "tests/server/server_process.h"
+
+namespace opportune::testing {
+namespace {
+
+class ProbabilitiesServiceTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(MakeTempDir("probabilities"));
+    absl::StatusOr<std::unique_ptr<ServerProcess>> s =
+        ServerProcess::Start(*dir_, {"--store=sqlite:" + *dir_ + "/store.db"});
+    ASSERT_TRUE(s.ok()) << s.status();
+    server_ = s->release();
+  }
+  static void TearDownTestSuite() {
+    delete server_;
+    delete dir_;
+  }
+  void SetUp() override {
+    ASSERT_NE(server_, nullptr);
+    absl::StatusOr<std::unique_ptr<client::Client>> c = server_->Connect();
+    ASSERT_TRUE(c.ok()) << c.status();
+    client_ = *std::move(c);
+  }
+
+  absl::StatusOr<v1::Session> Create(const std::string& spec, v1::Mode mode,
+                                     bool improvement, bool per_node,
+                                     double epsilon = 0) {
+    v1::CreateSessionRequest request = RunningExampleRequest(spec);
+    request.mutable_options()->set_mode(mode);
+    request.mutable_options()->set_improvement_probabilities(improvement);
+    request.mutable_options()->set_node_probabilities(per_node);
+    request.mutable_options()->set_probability_epsilon(epsilon);
+    return client_->CreateSession(request);
+  }
+
+  static std::string* dir_;
+  static ServerProcess* server_;
+  std::unique_ptr<client::Client> client_;
+};
+
+std::string* ProbabilitiesServiceTest::dir_ = nullptr;
+ServerProcess* ProbabilitiesServiceTest::server_ = nullptr;
+
+// The decision the server sent against the offline executor's at the same product
+// state: every field, then p* and p*_W read off the offline plan's own results.
+void ExpectDecision(const v1::Decision& got, const planning::Plan& plan,
+                    const planning::Decision& want, bool per_node,
+                    const std::string& where) {
+  v1::Decision qualitative_part = got;
+  qualitative_part.clear_improvement_probability();
+  qualitative_part.clear_node_probabilities();
+  v1::Decision expected = server::DecisionToProto(plan, want);
+  expected.clear_improvement_probability();
+  EXPECT_EQ(qualitative_part.SerializeAsString(), expected.SerializeAsString()) << where;
+
+  const planning::MaxReachabilityResult& best = *plan.improvement_probability();
+  const planning::StateIndex v = want.product_state;
+  ASSERT_TRUE(got.has_improvement_probability()) << where;
+  EXPECT_EQ(got.improvement_probability().lower(), best.lo[v]) << where;
+  EXPECT_EQ(got.improvement_probability().upper(), best.hi[v]) << where;
+  EXPECT_LE(got.improvement_probability().upper() - got.improvement_probability().lower(),
+            1e-6)
+      << where;
+  // The identities of the definitions: SASI states have p* = 1, states without any
+  // possible improvement p* = 0.
+  if (want.rule == planning::Rule::kSasi) {
+    EXPECT_EQ(got.improvement_probability().lower(), 1.0) << where;
+  }
+  if (want.improvement_targets.empty()) {
+    EXPECT_EQ(got.improvement_probability().upper(), 0.0) << where;
+  }
+  if (!per_node) {
+    EXPECT_EQ(got.node_probabilities_size(), 0) << where;
+    return;
+  }
+  ASSERT_EQ(got.node_probabilities_size(),
+            static_cast<int>(want.improvement_targets.size()))
+      << where;
+  for (size_t i = 0; i < want.improvement_targets.size(); ++i) {
+    const int w = want.improvement_targets[i];
+    const v1::NodeProbability& n = got.node_probabilities(static_cast<int>(i));
+    EXPECT_EQ(n.node(), plan.NodeName(w)) << where;
+    EXPECT_EQ(n.probability().lower(), (*plan.node_probabilities())[size_t(w)].lo[v])
+        << where;
+    EXPECT_EQ(n.probability().upper(), (*plan.node_probabilities())[size_t(w)].hi[v])
+        << where;
+    // Never above p*: reaching a state that secures W is an improvement. (It may be 0:
+    // a target is a node some path visits, W's region is where it is secured.)
+    EXPECT_LE(n.probability().lower(), got.improvement_probability().upper()) << where;
+  }
+}
+
+v1::GetActionRequest FreshStartAt(const std::string& session, const std::string& state,
+                                  bool per_node) {
+  v1::GetActionRequest request;
+  request.set_session_id(session);
+  request.set_state(state);
+  request.set_with_node_probabilities(per_node);
+  return request;
+}
+
+TEST_F(ProbabilitiesServiceTest, MaxProbabilitySessionsAnswerLikeTheOfflineExecutor) {
+  for (const std::string spec : {"po1.pref", "po2.pref"}) {
+    absl::StatusOr<v1::Session> session =
+        Create(spec, v1::MODE_MAX_PROBABILITY, false, /*per_node=*/true);
+    ASSERT_TRUE(session.ok()) << session.status();
+    ASSERT_EQ(session->initial_size(), 1);
+    EXPECT_TRUE(session->initial(0).has_improvement_probability());
+    const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan(spec, true);
+    for (mdp::StateIndex s = 0; s < plan->model().num_states(); ++s) {
+      planning::Executor executor(plan, planning::Mode::kMaxProbability);
+      const planning::Decision want = executor.Start(s).value();
+      for (bool per_node : {false, true}) {
+        absl::StatusOr<v1::ActionResponse> got = client_->GetAction(
+            FreshStartAt(session->id(), plan->model().StateName(s), per_node));
+        ASSERT_TRUE(got.ok()) << got.status();
+        ExpectDecision(got->decision(), *plan, want, per_node,
+                       absl::StrCat(spec, " at ", plan->model().StateName(s)));
+      }
+    }
+  }
+}
+
+// The README's table, from exact fractions: p* of the cleaning robot and the action
+// the max-probability executor takes where it differs from the qualitative one.
+TEST_F(ProbabilitiesServiceTest, RunningExampleProbabilitiesAreTheExactOnes) {
+  struct Row {
+    const char* spec;
+    const char* state;
+    double p;
+    const char* action;
+  };
+  const Row rows[] = {
+      {"po1.pref", "x=3,y=0,battery=4", 1.0 / 2, "north"},
+      {"po1.pref", "x=4,y=0,battery=3", 1.0 / 6, "north"},
+      {"po1.pref", "x=4,y=0,battery=4", 7.0 / 12, "north"},
+      {"po1.pref", "x=2,y=1,battery=2", 5.0 / 6, "west"},
+      {"po2.pref", "x=0,y=0,battery=2", 1.0 / 2, "north"},
+      {"po2.pref", "x=2,y=1,battery=2", 11.0 / 18, "north"},
+      {"po2.pref", "x=2,y=1,battery=4", 1, "north"},
+  };
+  for (const std::string spec : {"po1.pref", "po2.pref"}) {
+    absl::StatusOr<v1::Session> session =
+        Create(spec, v1::MODE_MAX_PROBABILITY, false, false);
+    ASSERT_TRUE(session.ok()) << session.status();
+    for (const Row& row : rows) {
+      if (row.spec != spec) continue;
+      absl::StatusOr<v1::ActionResponse> got =
+          client_->GetAction(FreshStartAt(session->id(), row.state, false));
+      ASSERT_TRUE(got.ok()) << got.status();
+      const v1::ProbabilityBounds& p = got->decision().improvement_probability();
+      EXPECT_LE(p.lower(), row.p) << spec << " " << row.state;
+      EXPECT_GE(p.upper(), row.p) << spec << " " << row.state;
+      EXPECT_EQ(got->decision().action(), row.action) << spec << " " << row.state;
+    }
+  }
+}
+
+TEST_F(ProbabilitiesServiceTest,
+       RobotsFollowTheOfflineExecutorAndRepliesCarryWhatIsAsked) {
+  absl::StatusOr<v1::Session> session =
+      Create("po1.pref", v1::MODE_MAX_PROBABILITY, false, /*per_node=*/true);
+  ASSERT_TRUE(session.ok()) << session.status();
+  const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po1.pref", true);
+  const mdp::Mdp& m = plan->model();
+  std::mt19937_64 rng(22);
+  for (int episode = 0; episode < 12; ++episode) {
+    // Starting everywhere, so that SPI states (where the two modes differ) are met.
+    const mdp::StateIndex start = static_cast<mdp::StateIndex>(rng() % m.num_states());
+    planning::Executor local(plan, planning::Mode::kMaxProbability);
+    planning::Decision d = local.Start(start).value();
+    v1::CreateRobotRequest create;
+    create.set_session_id(session->id());
+    create.set_robot_id(absl::StrCat("gambler-", episode));
+    create.set_state(m.StateName(start));
+    create.set_with_node_probabilities(episode % 2 == 0);
+    absl::StatusOr<v1::Robot> robot = client_->CreateRobot(create);
+    ASSERT_TRUE(robot.ok()) << robot.status();
+    EXPECT_EQ(robot->mode(), v1::MODE_UNSPECIFIED);  // the session's: max-probability
+    ExpectDecision(robot->decision(), *plan, d, episode % 2 == 0, "start");
+    std::unique_ptr<client::ActionStream> stream =
+        client_->OpenActionStream(session->id());
+    for (uint64_t seq = 1; seq <= 10; ++seq) {
+      const mdp::ChoiceIndex c = d.choices[rng() % d.choices.size()];
+      const mdp::StateIndex s = m.successor(
+          m.transition_begin(c) + rng() % (m.transition_end(c) - m.transition_begin(c)));
+      d = local.Observe(s, m.action(c)).value();
+      const std::string where = absl::StrCat("episode ", episode, " seq ", seq);
+      const bool per_node = rng() % 2 == 0;
+      if (seq % 2 == 1) {  // unary, then the same update again asking the other way
+        v1::GetActionRequest update;
+        update.set_session_id(session->id());
+        update.set_robot_id(create.robot_id());
+        update.set_seq(seq);
+        update.set_state(m.StateName(s));
+        update.set_action(m.action(c));
+        update.set_with_node_probabilities(per_node);
+        absl::StatusOr<v1::ActionResponse> got = client_->GetAction(update);
+        ASSERT_TRUE(got.ok()) << got.status();
+        EXPECT_FALSE(got->replayed());
+        ExpectDecision(got->decision(), *plan, d, per_node, where);
+        update.set_with_node_probabilities(!per_node);
+        absl::StatusOr<v1::ActionResponse> again = client_->GetAction(update);
+        ASSERT_TRUE(again.ok()) << again.status();
+        EXPECT_TRUE(again->replayed()) << where;
+        ExpectDecision(again->decision(), *plan, d, !per_node, where + " (replayed)");
+      } else {  // on the action stream
+        v1::RobotUpdate update;
+        update.set_session_id(session->id());
+        update.set_robot_id(create.robot_id());
+        update.set_seq(seq);
+        update.set_state(m.StateName(s));
+        update.set_action(m.action(c));
+        update.set_with_node_probabilities(per_node);
+        ASSERT_TRUE(stream->Send(update));
+        v1::StreamActionsResponse answer;
+        ASSERT_TRUE(stream->Read(answer));
+        ASSERT_TRUE(answer.has_action()) << answer.error().message();
+        ExpectDecision(answer.action().decision(), *plan, d, per_node,
+                       where + " (stream)");
+      }
+    }
+    EXPECT_TRUE(stream->Finish().ok());
+  }
+}
+
+TEST_F(ProbabilitiesServiceTest, SessionsRefuseWhatTheyDoNotComputeAndApplyNothing) {
+  absl::StatusOr<v1::Session> qualitative =
+      Create("po2.pref", v1::MODE_ALLOW_POSITIVE, false, false);
+  ASSERT_TRUE(qualitative.ok()) << qualitative.status();
+  EXPECT_FALSE(qualitative->initial(0).has_improvement_probability());
+  absl::StatusOr<v1::ActionResponse> fresh =
+      client_->GetAction(FreshStartAt(qualitative->id(), "x=0,y=0,battery=2", false));
+  ASSERT_TRUE(fresh.ok()) << fresh.status();
+  EXPECT_FALSE(fresh->decision().has_improvement_probability());
+  EXPECT_EQ(fresh->decision().node_probabilities_size(), 0);
+
+  // The mode needs p*: refused for a robot, a stateless answer and a session-less one.
+  v1::CreateRobotRequest create;
+  create.set_session_id(qualitative->id());
+  create.set_robot_id("r");
+  create.set_state("x=0,y=0,battery=2");
+  create.set_mode(v1::MODE_MAX_PROBABILITY);
+  absl::StatusOr<v1::Robot> refused = client_->CreateRobot(create);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(rpc::ReasonOf(refused.status()), "PROBABILITIES_NOT_COMPUTED");
+  EXPECT_EQ(rpc::FieldOf(refused.status()), "mode");
+  v1::GetActionRequest stateless =
+      FreshStartAt(qualitative->id(), "x=0,y=0,battery=2", false);
+  stateless.set_mode(v1::MODE_MAX_PROBABILITY);
+  EXPECT_EQ(rpc::ReasonOf(client_->GetAction(stateless).status()),
+            "PROBABILITIES_NOT_COMPUTED");
+  stateless.set_mode(static_cast<v1::Mode>(7));
+  EXPECT_EQ(rpc::ReasonOf(client_->GetAction(stateless).status()), "BAD_OPTIONS");
+
+  // Per-node values asked of a session without them: refused, and the update is not
+  // applied (the robot stays at seq 0, the same update then applies).
+  create.set_mode(v1::MODE_UNSPECIFIED);
+  create.set_with_node_probabilities(true);
+  EXPECT_EQ(rpc::ReasonOf(client_->CreateRobot(create).status()),
+            "NODE_PROBABILITIES_NOT_COMPUTED");
+  create.set_with_node_probabilities(false);
+  ASSERT_TRUE(client_->CreateRobot(create).ok());
+  const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po2.pref");
+  const mdp::Mdp& m = plan->model();
+  const mdp::ChoiceIndex c = m.choice_begin(mdp::ParseState(m, create.state()).value());
+  v1::GetActionRequest update;
+  update.set_session_id(qualitative->id());
+  update.set_robot_id("r");
+  update.set_seq(1);
+  update.set_state(m.StateName(m.successor(m.transition_begin(c))));
+  update.set_action(m.action(c));
+  update.set_with_node_probabilities(true);
+  absl::StatusOr<v1::ActionResponse> asked = client_->GetAction(update);
+  EXPECT_EQ(asked.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(rpc::ReasonOf(asked.status()), "NODE_PROBABILITIES_NOT_COMPUTED");
+  EXPECT_EQ(rpc::FieldOf(asked.status()), "with_node_probabilities");
+  EXPECT_EQ(client_->GetRobot(qualitative->id(), "r")->seq(), 0u);
+  update.set_with_node_probabilities(false);
+  absl::StatusOr<v1::ActionResponse> applied = client_->GetAction(update);
+  ASSERT_TRUE(applied.ok()) << applied.status();
+  EXPECT_FALSE(applied->replayed());
+
+  // Options out of range, each named.
+  for (double epsilon : {-1.0, 0.5, 1e-12, std::numeric_limits<double>::quiet_NaN(),
+                         std::numeric_limits<double>::infinity()}) {
+    absl::StatusOr<v1::Session> bad =
+        Create("po2.pref", v1::MODE_MAX_PROBABILITY, false, false, epsilon);
+    EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument) << epsilon;
+    EXPECT_EQ(rpc::FieldOf(bad.status()), "options.probability_epsilon") << epsilon;
+  }
+  absl::StatusOr<v1::Session> bad_mode =
+      Create("po2.pref", static_cast<v1::Mode>(4), false, false);
+  EXPECT_EQ(rpc::FieldOf(bad_mode.status()), "options.mode");
+}
+
+TEST_F(ProbabilitiesServiceTest, QualitativeSessionsCanAskForProbabilitiesAndTheirWidth) {
+  // p* without the mode: positive-mode robots see it; a robot may choose the mode.
+  absl::StatusOr<v1::Session> session =
+      Create("po2.pref", v1::MODE_ALLOW_POSITIVE, /*improvement=*/true, false, 1e-3);
+  ASSERT_TRUE(session.ok()) << session.status();
+  absl::StatusOr<v1::ActionResponse> fresh =
+      client_->GetAction(FreshStartAt(session->id(), "x=0,y=0,battery=2", false));
+  ASSERT_TRUE(fresh.ok()) << fresh.status();
+  const v1::Decision& d = fresh->decision();
+  EXPECT_EQ(d.rule(), v1::RULE_SPI);
+  EXPECT_EQ(d.action(), "east");  // the qualitative canonical SPI action
+  ASSERT_TRUE(d.has_improvement_probability());
+  EXPECT_LE(d.improvement_probability().lower(), 0.5);
+  EXPECT_GE(d.improvement_probability().upper(), 0.5);
+  EXPECT_LE(d.improvement_probability().upper() - d.improvement_probability().lower(),
+            1e-3);
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_robot_id("bettor");
+  create.set_state("x=0,y=0,battery=2");
+  create.set_mode(v1::MODE_MAX_PROBABILITY);
+  absl::StatusOr<v1::Robot> robot = client_->CreateRobot(create);
+  ASSERT_TRUE(robot.ok()) << robot.status();
+  EXPECT_EQ(robot->mode(), v1::MODE_MAX_PROBABILITY);
+  EXPECT_EQ(robot->decision().action(), "north");
+  EXPECT_THAT(robot->decision().explanation(), ::testing::HasSubstr("probability 0.50"));
+}
+
+TEST_F(ProbabilitiesServiceTest,
+       ThePlanCacheKeepsSolutionsWithAndWithoutProbabilitiesApart) {
+  // A qualitative solution first: a max-probability session must not take it.
+  ASSERT_TRUE(Create("po1.pref", v1::MODE_ALMOST_SURE_ONLY, false, false).ok());
+  absl::StatusOr<v1::Session> first =
+      Create("po1.pref", v1::MODE_MAX_PROBABILITY, true, false);
+  ASSERT_TRUE(first.ok()) << first.status();
+  absl::StatusOr<v1::ActionResponse> d =
+      client_->GetAction(FreshStartAt(first->id(), "x=4,y=0,battery=4", false));
+  ASSERT_TRUE(d.ok()) << d.status();
+  EXPECT_TRUE(d->decision().has_improvement_probability());
+  // Per-node values are another solution again; the same options share one.
+  absl::StatusOr<v1::Session> per_node =
+      Create("po1.pref", v1::MODE_MAX_PROBABILITY, true, true);
+  ASSERT_TRUE(per_node.ok()) << per_node.status();
+  EXPECT_TRUE(
+      client_->GetAction(FreshStartAt(per_node->id(), "x=4,y=0,battery=4", true)).ok());
+  absl::StatusOr<v1::Session> again =
+      Create("po1.pref", v1::MODE_MAX_PROBABILITY, true, false);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_TRUE(again->plan_cache_hit());
+  // Another width is another solution.
+  absl::StatusOr<v1::Session> wider =
+      Create("po1.pref", v1::MODE_MAX_PROBABILITY, true, false, 1e-4);
+  ASSERT_TRUE(wider.ok()) << wider.status();
+  EXPECT_FALSE(wider->plan_cache_hit());
+}
+
+}  // namespace
+}  // namespace opportune::testing
