@@ -20,8 +20,8 @@ from importlib import resources
 from opportune_client.aio import AsyncClient, FleetStream
 from opportune_client.client import Client, RobotStream
 from opportune_client.errors import OpportuneError
-from opportune_client.results import (ActionResult, Decision, Robot, Session, StreamResult,
-                                      Update)
+from opportune_client.results import (ActionResult, Decision, Probability, Robot, Session,
+                                      StreamResult, Update)
 
 
 def running_example(name: str) -> str:
@@ -37,6 +37,7 @@ __all__ = [
     "Decision",
     "FleetStream",
     "OpportuneError",
+    "Probability",
     "Robot",
     "RobotStream",
     "Session",

@@ -12,8 +12,9 @@ import grpc
 from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
 from opportune_client._generated.opportune.v1 import opportune_pb2_grpc as pb_grpc
 from opportune_client.errors import OpportuneError
-from opportune_client.results import (FORMATS, MODES, VERDICTS, ActionResult, Robot, Session,
-                                      StreamResult, Update, call_metadata, robot_update,
+from opportune_client.results import (FORMATS, VERDICTS, ActionResult, Robot, Session,
+                                      StreamResult, Update, action_request, call_metadata,
+                                      robot_request, robot_update, session_request,
                                       stream_result)
 
 # Errors carry their details in trailing metadata: allow large ones (gRPC's default of
@@ -153,13 +154,15 @@ class Client:
     def create_session(self, model: pb.ModelSource, specification: str, *,
                        spec_name: str = "specification", name: str = "",
                        mode: Optional[str] = None, starts: Sequence[str] = (),
-                       from_initial: bool = False,
+                       from_initial: bool = False, probabilities: bool = False,
+                       node_probabilities: bool = False, probability_epsilon: float = 0.0,
                        progress: Optional[Callable[[str, float], None]] = None) -> Session:
-        request = pb.CreateSessionRequest(
-            model=model, specification=pb.Specification(text=specification, name=spec_name),
-            options=pb.SessionOptions(mode=MODES[mode], starts=list(starts),
-                                      plan_from_initial_states=from_initial),
-            display_name=name)
+        """A session; `probabilities` asks for p* in every decision (implied by mode
+        "max-probability"), `node_probabilities` for p*_W when an update asks, both
+        certified to `probability_epsilon` (0: 1e-6)."""
+        request = session_request(model, specification, spec_name, name, mode, starts,
+                                  from_initial, probabilities, node_probabilities,
+                                  probability_epsilon)
         try:
             session = None
             for message in self._stub.CreateSession(request, timeout=self._session_timeout,
@@ -188,11 +191,11 @@ class Client:
                    session_id)
 
     def create_robot(self, session_id: str, state: str, robot_id: str = "",
-                     mode: Optional[str] = None) -> Robot:
+                     mode: Optional[str] = None, node_probabilities: bool = False) -> Robot:
         return Robot.of(self._call(
             self._stub.CreateRobot,
-            pb.CreateRobotRequest(session_id=session_id, robot_id=robot_id, state=state,
-                                  mode=MODES[mode]), session_id, self._session_timeout))
+            robot_request(session_id, state, robot_id, mode, node_probabilities),
+            session_id, self._session_timeout))
 
     def get_robot(self, session_id: str, robot_id: str) -> Robot:
         return Robot.of(self._call(
@@ -209,13 +212,15 @@ class Client:
                    pb.DeleteRobotRequest(session_id=session_id, robot_id=robot_id), session_id)
 
     def act(self, session_id: str, state: str, *, robot: str = "", seq: int = 0,
-            action: str = "", resync: bool = False, mode: Optional[str] = None) -> ActionResult:
+            action: str = "", resync: bool = False, mode: Optional[str] = None,
+            node_probabilities: bool = False) -> ActionResult:
         """A robot's update `seq` (observed `state` after `action`), or without a robot
-        the decision for a fresh start at `state`."""
+        the decision for a fresh start at `state`; `node_probabilities` adds p*_W per
+        target node (the session must compute them)."""
         return ActionResult.of(self._call(
             self._stub.GetAction,
-            pb.GetActionRequest(session_id=session_id, robot_id=robot, seq=seq, state=state,
-                                action=action, resync=resync, mode=MODES[mode]),
+            action_request(session_id, state, robot, seq, action, resync, mode,
+                           node_probabilities),
             session_id, self._session_timeout))
 
     def stream(self, session_id: str, updates: Iterable[Update]) -> Iterator[StreamResult]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from typing import Dict, Iterable, List, Optional
+from typing import Dict, List, Optional, Sequence
 
 from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
 from opportune_client.errors import OpportuneError
@@ -17,6 +17,9 @@ MODES: Dict[Optional[str], pb.Mode] = {
     None: pb.MODE_UNSPECIFIED,
     "almost-sure": pb.MODE_ALMOST_SURE_ONLY,
     "positive": pb.MODE_ALLOW_POSITIVE,
+    # SASI, else the SPI action with the best probability of an improvement: the
+    # session computes the probabilities it plays by.
+    "max-probability": pb.MODE_MAX_PROBABILITY,
 }
 _RULES = {
     pb.RULE_SASI: "SASI",
@@ -51,8 +54,22 @@ def call_metadata(token: Optional[str], session_id: str = "") -> List[tuple[str,
 
 
 @dataclasses.dataclass(frozen=True)
+class Probability:
+    """A probability with certified bounds: the true value lies in [lower, upper]."""
+    lower: float
+    upper: float
+
+    @staticmethod
+    def of(p: pb.ProbabilityBounds) -> Probability:
+        return Probability(p.lower, p.upper)
+
+
+@dataclasses.dataclass(frozen=True)
 class Decision:
-    """The executor's answer at one state (notes, section 6)."""
+    """The executor's answer at one state (notes, section 6). `improvement_probability`
+    is p*, the best probability of an improvement from here (None when the session
+    computes no probabilities); `node_probabilities`, when asked for, p*_W per
+    improvement target W, in the order of `improvement_targets`."""
     state: str
     automaton_state: int
     rule: str  # "SASI", "SPI", "almost-sure", "no winning action"
@@ -67,13 +84,19 @@ class Decision:
     guaranteed: int
     possible: int
     explanation: str
+    improvement_probability: Optional[Probability] = None
+    node_probabilities: Dict[str, Probability] = dataclasses.field(default_factory=dict)
 
     @staticmethod
     def of(d: pb.Decision) -> Decision:
+        best = (Probability.of(d.improvement_probability)
+                if d.HasField("improvement_probability") else None)
         return Decision(d.state, d.automaton_state, _RULES.get(d.rule, "?"), d.action,
                         list(d.actions), d.aim, list(d.improvement_targets),
                         list(d.secured), d.node, d.improved, d.replanned, d.guaranteed,
-                        d.possible, d.explanation)
+                        d.possible, d.explanation, best,
+                        {n.node: Probability.of(n.probability)
+                         for n in d.node_probabilities})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,6 +154,7 @@ class Update:
     state: str
     action: str = ""
     resync: bool = False
+    node_probabilities: bool = False  # the decision with p*_W per target node
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,12 +171,39 @@ def stream_result(r: pb.StreamActionsResponse) -> StreamResult:
     return StreamResult(r.robot_id, r.seq, ActionResult.of(r.action), None)
 
 
-def robot_updates(session_id: str, updates: Iterable[Update]) -> List[pb.RobotUpdate]:
-    return [pb.RobotUpdate(session_id=session_id, robot_id=u.robot_id, seq=u.seq,
-                           state=u.state, action=u.action, resync=u.resync)
-            for u in updates]
-
-
 def robot_update(session_id: str, u: Update) -> pb.RobotUpdate:
     return pb.RobotUpdate(session_id=session_id, robot_id=u.robot_id, seq=u.seq,
-                          state=u.state, action=u.action, resync=u.resync)
+                          state=u.state, action=u.action, resync=u.resync,
+                          with_node_probabilities=u.node_probabilities)
+
+
+def session_request(model: pb.ModelSource, specification: str, spec_name: str, name: str,
+                    mode: Optional[str], starts: Sequence[str], from_initial: bool,
+                    probabilities: bool, node_probabilities: bool,
+                    probability_epsilon: float) -> pb.CreateSessionRequest:
+    """CreateSession's request; `probabilities` asks for p* in every decision (implied
+    by mode "max-probability"), `node_probabilities` for p*_W on request, both
+    certified to `probability_epsilon` (0: the server's 1e-6)."""
+    return pb.CreateSessionRequest(
+        model=model, specification=pb.Specification(text=specification, name=spec_name),
+        options=pb.SessionOptions(mode=MODES[mode], starts=list(starts),
+                                  plan_from_initial_states=from_initial,
+                                  improvement_probabilities=probabilities,
+                                  node_probabilities=node_probabilities,
+                                  probability_epsilon=probability_epsilon),
+        display_name=name)
+
+
+def robot_request(session_id: str, state: str, robot_id: str, mode: Optional[str],
+                  node_probabilities: bool) -> pb.CreateRobotRequest:
+    return pb.CreateRobotRequest(session_id=session_id, robot_id=robot_id, state=state,
+                                 mode=MODES[mode],
+                                 with_node_probabilities=node_probabilities)
+
+
+def action_request(session_id: str, state: str, robot: str, seq: int, action: str,
+                   resync: bool, mode: Optional[str],
+                   node_probabilities: bool) -> pb.GetActionRequest:
+    return pb.GetActionRequest(session_id=session_id, robot_id=robot, seq=seq, state=state,
+                               action=action, resync=resync, mode=MODES[mode],
+                               with_node_probabilities=node_probabilities)

@@ -39,6 +39,25 @@ def test_async_methods_answer_as_the_blocking_client(server):
     assert stale.reason == "SKIPPED_SEQUENCE" and stale.metadata["expected_seq"] == "1"
 
 
+def test_async_sessions_compute_probabilities_and_robots_choose_the_mode(server):
+    async def main():
+        async with AsyncClient(server.target) as client:
+            session = await client.create_session(
+                AsyncClient.gridworld(running_example("cleaning-robot.grid")),
+                running_example("po2.pref"), mode="positive", probabilities=True,
+                probability_epsilon=1e-3)
+            fresh = (await client.act(session.id, "x=0,y=0,battery=2")).decision
+            bettor = await client.create_robot(session.id, "x=0,y=0,battery=2",
+                                               robot_id="b", mode="max-probability")
+            return fresh, bettor
+    fresh, bettor = asyncio.run(main())
+    assert (fresh.rule, fresh.action) == ("SPI", "east")
+    p = fresh.improvement_probability
+    assert p is not None and p.lower <= 0.5 <= p.upper and p.upper - p.lower <= 1e-3
+    assert bettor.decision.action == "north"
+    assert bettor.decision.improvement_probability == p
+
+
 def test_the_action_stream_is_an_async_iterator(server):
     async def main():
         async with AsyncClient(server.target) as client:

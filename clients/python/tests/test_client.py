@@ -171,3 +171,44 @@ def test_tokens_and_tenants(secured_server):
         session = running_example(client)
         assert session.tenant == "python"
         assert [s.id for s in client.list_sessions()] == [session.id]
+
+
+def test_max_probability_sessions_carry_certified_probabilities(server):
+    with Client(server.target) as client:
+        session = running_example(client, "po2.pref", mode="max-probability",
+                                  node_probabilities=True)
+        # PO2 at (0,0,2): the qualitative SPI action is east; north improves with
+        # probability 1/2, the best there is (README's table).
+        d = client.act(session.id, "x=0,y=0,battery=2", node_probabilities=True).decision
+        assert (d.rule, d.action) == ("SPI", "north")
+        p = d.improvement_probability
+        assert p is not None and p.lower <= 0.5 <= p.upper and p.upper - p.lower <= 1e-6
+        assert "probability 0.50" in d.explanation
+        assert list(d.node_probabilities) == d.improvement_targets
+        assert all(w.lower <= w.upper and w.lower <= p.upper
+                   for w in d.node_probabilities.values())
+        plain = client.act(session.id, "x=0,y=0,battery=2").decision
+        assert plain.node_probabilities == {} and plain.improvement_probability == p
+        robot = client.create_robot(session.id, "x=0,y=0,battery=2", robot_id="bettor",
+                                    node_probabilities=True)
+        assert robot.decision.node_probabilities == d.node_probabilities
+        [moved] = list(client.stream(session.id, [
+            Update("bettor", 1, "x=0,y=1,battery=1", "north", node_probabilities=True)]))
+        assert moved.error is None, moved.error
+        decision = moved.result.decision
+        assert decision.improvement_probability is not None
+        assert list(decision.node_probabilities) == decision.improvement_targets
+
+        qualitative = running_example(client, "po2.pref", mode="positive")
+        q = client.act(qualitative.id, "x=0,y=0,battery=2").decision
+        assert (q.action, q.improvement_probability) == ("east", None)
+        with pytest.raises(OpportuneError) as no_mode:
+            client.create_robot(qualitative.id, "x=0,y=0,battery=2", mode="max-probability")
+        assert (no_mode.value.reason, no_mode.value.field) == ("PROBABILITIES_NOT_COMPUTED",
+                                                               "mode")
+        with pytest.raises(OpportuneError) as no_nodes:
+            client.act(qualitative.id, "x=0,y=0,battery=2", node_probabilities=True)
+        assert no_nodes.value.reason == "NODE_PROBABILITIES_NOT_COMPUTED"
+        with pytest.raises(OpportuneError) as bad:
+            running_example(client, "po2.pref", probabilities=True, probability_epsilon=0.5)
+        assert bad.value.field == "options.probability_epsilon"

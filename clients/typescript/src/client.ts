@@ -31,10 +31,13 @@ export const SESSION_HEADER = "x-opportune-session";
 // A message is shown up to this many characters (a broken server may send megabytes).
 export const MAX_MESSAGE_CHARS = 4096;
 
-export type Mode = "almost-sure" | "positive" | undefined;
+// "max-probability": SASI, else the SPI action with the best probability of an
+// improvement (the session computes the probabilities it plays by).
+export type Mode = "almost-sure" | "positive" | "max-probability" | undefined;
 const MODES: Record<string, WireMode> = {
   "almost-sure": WireMode.MODE_ALMOST_SURE_ONLY,
   positive: WireMode.MODE_ALLOW_POSITIVE,
+  "max-probability": WireMode.MODE_MAX_PROBABILITY,
 };
 const mode = (m: Mode): WireMode => (m ? MODES[m] : WireMode.MODE_UNSPECIFIED);
 const RULES: Partial<Record<Rule, string>> = {
@@ -56,6 +59,12 @@ const VERDICTS: Partial<Record<Verdict, string>> = {
   [Verdict.VERDICT_INCOMPARABLE]: "incomparable",
 };
 
+// A probability with certified bounds: the true value lies in [lower, upper].
+export interface Probability {
+  lower: number;
+  upper: number;
+}
+
 export interface Decision {
   state: string;
   automatonState: number;
@@ -71,6 +80,11 @@ export interface Decision {
   guaranteed: number;
   possible: number;
   explanation: string;
+  // p*: the best probability of an improvement from here; undefined when the session
+  // computes no probabilities.
+  improvementProbability?: Probability;
+  // When asked for: p*_W per improvement target W, in the order of improvementTargets.
+  nodeProbabilities: { node: string; probability: Probability }[];
 }
 
 export interface ActionResult {
@@ -108,6 +122,7 @@ export interface Update {
   state: string;
   action?: string;
   resync?: boolean;
+  nodeProbabilities?: boolean; // the decision with p*_W per target node
 }
 
 export interface StreamResult {
@@ -201,6 +216,13 @@ const decision = (d: WireDecision | undefined): Decision => {
     guaranteed: w.guaranteed,
     possible: w.possible,
     explanation: w.explanation,
+    improvementProbability: w.improvementProbability
+      ? { lower: w.improvementProbability.lower, upper: w.improvementProbability.upper }
+      : undefined,
+    nodeProbabilities: w.nodeProbabilities.map((n) => ({
+      node: n.node,
+      probability: { lower: n.probability?.lower ?? 0, upper: n.probability?.upper ?? 0 },
+    })),
   };
 };
 const actionResult = (a: ActionResponse): ActionResult => ({
@@ -237,6 +259,7 @@ const robotUpdate = (sessionId: string, u: Update): RobotUpdate =>
     state: u.state,
     action: u.action ?? "",
     resync: u.resync ?? false,
+    withNodeProbabilities: u.nodeProbabilities ?? false,
   });
 const streamResult = (r: StreamActionsResponse): StreamResult =>
   r.error
@@ -354,13 +377,25 @@ export class Client {
       mode?: Mode;
       starts?: string[];
       fromInitial?: boolean;
+      // p* in every decision (implied by mode "max-probability"); p*_W on request; both
+      // certified to probabilityEpsilon (0 or unset: 1e-6).
+      probabilities?: boolean;
+      nodeProbabilities?: boolean;
+      probabilityEpsilon?: number;
       progress?: (phase: string, fraction: number) => void;
     } = {},
   ): Promise<Session> {
     const request = CreateSessionRequest.fromPartial({
       model,
       specification: { text: specification, name: opts.specName ?? "specification" },
-      options: { mode: mode(opts.mode), starts: opts.starts ?? [], planFromInitialStates: opts.fromInitial ?? false },
+      options: {
+        mode: mode(opts.mode),
+        starts: opts.starts ?? [],
+        planFromInitialStates: opts.fromInitial ?? false,
+        improvementProbabilities: opts.probabilities ?? false,
+        nodeProbabilities: opts.nodeProbabilities ?? false,
+        probabilityEpsilon: opts.probabilityEpsilon ?? 0,
+      },
       displayName: opts.name ?? "",
     });
     return new Promise((resolve, reject) => {
@@ -391,10 +426,15 @@ export class Client {
     await this.unary(this.stub.deleteSession, { sessionId }, sessionId);
   }
 
-  async createRobot(sessionId: string, state: string, robotId = "", m?: Mode): Promise<Robot> {
-    return robot(
-      await this.unary(this.stub.createRobot, { sessionId, robotId, state, mode: mode(m) }, sessionId, this.sessionTimeoutMs),
-    );
+  async createRobot(
+    sessionId: string,
+    state: string,
+    robotId = "",
+    m?: Mode,
+    opts: { nodeProbabilities?: boolean } = {},
+  ): Promise<Robot> {
+    const request = { sessionId, robotId, state, mode: mode(m), withNodeProbabilities: opts.nodeProbabilities ?? false };
+    return robot(await this.unary(this.stub.createRobot, request, sessionId, this.sessionTimeoutMs));
   }
 
   async getRobot(sessionId: string, robotId: string): Promise<Robot> {
@@ -414,7 +454,14 @@ export class Client {
   async act(
     sessionId: string,
     state: string,
-    opts: { robot?: string; seq?: number; action?: string; resync?: boolean; mode?: Mode } = {},
+    opts: {
+      robot?: string;
+      seq?: number;
+      action?: string;
+      resync?: boolean;
+      mode?: Mode;
+      nodeProbabilities?: boolean; // p*_W per target node (the session must compute them)
+    } = {},
   ): Promise<ActionResult> {
     const request = GetActionRequest.fromPartial({
       sessionId,
@@ -424,6 +471,7 @@ export class Client {
       action: opts.action ?? "",
       resync: opts.resync ?? false,
       mode: mode(opts.mode),
+      withNodeProbabilities: opts.nodeProbabilities ?? false,
     });
     return actionResult(await this.unary(this.stub.getAction, request, sessionId, this.sessionTimeoutMs));
   }

@@ -122,6 +122,56 @@ test("robot updates, replays and error details", () =>
     client.close();
   }));
 
+test("max-probability sessions carry certified probabilities", () =>
+  withServer(["--store=memory"], async (server) => {
+    const client = new Client(server.target);
+    const grid = Client.gridworld(example("cleaning-robot.grid"));
+    const session = await client.createSession(grid, example("po2.pref"), {
+      mode: "max-probability",
+      nodeProbabilities: true,
+    });
+    // PO2 at (0,0,2): qualitative SPI goes east; north improves with probability 1/2,
+    // the best there is (the README's table).
+    const d = (await client.act(session.id, "x=0,y=0,battery=2", { nodeProbabilities: true })).decision;
+    assert.deepEqual([d.rule, d.action], ["SPI", "north"]);
+    const p = d.improvementProbability!;
+    assert.ok(p.lower <= 0.5 && 0.5 <= p.upper && p.upper - p.lower <= 1e-6, JSON.stringify(p));
+    assert.match(d.explanation, /probability 0\.50/);
+    assert.deepEqual(d.nodeProbabilities.map((n) => n.node), d.improvementTargets);
+    assert.ok(d.nodeProbabilities.every((n) => n.probability.lower <= n.probability.upper && n.probability.lower <= p.upper));
+    const plain = (await client.act(session.id, "x=0,y=0,battery=2")).decision;
+    assert.deepEqual([plain.nodeProbabilities, plain.improvementProbability], [[], p]);
+    const robot = await client.createRobot(session.id, "x=0,y=0,battery=2", "bettor", undefined, { nodeProbabilities: true });
+    assert.deepEqual(robot.decision.nodeProbabilities, d.nodeProbabilities);
+    const moved: StreamResult[] = [];
+    for await (const r of client.stream(session.id, [
+      { robotId: "bettor", seq: 1, state: "x=0,y=1,battery=1", action: "north", nodeProbabilities: true },
+    ])) {
+      moved.push(r);
+    }
+    assert.equal(moved[0].error, undefined);
+    const next = moved[0].result!.decision;
+    assert.ok(next.improvementProbability);
+    assert.deepEqual(next.nodeProbabilities.map((n) => n.node), next.improvementTargets);
+
+    const qualitative = await client.createSession(grid, example("po2.pref"), { mode: "positive" });
+    const q = (await client.act(qualitative.id, "x=0,y=0,battery=2")).decision;
+    assert.deepEqual([q.action, q.improvementProbability], ["east", undefined]);
+    await assert.rejects(
+      client.createRobot(qualitative.id, "x=0,y=0,battery=2", "", "max-probability"),
+      (e: OpportuneError) => e.reason === "PROBABILITIES_NOT_COMPUTED" && e.field === "mode",
+    );
+    await assert.rejects(
+      client.act(qualitative.id, "x=0,y=0,battery=2", { nodeProbabilities: true }),
+      (e: OpportuneError) => e.reason === "NODE_PROBABILITIES_NOT_COMPUTED",
+    );
+    await assert.rejects(
+      client.createSession(grid, example("po2.pref"), { probabilities: true, probabilityEpsilon: 0.5 }),
+      (e: OpportuneError) => e.field === "options.probability_epsilon",
+    );
+    client.close();
+  }));
+
 test("the stream yields results and errors in order", () =>
   withServer(["--store=memory"], async (server) => {
     const client = new Client(server.target);
