@@ -32,8 +32,11 @@ packages=(
   python3-build python3-setuptools python3-wheel python3-venv mypy   # its wheel, checked
   clang-format clang-tidy
   # The container test (tests/deploy/container_test.sh): podman with runc, base images
-  # made with debootstrap, the compose stack with podman-compose.
+  # made with debootstrap, the compose stack with podman-compose; its containers find
+  # each other by name (redis, the replicas) through CNI's dnsname plugin, which podman
+  # only recommends.
   podman runc debootstrap podman-compose uidmap slirp4netns fuse-overlayfs
+  golang-github-containernetworking-plugin-dnsname
 )
 
 build_only=false
