@@ -84,6 +84,34 @@ inline GridworldSpec Slippery(int32_t n) {
   return spec;
 }
 
+// Slippery worlds with hazards: regions a and b, and region c on a seeded 8% of the
+// other cells. With "reach b before any c" preferred to "reach a", every step near a
+// hazard is a gamble on the better outcome, and a failed gamble can be retried from
+// where the push left the robot: p* lies strictly between 0 and 1 on strongly
+// connected parts of the improvement MDP, which interval iteration must iterate.
+inline GridworldSpec Gambles(int32_t n) {
+  std::mt19937 rng(3000 + n);
+  GridworldSpec spec;
+  spec.width = spec.height = n;
+  spec.starts.push_back({Cell{n / 2, n / 2}, -1});
+  AddRegions(spec, 6, 2, rng);
+  std::vector<bool> taken(size_t(n) * n);
+  for (const mdp::Region& r : spec.regions) {
+    for (Cell c : r.cells) taken[size_t(c.y) * n + c.x] = true;
+  }
+  taken[size_t(n / 2) * n + n / 2] = true;
+  mdp::Region hazards{"c", {}};
+  std::bernoulli_distribution hazard(0.08);
+  for (int32_t y = 0; y < n; ++y) {
+    for (int32_t x = 0; x < n; ++x) {
+      if (!taken[size_t(y) * n + x] && hazard(rng)) hazards.cells.push_back(Cell{x, y});
+    }
+  }
+  spec.regions.push_back(std::move(hazards));
+  AddStochastic(spec, 1.0, 1, 0.2, rng);
+  return spec;
+}
+
 // `regions` regions a, b, ...
 inline GridworldSpec WithBattery(int32_t n, int32_t capacity, int regions = 3) {
   std::mt19937 rng(2000 + n);
