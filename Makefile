@@ -1,6 +1,6 @@
 # The two commands a new user needs: `make demo` and `make test`.
 # Both install what is missing (Debian 12 packages), build, and run.
-.PHONY: all deps build build-server build-asan test test-release test-asan format-check demo bench fuzz lint clean
+.PHONY: all deps build build-server build-asan test test-release test-asan test-container format-check demo bench fuzz lint clean
 
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
@@ -34,15 +34,29 @@ format-check: deps
 	 if [ -n "$$files" ]; then clang-format --dry-run -Werror $$files; fi
 	@echo "format-check: clean"
 
+# The optimized build's tests but the container test (test-container).
 test-release: build
-	@cd build && ctest --output-on-failure -j $(JOBS)
+	@cd build && ctest --output-on-failure -j $(JOBS) -LE container
 
 test-asan: build-asan
 	@cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS)
 
-# Every test, in the optimized build and again under ASan+UBSan.
-test: format-check test-release test-asan
+# The image and the compose stack (podman; tests/deploy/container_test.sh).
+test-container: build
+	@cd build && ctest --output-on-failure -L container
+
+# Every test, in the optimized build and again under ASan+UBSan, then the container
+# test alone. The optimized build's tests mostly wait (servers, sockets, child
+# processes), so they run while the sanitizer build compiles: a core they leave idle
+# compiles instead (docs/benchmarks.md, "The test loop"). Each phase prints when it ends.
+test: format-check
+	@$(MAKE) --no-print-directory -j2 test-release build-asan
+	@echo "make test: both builds and the optimized build's tests done at $$(date +%T)"
+	@$(MAKE) --no-print-directory test-asan
+	@echo "make test: the sanitizer build's tests done at $$(date +%T)"
+	@$(MAKE) --no-print-directory test-container
+	@echo "make test: the container test done at $$(date +%T)"
 
 demo: build
 	@bash scripts/install-deps.sh --demo
