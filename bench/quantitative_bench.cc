@@ -35,8 +35,8 @@ constexpr char kSlipperySpec[] =
 constexpr char kGamblesSpec[] = "outcome A = F a\noutcome B = !c U b\nB > A\n";
 
 // Plain value iteration from 0 (Gauss-Seidel), stopped on small changes: sweeps.
-int PlainValueIteration(const planning::Plan& plan,
-                        const std::vector<double>& probability, std::vector<double>& v) {
+int PlainValueIteration(const planning::Plan& plan, const HugeVector<double>& probability,
+                        std::vector<double>& v) {
   const planning::Product& p = plan.product();
   const mdp::GraphView g = p.graph();
   const planning::ExitRelation exits = plan.regions().Exits();
@@ -98,7 +98,7 @@ int Run(const std::string& name, const mdp::GridworldSpec& spec, const char* tex
     width = std::max(width, r->hi[s] - r->lo[s]);
     if (r->lo[s] > 0 && r->hi[s] < 1) ++between;
   }
-  const std::vector<double> probability =
+  const HugeVector<double> probability =
       planning::ProductProbabilities(p.product(), p.model());
   std::vector<double> v;
   int sweeps = 0;

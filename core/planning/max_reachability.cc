@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/planning/strongly_connected_components.h"
+#include "core/util/huge_page_allocator.h"
 
 namespace opportune::planning {
 namespace {
@@ -203,6 +204,7 @@ class Solver {
     }
     lo_.assign(num_classes_, 0.0);
     hi_.assign(num_classes_, 1.0);
+    best_.assign(num_classes_, kNoChoice);
   }
   // The quotient's choices of class k.
   const ChoiceIndex* ChoicesBegin(uint32_t k) const {
@@ -212,26 +214,35 @@ class Solver {
     return choices_.data() + choice_begin_[k + 1];
   }
 
-  // Sum over choice c's transitions of p * value, where value is 1 for an exit, the
-  // bound of a maybe successor's class (0 for `self`, whose part is returned in
-  // `stay`), and the fixed value otherwise.
-  double Sum(ChoiceIndex c, const std::vector<double>& bound, uint32_t self,
-             double* stay) const {
+  // Over choice c's transitions, the sums of p * value for both bounds, where value is
+  // 1 for an exit, the bound of a maybe successor's class (0 for class `self`, whose
+  // probability is `stay`), and the fixed value otherwise. One pass for both bounds:
+  // reading the transitions is the cost.
+  struct Sums {
+    double lo = 0;
+    double hi = 0;
+    double stay = 0;
+  };
+  Sums Sum(ChoiceIndex c, uint32_t self) const {
     const StateIndex u = m_.state_of_choice(c);
-    double sum = 0;
+    Sums sum;
     for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
       const StateIndex v = m_.successor(t);
       const double p = q_.probability[t];
       if (Exits(u, v)) {
-        sum += p;
+        sum.lo += p;
+        sum.hi += p;
       } else if (Maybe(v)) {
-        if (cls_[v] == self && stay != nullptr) {
-          *stay += p;
+        const uint32_t k = cls_[v];
+        if (k == self) {
+          sum.stay += p;
         } else {
-          sum += p * bound[cls_[v]];
+          sum.lo += p * lo_[k];
+          sum.hi += p * hi_[k];
         }
       } else {
-        sum += p * out_.lo[v];  // fixed: lo = hi
+        sum.lo += p * out_.lo[v];  // fixed: lo = hi
+        sum.hi += p * out_.lo[v];
       }
     }
     return sum;
@@ -282,18 +293,23 @@ class Solver {
   // A class alone in its component: v = max over choices of r / (1 - q), q the
   // choice's probability of staying in the class (below 1: staying for sure would be
   // an end component, collapsed).
+  // Its greedy choice (step 4) is the one of the best lower bound, known here already.
   void SolveOne(uint32_t k) {
     double lo = 0;
     double hi = 0;
+    ChoiceIndex best = kNoChoice;
+    double best_value = -1;
     for (const ChoiceIndex* choice = ChoicesBegin(k); choice != ChoicesEnd(k); ++choice) {
-      const ChoiceIndex c = *choice;
-      double stay_lo = 0;
-      double stay_hi = 0;
-      const double r_lo = Sum(c, lo_, k, &stay_lo);
-      const double r_hi = Sum(c, hi_, k, &stay_hi);
-      lo = std::max(lo, r_lo / (1 - stay_lo));
-      hi = std::max(hi, r_hi / (1 - stay_hi));
+      const Sums sum = Sum(*choice, k);
+      const double value = sum.lo / (1 - sum.stay);
+      if (value > best_value) {
+        best_value = value;
+        best = *choice;
+      }
+      lo = std::max(lo, value);
+      hi = std::max(hi, sum.hi / (1 - sum.stay));
     }
+    best_[k] = best;
     lo_[k] = std::max(0.0, lo - kExactSlack);
     hi_[k] = std::min(1.0, hi + kExactSlack);
   }
@@ -318,8 +334,9 @@ class Solver {
         double lo = 0;
         double hi = 0;
         for (const ChoiceIndex* c = ChoicesBegin(k); c != ChoicesEnd(k); ++c) {
-          lo = std::max(lo, Sum(*c, lo_, kNone, nullptr));
-          hi = std::max(hi, Sum(*c, hi_, kNone, nullptr));
+          const Sums sum = Sum(*c, kNone);
+          lo = std::max(lo, sum.lo);
+          hi = std::max(hi, sum.hi);
         }
         lo_[k] = std::max(lo_[k], lo);  // monotone: rounding never undoes progress
         hi_[k] = std::min(hi_[k], hi);
@@ -338,17 +355,17 @@ class Solver {
   // members walk to the one that owns the chosen leaving choice.
   void ChooseStrategy() {
     for (uint32_t k = 0; k < num_classes_; ++k) {
-      ChoiceIndex best = kNoChoice;
-      double best_value = -1;
-      for (const ChoiceIndex* choice = ChoicesBegin(k); choice != ChoicesEnd(k);
-           ++choice) {
-        const ChoiceIndex c = *choice;
-        double stay = 0;
-        const double r = Sum(c, lo_, k, &stay);
-        const double value = r / (1 - stay);
-        if (value > best_value) {
-          best_value = value;
-          best = c;
+      ChoiceIndex best = best_[k];  // solved alone: chosen then
+      if (best == kNoChoice) {      // iterated: greedy for the final lower bounds
+        double best_value = -1;
+        for (const ChoiceIndex* choice = ChoicesBegin(k); choice != ChoicesEnd(k);
+             ++choice) {
+          const Sums sum = Sum(*choice, k);
+          const double value = sum.lo / (1 - sum.stay);
+          if (value > best_value) {
+            best_value = value;
+            best = *choice;
+          }
         }
       }
       if (best == kNoChoice) continue;
@@ -376,16 +393,19 @@ class Solver {
   const Predecessors& pred_;
   const MaxReachabilityQuery& q_;
   MaxReachabilityResult& out_;
-  std::vector<StateIndex> maybe_;
-  std::vector<uint32_t> cls_;  // per state: its quotient class, kNone if not maybe
-  Bitset internal_;            // per choice: stays in a maximal end component
+  // The arrays per state, class or choice come from the huge-page block cache, as the
+  // product's do: a solve that allocated them fresh paid as much in page faults.
+  HugeVector<StateIndex> maybe_;
+  HugeVector<uint32_t> cls_;  // per state: its quotient class, kNone if not maybe
+  Bitset internal_;           // per choice: stays in a maximal end component
   uint32_t num_classes_ = 0;
   std::vector<bool> end_component_;               // per class
   std::optional<Components> acyclic_components_;  // set when there is no cycle
-  std::vector<uint32_t> choice_begin_;            // per class, and one past the last
-  std::vector<ChoiceIndex> choices_;  // the quotient's choices, class by class
-  std::vector<double> lo_;            // per class
-  std::vector<double> hi_;
+  HugeVector<uint32_t> choice_begin_;             // per class, and one past the last
+  HugeVector<ChoiceIndex> choices_;  // the quotient's choices, class by class
+  HugeVector<double> lo_;            // per class
+  HugeVector<double> hi_;
+  HugeVector<ChoiceIndex> best_;  // per class solved alone: its greedy choice
 };
 
 }  // namespace

@@ -40,6 +40,7 @@
 #include "core/mdp/graph_view.h"
 #include "core/planning/qualitative.h"
 #include "core/util/bitset.h"
+#include "core/util/huge_page_allocator.h"
 
 namespace opportune::planning {
 
@@ -60,11 +61,12 @@ struct MaxReachabilityQuery {
 };
 
 struct MaxReachabilityResult {
-  std::vector<double> lo;  // per state
-  std::vector<double> hi;
+  // Per state (arrays from the huge-page block cache, as the product's).
+  HugeVector<double> lo;
+  HugeVector<double> hi;
   // Per state: the strategy's choice; kNoChoice at target states and where no
   // strategy reaches the target (lo = hi = 0).
-  std::vector<ChoiceIndex> strategy;
+  HugeVector<ChoiceIndex> strategy;
   Bitset positive;            // Pmax > 0
   Bitset almost_sure;         // Pmax = 1
   size_t end_components = 0;  // maximal end components collapsed

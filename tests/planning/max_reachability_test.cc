@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/types/span.h"
 #include "gtest/gtest.h"
 #include "tests/support/exact_reachability.h"
 
@@ -122,8 +123,8 @@ struct Verdict {
   int bad_strategies = 0;
 };
 
-Verdict Check(const Instance& in, const std::vector<double>& lo,
-              const std::vector<double>& hi, const std::vector<ChoiceIndex>& strategy,
+Verdict Check(const Instance& in, absl::Span<const double> lo,
+              absl::Span<const double> hi, absl::Span<const ChoiceIndex> strategy,
               double epsilon, const std::string& where) {
   std::vector<std::vector<mdp::ChoiceIndex>> index;
   const ExactMdp m = ToExact(in, index);
