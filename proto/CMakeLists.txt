@@ -18,6 +18,7 @@ foreach(proto ${OPPORTUNE_PROTOS})
   list(APPEND generated_sources ${outputs})
 endforeach()
 add_library(opportune_proto STATIC ${generated_sources} status_details.cc)
+opportune_glue(opportune_proto)
 target_include_directories(opportune_proto SYSTEM PUBLIC ${generated_dir})
 target_include_directories(opportune_proto PUBLIC ${PROJECT_SOURCE_DIR})
 # Generated code is not ours to keep warning-free.

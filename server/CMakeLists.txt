@@ -35,7 +35,9 @@ target_compile_definitions(opportune_server PUBLIC OPPORTUNE_VERSION="${PROJECT_
 # One unit per eight files: gRPC's and protobuf's headers parsed once, not fourteen times.
 set_target_properties(opportune_server PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD}
                       UNITY_BUILD_BATCH_SIZE 8)
+opportune_glue(opportune_server)
 
 add_executable(opportune-server server_main.cc)
 target_link_libraries(opportune-server PRIVATE opportune_server CLI11::CLI11
                       gRPC::grpc++_reflection)
+opportune_glue(opportune-server)

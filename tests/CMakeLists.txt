@@ -15,7 +15,7 @@ function(opportune_test name)
     target_compile_options(${name} PRIVATE -O1)
   endif()
   set_target_properties(${name} PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD}
-                                           UNITY_BUILD_BATCH_SIZE 8)
+                                           UNITY_BUILD_BATCH_SIZE 16)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${arg_LABEL})
 endfunction()
 
@@ -122,23 +122,29 @@ target_compile_definitions(opportune_server_test_support PUBLIC
   OPPORTUNE_SERVER_BINARY="$<TARGET_FILE:opportune-server>"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(opportune_server_test_support opportune-server)
+set_target_properties(opportune_server_test_support PROPERTIES
+                      UNITY_BUILD ${OPPORTUNE_UNITY_BUILD})
+if(NOT OPPORTUNE_SANITIZE)
+  target_compile_options(opportune_server_test_support PRIVATE -O1)  # as the tests
+endif()
+# The service's integration tests, one executable (and one unit: gRPC's and GoogleTest's
+# headers parsed once; each executable of its own cost a dozen seconds of compile and a
+# link in each build).
 opportune_test(server_test LABEL integration
-  LIBRARIES opportune_server opportune_server_test_support nlohmann_json::nlohmann_json
+  LIBRARIES opportune_server opportune_server_test_support reflection_test_proto
+            nlohmann_json::nlohmann_json
   SOURCES server/service_test.cc server/bad_input_test.cc server/crash_test.cc
           server/concurrency_test.cc server/tls_test.cc server/long_solve_test.cc
-          server/hostile_request_test.cc server/probabilities_service_test.cc)
+          server/hostile_request_test.cc server/probabilities_service_test.cc
+          server/redis_test.cc server/failover_test.cc server/cli_remote_test.cc
+          server/configuration_test.cc)
+target_compile_definitions(server_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
+add_dependencies(server_test opportune)
 opportune_test(server_parts_test LABEL unit
   LIBRARIES opportune_server opportune_server_test_support
   SOURCES server/store_test.cc server/single_flight_test.cc server/batch_commit_test.cc
           server/session_parts_test.cc server/robot_updates_test.cc
           server/proto_compatibility_test.cc)
-opportune_test(redis_store_test LABEL integration
-  LIBRARIES opportune_server opportune_server_test_support SOURCES server/redis_test.cc)
-opportune_test(failover_test LABEL integration
-  LIBRARIES opportune_server opportune_server_test_support SOURCES server/failover_test.cc)
-opportune_test(cli_remote_test LABEL integration LIBRARIES opportune_server_test_support
-  SOURCES server/cli_remote_test.cc)
-target_compile_definitions(cli_remote_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 
 # Test-only stubs of gRPC's reflection protocol (the server links gRPC's own copy).
 set(reflection_proto grpc/reflection/v1alpha/reflection)
@@ -158,6 +164,4 @@ add_library(reflection_test_proto STATIC ${reflection_dir}/${reflection_proto}.p
 target_include_directories(reflection_test_proto SYSTEM PUBLIC ${reflection_dir})
 target_compile_options(reflection_test_proto PRIVATE -w)
 target_link_libraries(reflection_test_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
-opportune_test(configuration_test LABEL integration
-  LIBRARIES opportune_server_test_support reflection_test_proto nlohmann_json::nlohmann_json
-  SOURCES server/configuration_test.cc)
+

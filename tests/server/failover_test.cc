@@ -20,7 +20,7 @@ namespace {
 
 constexpr int kSessions = 3;
 constexpr int kRobotsPerSession = 4;
-constexpr uint64_t kSteps = 40;
+constexpr uint64_t kFleetSteps = 40;
 
 TEST(FailoverTest, AReplicaKilledMidStreamLosesNothing) {
   absl::StatusOr<std::unique_ptr<LocalCluster>> cluster = LocalCluster::Start(3);
@@ -35,7 +35,7 @@ TEST(FailoverTest, AReplicaKilledMidStreamLosesNothing) {
     absl::StatusOr<v1::Session> s =
         client->CreateSession(RunningExampleRequest("po2.pref"));
     ASSERT_TRUE(s.ok()) << s.status();
-    runs.push_back(PlanFleetRun(plan, s->id(), kRobotsPerSession, kSteps, 17 + i));
+    runs.push_back(PlanFleetRun(plan, s->id(), kRobotsPerSession, kFleetSteps, 17 + i));
     ASSERT_TRUE(CreateFleetRobots(*client, runs.back()).ok());
   }
   // Kill a replica that is serving streams, once the fleet is under way.

@@ -5,4 +5,6 @@ add_executable(opportune main.cc dfa_command.cc pref_command.cc mdp_command.cc r
 target_compile_definitions(opportune PRIVATE OPPORTUNE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(opportune PRIVATE opportune_core opportune_client CLI11::CLI11)
 # One unit: CLI11 and gRPC headers are parsed and instantiated once, not once per file.
-set_target_properties(opportune PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD})
+set_target_properties(opportune PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD}
+                      UNITY_BUILD_BATCH_SIZE 0)
+opportune_glue(opportune)

@@ -35,8 +35,8 @@ package=$work/src/clients/typescript
   { cat "$work/test.log"; fail "npm test"; }
 grep -E "^# (pass|fail)" "$work/test.log"
 
-step "npm pack"
-(cd "$package" && npm pack --silent --pack-destination "$work") > "$work/pack.log" 2>&1 ||
+step "npm pack (of the build the tests just ran: prepack would build it again)"
+(cd "$package" && npm pack --ignore-scripts --silent --pack-destination "$work") > "$work/pack.log" 2>&1 ||
   { cat "$work/pack.log"; fail "npm pack"; }
 tarball=$(ls "$work"/opportune-client-*.tgz)
 tar -tzf "$tarball" > "$work/contents"
