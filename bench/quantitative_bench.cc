@@ -35,7 +35,7 @@ constexpr char kSlipperySpec[] =
 constexpr char kGamblesSpec[] = "outcome A = F a\noutcome B = !c U b\nB > A\n";
 
 // Plain value iteration from 0 (Gauss-Seidel), stopped on small changes: sweeps.
-int PlainValueIteration(const planning::Plan& plan, const HugeVector<double>& probability,
+int PlainValueIteration(const planning::Plan& plan, absl::Span<const double> probability,
                         std::vector<double>& v) {
   const planning::Product& p = plan.product();
   const mdp::GraphView g = p.graph();
@@ -98,7 +98,7 @@ int Run(const std::string& name, const mdp::GridworldSpec& spec, const char* tex
     width = std::max(width, r->hi[s] - r->lo[s]);
     if (r->lo[s] > 0 && r->hi[s] < 1) ++between;
   }
-  const HugeVector<double> probability =
+  const planning::TransitionProbabilities probability =
       planning::ProductProbabilities(p.product(), p.model());
   std::vector<double> v;
   int sweeps = 0;

@@ -2,8 +2,9 @@
 
 namespace opportune::planning {
 
-HugeVector<double> ProductProbabilities(const Product& product, const mdp::Mdp& model) {
-  HugeVector<double> probability(product.num_transitions());
+TransitionProbabilities ProductProbabilities(const Product& product,
+                                             const mdp::Mdp& model) {
+  TransitionProbabilities probability(product.num_transitions());
   const mdp::GraphView g = product.graph();
   for (ChoiceIndex c = 0; c < g.num_choices(); ++c) {
     // Normalized: a model's distributions sum to 1 only within its tolerance (1/3 as a
@@ -29,7 +30,7 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
 }
 
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
-    const Plan& plan, const Predecessors& pred, const HugeVector<double>& probability,
+    const Plan& plan, const Predecessors& pred, absl::Span<const double> probability,
     double epsilon, const std::function<bool()>& should_stop) {
   const Product& product = plan.product();
   const Bitset none(product.num_states());  // the top copy is reached by exits only
@@ -55,7 +56,7 @@ absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
 }
 
 absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
-    const Plan& plan, const Predecessors& pred, const HugeVector<double>& probability,
+    const Plan& plan, const Predecessors& pred, absl::Span<const double> probability,
     double epsilon, const std::function<bool()>& should_stop) {
   const Product& product = plan.product();
   std::vector<MaxReachabilityResult> out;

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/types/span.h"
 #include "core/planning/max_reachability.h"
 #include "core/planning/plan.h"
 #include "core/util/huge_page_allocator.h"
@@ -17,8 +18,11 @@
 namespace opportune::planning {
 
 // Per product transition, its probability in the model, each choice's normalized to
-// sum to 1 (an array per transition: from the huge-page block cache).
-HugeVector<double> ProductProbabilities(const Product& product, const mdp::Mdp& model);
+// sum to 1 (an array per transition, from the huge-page block cache, not zeroed first).
+using TransitionProbabilities =
+    std::vector<double, UninitializedHugePageAllocator<double>>;
+TransitionProbabilities ProductProbabilities(const Product& product,
+                                             const mdp::Mdp& model);
 
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
     const Plan& plan, double epsilon = 1e-6,
@@ -26,7 +30,7 @@ absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
 // The same with the product's predecessor lists and its ProductProbabilities at hand
 // (Plan::Solve has them).
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
-    const Plan& plan, const Predecessors& pred, const HugeVector<double>& probability,
+    const Plan& plan, const Predecessors& pred, absl::Span<const double> probability,
     double epsilon, const std::function<bool()>& should_stop);
 
 // p*_W(v) for every local node W (index W): the maximal probability of reaching a
@@ -36,7 +40,7 @@ absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
     const Plan& plan, double epsilon = 1e-6,
     const std::function<bool()>& should_stop = {});
 absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
-    const Plan& plan, const Predecessors& pred, const HugeVector<double>& probability,
+    const Plan& plan, const Predecessors& pred, absl::Span<const double> probability,
     double epsilon, const std::function<bool()>& should_stop);
 
 }  // namespace opportune::planning

@@ -66,7 +66,7 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   plan->improvement_ = *std::move(improvement);
   if (options.improvement_probabilities || options.node_probabilities) {
     phase("probabilities", 0.9);
-    const HugeVector<double> probability = ProductProbabilities(p, m);
+    const TransitionProbabilities probability = ProductProbabilities(p, m);
     if (options.improvement_probabilities) {
       absl::StatusOr<MaxReachabilityResult> best = ImprovementProbability(
           *plan, pred, probability, options.probability_epsilon, options.should_stop);

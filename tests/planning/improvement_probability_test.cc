@@ -40,7 +40,7 @@ TEST(ImprovementProbability, RunningExampleMatchesTheExactValuesAndTheRegions) {
     ASSERT_TRUE(r.ok()) << r.status();
     const Product& p = plan->product();
     const mdp::GraphView g = p.graph();
-    const HugeVector<double> probability = ProductProbabilities(p, plan->model());
+    const TransitionProbabilities probability = ProductProbabilities(p, plan->model());
     const ExitRelation exits = plan->regions().Exits();
     const Bitset& enabled = plan->improvement().enabled;
     // The oracle's MDP: the improvement MDP, its exits the improving transitions.
@@ -94,7 +94,7 @@ TEST(ImprovementProbability, NodeProbabilitiesMatchTheExactValues) {
     ASSERT_EQ(r->size(), size_t(plan->regions().num_nodes()));
     const Product& p = plan->product();
     const mdp::GraphView g = p.graph();
-    const HugeVector<double> probability = ProductProbabilities(p, plan->model());
+    const TransitionProbabilities probability = ProductProbabilities(p, plan->model());
     int gambles = 0;
     for (int w = 0; w < plan->regions().num_nodes(); ++w) {
       testing::ExactMdp m;
