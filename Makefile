@@ -1,6 +1,6 @@
 # The two commands a new user needs: `make demo` and `make test`.
 # Both install what is missing (Debian 12 packages), build, and run.
-.PHONY: all deps build build-server build-asan test test-release test-asan test-container format-check demo bench fuzz lint clean
+.PHONY: all deps deps-debian deps-npm build build-server build-asan test test-release test-asan test-container format-check demo bench fuzz lint clean
 
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
@@ -10,7 +10,14 @@ all: build
 deps:
 	@bash scripts/install-deps.sh
 
-build: deps
+# The two halves of deps: Debian's packages (what the builds need), then npm's (the
+# TypeScript client's and the manifests' tests), which can install while builds compile.
+deps-debian:
+	@bash scripts/install-deps.sh --no-npm
+deps-npm: deps-debian
+	@bash scripts/install-deps.sh --npm-only
+
+build: deps-debian
 	@cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMANDS=ON $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build -j $(JOBS)
 
@@ -24,18 +31,18 @@ build-server:
 # AddressSanitizer + UndefinedBehaviorSanitizer build of the same sources, with
 # assertions, at -O0 with line tables (the solver and its oracle tests at -O1: see
 # opportune_compute_bound in CMakeLists.txt).
-build-asan: deps
+build-asan: deps-debian
 	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 \
 	  -DOPPORTUNE_SANITIZE=ON $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build-asan -j $(JOBS)
 
-format-check: deps
+format-check: deps-debian
 	@files=$$(git ls-files '*.h' '*.cc'); \
 	 if [ -n "$$files" ]; then clang-format --dry-run -Werror $$files; fi
 	@echo "format-check: clean"
 
 # The optimized build's tests but the container test (test-container).
-test-release: build
+test-release: build deps-npm
 	@cd build && ctest --output-on-failure -j $(JOBS) -LE container
 
 test-asan: build-asan
@@ -49,9 +56,10 @@ test-container: build
 # Every test, in the optimized build and again under ASan+UBSan, then the container
 # test alone. The optimized build's tests mostly wait (servers, sockets, child
 # processes), so they run while the sanitizer build compiles: a core they leave idle
-# compiles instead (docs/benchmarks.md, "The test loop"). Each phase prints when it ends.
+# compiles instead (docs/benchmarks.md, "The test loop"); npm's packages install
+# meanwhile too. Each phase prints when it ends.
 test: format-check
-	@$(MAKE) --no-print-directory -j2 test-release build-asan
+	@$(MAKE) --no-print-directory -j3 test-release build-asan
 	@echo "make test: both builds and the optimized build's tests done at $$(date +%T)"
 	@$(MAKE) --no-print-directory test-asan
 	@echo "make test: the sanitizer build's tests done at $$(date +%T)"
@@ -74,7 +82,7 @@ fuzz: deps
 # clang-tidy over the library and tools (checks: .clang-tidy); fails on any warning.
 # Its own configuration without unity builds (one compile command per file), with the
 # generated protobuf headers.
-lint: deps
+lint: deps-debian
 	@cmake -S . -B build-lint -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMANDS=ON \
 	  -DOPPORTUNE_UNITY_BUILD=OFF -DOPPORTUNE_BUILD_TESTS=OFF >/dev/null
 	@cmake --build build-lint --target opportune_proto -j $(JOBS) >/dev/null

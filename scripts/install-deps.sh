@@ -2,7 +2,9 @@
 # Installs everything opportune needs to build, test and benchmark, from Debian 12's
 # packages only. Idempotent: packages already present are not touched, and apt is only
 # asked when something is missing. Used by the Makefile and .ci/run; `--build` (the
-# Dockerfile's build stage) installs only what compiling the server and the CLI needs.
+# Dockerfile's build stage) installs only what compiling the server and the CLI needs;
+# `--no-npm` only Debian's packages, `--npm-only` only npm's (make test runs npm's
+# while the builds compile).
 set -euo pipefail
 
 # Compiling opportune-server and the opportune CLI (`make build-server`).
@@ -40,6 +42,8 @@ packages=(
 )
 
 build_only=false
+no_npm=false
+if [ "${1:-}" = "--no-npm" ]; then no_npm=true; fi
 if [ "${1:-}" = "--build" ]; then
   build_only=true
   packages=("${build_packages[@]}")
@@ -63,7 +67,7 @@ done
 npm_ci() {
   # From the lock files (npm's registry): the TypeScript client's packages, and the
   # offline validator of the Kubernetes manifests (deploy/k8s-validate).
-  if $build_only; then return; fi
+  if $build_only || $no_npm; then return; fi
   local dir
   for dir in "$(dirname "$0")/../clients/typescript" "$(dirname "$0")/../deploy/k8s-validate"; do
     if [ ! -d "$dir/node_modules" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules" ]; then
@@ -71,6 +75,10 @@ npm_ci() {
     fi
   done
 }
+if [ "${1:-}" = "--npm-only" ]; then
+  npm_ci
+  exit 0
+fi
 if [ ${#missing[@]} -eq 0 ]; then
   npm_ci
   exit 0

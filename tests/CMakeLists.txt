@@ -79,13 +79,19 @@ if(NOT OPPORTUNE_SANITIZE)
   # The image and the compose stack built and run with podman (its own time, about
   # ten minutes, most of it building the image; alone, so it measures like an
   # operator's build). container_client_test is its host side, run phase by phase.
-  add_executable(container_client_test deploy/container_client_test.cc)
+  # Built by the container test itself (its first step, a fixture), so that its
+  # compile counts in its own time, not in the other tests' build.
+  add_executable(container_client_test EXCLUDE_FROM_ALL deploy/container_client_test.cc)
   target_link_libraries(container_client_test PRIVATE opportune_server_test_support
                         GTest::gtest GTest::gtest_main)
+  add_test(NAME container_client_build COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR}
+           --target container_client_test)
+  set_tests_properties(container_client_build PROPERTIES LABELS "slow;container"
+                       FIXTURES_SETUP container_client RUN_SERIAL TRUE)
   add_test(NAME container_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/container_test.sh
            ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
   set_tests_properties(container_test PROPERTIES LABELS "slow;container" TIMEOUT 2700
-                       RUN_SERIAL TRUE)
+                       RUN_SERIAL TRUE FIXTURES_REQUIRED container_client)
   # examples/cleaning-robot.json (shipped with the clients, whose fleet examples move
   # robots by it) is the conversion of examples/cleaning-robot.grid, not a copy that
   # can drift.
