@@ -80,9 +80,13 @@ foreach(stage ${OPPORTUNE_CORE_STAGES})
   target_include_directories(opportune_${stage} PUBLIC ${PROJECT_SOURCE_DIR})
   opportune_compute_bound(opportune_${stage})
   # The sanitizer build compiles each stage as one unit (its Abseil headers parsed once);
-  # the optimized build, where one changed file should rebuild in seconds, does not.
+  # the optimized build in units of four files, so that one changed file rebuilds with
+  # three others (README, "The inner loop").
   if(OPPORTUNE_SANITIZE)
     set_target_properties(opportune_${stage} PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD})
+  else()
+    set_target_properties(opportune_${stage} PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD}
+                                                        UNITY_BUILD_BATCH_SIZE 4)
   endif()
 endforeach()
 

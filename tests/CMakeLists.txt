@@ -25,6 +25,7 @@ target_include_directories(opportune_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_test_support PUBLIC opportune_core)
 target_compile_definitions(opportune_test_support PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 opportune_compute_bound(opportune_test_support)
+set_target_properties(opportune_test_support PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD})
 
 opportune_test(logic_test LABEL unit LIBRARIES opportune_logic opportune_automata opportune_util
   SOURCES logic/parser_test.cc logic/formula_test.cc logic/bad_input_test.cc
