@@ -1,4 +1,3 @@
-include(GoogleTest)
 
 # A test executable: `opportune_test(NAME LABEL label LIBRARIES libs... SOURCES files...)`.
 # LABEL is what `ctest -L` selects: unit (in-process, seconds), integration (starts
@@ -16,7 +15,13 @@ function(opportune_test name)
   endif()
   set_target_properties(${name} PROPERTIES UNITY_BUILD ${OPPORTUNE_UNITY_BUILD}
                                            UNITY_BUILD_BATCH_SIZE 16)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${arg_LABEL})
+  # One ctest test per suite (tests/cmake/discover_suites.cmake), listed after each build.
+  set(suites ${CMAKE_CURRENT_BINARY_DIR}/${name}_suites.cmake)
+  add_custom_command(TARGET ${name} POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:${name}> -DOUT=${suites}
+            -DLABEL=${arg_LABEL} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/discover_suites.cmake
+    BYPRODUCTS ${suites} VERBATIM)
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${suites})
 endfunction()
 
 add_library(opportune_test_support support/lasso.cc support/random_formula.cc support/examples.cc
