@@ -119,8 +119,12 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
   absl::StatusOr<std::shared_ptr<const Plan>> plan = solving_.Do(
       key,
       [&] {
-        return SolveUncached(*std::move(resolved), *compiled, options, max_states, report,
-                             stop);
+        absl::StatusOr<std::shared_ptr<const Plan>> solved = SolveUncached(
+            *std::move(resolved), *compiled, options, max_states, report, stop);
+        // Cached before the flight ends: a request arriving between the two would find
+        // neither and solve again.
+        if (solved.ok()) plans_.Insert(key, *solved, PlanBytes(**solved));
+        return solved;
       },
       [&, waiting = false]() mutable {
         if (!waiting) report("waiting for an identical solve", 0.1, "");
@@ -138,7 +142,6 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
     if (metrics_ != nullptr) metrics_->ObserveSolve(0, true);
     return out;
   }
-  plans_.Insert(key, out.plan, PlanBytes(*out.plan));
   if (metrics_ != nullptr) metrics_->ObserveSolve(out.seconds, false);
   return out;
 }
