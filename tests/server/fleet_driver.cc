@@ -63,6 +63,16 @@ FleetOutcome DriveFleet(const client::ClientOptions& options,
                         const std::function<void()>& under_way,
                         std::chrono::milliseconds round_pause) {
   std::atomic<int> errors{0}, mismatches{0}, acknowledged{0}, running{0};
+  // Set once `under_way` has returned. Until then a run that has seen
+  // `under_way_after` acknowledgements holds its stream open without sending, so what
+  // `under_way` does (kill the replica serving the streams) meets open streams however
+  // long it takes, instead of a fleet that finished meanwhile.
+  std::atomic<bool> released{false};
+  auto hold = [&] {
+    while (!released.load() && acknowledged.load() >= under_way_after) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  };
   std::mutex failures_mu;
   FleetOutcome outcome;
   std::vector<std::thread> fleet;
@@ -107,6 +117,7 @@ FleetOutcome DriveFleet(const client::ClientOptions& options,
       }
       std::unique_ptr<client::ActionStream> stream = (*c)->OpenActionStream(run.session);
       for (int guard = 0; guard < 2000; ++guard) {
+        hold();
         bool done = true;
         for (uint64_t n : next) done = done && n > steps;
         if (done) break;
@@ -168,6 +179,7 @@ FleetOutcome DriveFleet(const client::ClientOptions& options,
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   if (under_way) under_way();
+  released = true;
   for (std::thread& t : fleet) t.join();
   outcome.errors = errors;
   outcome.mismatches = mismatches;

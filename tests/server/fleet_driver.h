@@ -48,7 +48,8 @@ struct FleetOutcome {
 // `round_pause` after each step of a run's robots (a fleet that lasts long enough for
 // something to happen to it). `under_way` is called once, from the calling thread,
 // when `under_way_after` updates have been acknowledged (the moment to kill a
-// replica). Waits at most 30 s for a replica after a broken stream.
+// replica); until it returns, the runs hold their streams open and send nothing more.
+// Waits at most 30 s for a replica after a broken stream.
 FleetOutcome DriveFleet(const client::ClientOptions& options,
                         const std::vector<FleetRun>& runs, int under_way_after,
                         const std::function<void()>& under_way,
