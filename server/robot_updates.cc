@@ -47,6 +47,9 @@ absl::StatusOr<RobotUpdates::FreshStart> RobotUpdates::Start(SessionState& sessi
   }
   planning::Executor executor(*plan, ModeOf(session, mode));
   absl::StatusOr<planning::Decision> d = executor.Start(*s);
+  // NotFound is the plan's "not solved from this state"; anything else (a mode the
+  // plan cannot serve, which CheckRequest refuses first) keeps its own code and words.
+  if (!d.ok() && d.status().code() != absl::StatusCode::kNotFound) return d.status();
   if (!d.ok()) {
     return BadField(absl::FailedPreconditionError(absl::StrCat(
                         "state ", (*plan)->model().StateName(*s),
