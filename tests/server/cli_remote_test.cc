@@ -33,61 +33,71 @@ Result RunCli(const std::string& args) {
   return r;
 }
 
-TEST(CliRemoteTest, SessionsRobotsActionsFleetsExportsAndHealth) {
-  const std::string dir = MakeTempDir("cli");
-  auto server = ServerProcess::Start(dir, {"--store=memory"});
-  ASSERT_TRUE(server.ok()) << server.status();
-  const std::string at = " --server " + (*server)->target();
-  const std::string examples = absl::StrCat(OPPORTUNE_SOURCE_DIR, "/examples/");
+// Each test its own server (in memory: the counts the first test checks are its own).
+class CliRemoteTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    absl::StatusOr<std::unique_ptr<ServerProcess>> s =
+        ServerProcess::Start(MakeTempDir("cli"), {"--store=memory"});
+    ASSERT_TRUE(s.ok()) << s.status();
+    server_ = *std::move(s);
+    at_ = " --server " + server_->target();
+  }
 
-  Result r = RunCli("health" + at);
+  std::unique_ptr<ServerProcess> server_;
+  std::string at_;  // the CLI's flag naming the server
+  const std::string examples_ = absl::StrCat(OPPORTUNE_SOURCE_DIR, "/examples/");
+};
+
+TEST_F(CliRemoteTest, SessionsRobotsActionsFleetsExportsAndHealth) {
+  Result r = RunCli("health" + at_);
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_EQ(r.out, "SERVING\n");
-  r = RunCli(absl::StrCat("session create ", examples, "cleaning-robot.grid --spec ",
-                          examples, "po1.pref --positive -q", at));
+  r = RunCli(absl::StrCat("session create ", examples_, "cleaning-robot.grid --spec ",
+                          examples_, "po1.pref --positive -q", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   const std::string session(absl::StripTrailingAsciiWhitespace(r.out));
   EXPECT_THAT(session, ::testing::StartsWith("s-"));
 
-  r = RunCli(absl::StrCat("act ", session, " --state x=2,y=1,battery=4 --positive", at));
+  r = RunCli(absl::StrCat("act ", session, " --state x=2,y=1,battery=4 --positive", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("rule:        SASI"));
   EXPECT_THAT(r.out, HasSubstr("do:          west"));
-  r = RunCli(absl::StrCat("robot add ", session, " --id cli-robot --state 2,1,4", at));
+  r = RunCli(absl::StrCat("robot add ", session, " --id cli-robot --state 2,1,4", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   r = RunCli(absl::StrCat("act ", session,
-                          " --robot cli-robot --seq 1 --state 1,1,3 --action west", at));
+                          " --robot cli-robot --seq 1 --state 1,1,3 --action west", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("seq 1"));
   r = RunCli(
-      absl::StrCat("act ", session, " --robot cli-robot --seq 3 --state 0,1,2", at));
+      absl::StrCat("act ", session, " --robot cli-robot --seq 3 --state 0,1,2", at_));
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.out, HasSubstr("[SKIPPED_SEQUENCE] (field seq)"));
 
-  r = RunCli(absl::StrCat("fleet ", session, " ", examples,
+  r = RunCli(absl::StrCat("fleet ", session, " ", examples_,
                           "cleaning-robot.grid --state 2,1,4 --robots 3 --steps 5 -q",
-                          at));
+                          at_));
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("3 robots, 5 steps each; final nodes:"));
-  r = RunCli(absl::StrCat("export ", session, " --format hoa", at));
+  r = RunCli(absl::StrCat("export ", session, " --format hoa", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("HOA: v1"));
-  r = RunCli("session list" + at);
+  r = RunCli("session list" + at_);
   EXPECT_THAT(r.out, HasSubstr(session));
-  r = RunCli("status" + at);
+  r = RunCli("status" + at_);
   EXPECT_THAT(r.out, HasSubstr("sessions: 1, robots: 4"));
-  r = RunCli(absl::StrCat("session delete ", session, at));
+  r = RunCli(absl::StrCat("session delete ", session, at_));
   EXPECT_EQ(r.status, 0) << r.out;
-  r = RunCli(absl::StrCat("session get ", session, at));
+  r = RunCli(absl::StrCat("session get ", session, at_));
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.out, HasSubstr("NOT_FOUND"));
-  r = RunCli(absl::StrCat("session create ", examples, "cleaning-robot.grid --spec ",
-                          examples, "cleaning-robot.grid", at));
+  r = RunCli(absl::StrCat("session create ", examples_, "cleaning-robot.grid --spec ",
+                          examples_, "cleaning-robot.grid", at_));
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.out, HasSubstr("[BAD_SPECIFICATION] (field specification.text)"));
 
-  server->reset();  // drains and stops
-  r = RunCli("health" + at);
+  server_.reset();  // drains and stops
+  r = RunCli("health" + at_);
   EXPECT_EQ(r.status, 1);
 }
 
@@ -103,23 +113,18 @@ std::vector<std::string> LinesStartingWith(const std::string& out,
   return lines;
 }
 
-TEST(CliRemoteTest, QuantitativeOpportunismAnswersAsThePlannerOffline) {
-  const std::string dir = MakeTempDir("cli-probabilities");
-  auto server = ServerProcess::Start(dir, {"--store=memory"});
-  ASSERT_TRUE(server.ok()) << server.status();
-  const std::string at = " --server " + (*server)->target();
-  const std::string examples = absl::StrCat(OPPORTUNE_SOURCE_DIR, "/examples/");
+TEST_F(CliRemoteTest, QuantitativeOpportunismAnswersAsThePlannerOffline) {
   const std::string files =
-      absl::StrCat(examples, "cleaning-robot.grid --spec ", examples, "po2.pref");
+      absl::StrCat(examples_, "cleaning-robot.grid --spec ", examples_, "po2.pref");
 
   Result r = RunCli(absl::StrCat("session create ", files,
-                                 " --opportunism max-probability --probabilities", at));
+                                 " --opportunism max-probability --probabilities", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("p* 1.000000"));  // at the initial state: SASI
   const std::string session(
       absl::StripTrailingAsciiWhitespace(r.out.substr(r.out.rfind("s-"))));
   const Result remote = RunCli(
-      absl::StrCat("act ", session, " --state x=0,y=0,battery=2 --probabilities", at));
+      absl::StrCat("act ", session, " --state x=0,y=0,battery=2 --probabilities", at_));
   ASSERT_EQ(remote.status, 0) << remote.out;
   EXPECT_THAT(remote.out, HasSubstr("do:          north"));
   EXPECT_THAT(remote.out, HasSubstr("p*:          0.500000"));
@@ -133,15 +138,15 @@ TEST(CliRemoteTest, QuantitativeOpportunismAnswersAsThePlannerOffline) {
     EXPECT_EQ(LinesStartingWith(remote.out, line).size(), 1u) << line;
   }
 
-  r = RunCli(absl::StrCat("session create ", files, " --positive -q", at));
+  r = RunCli(absl::StrCat("session create ", files, " --positive -q", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   const std::string qualitative(absl::StripTrailingAsciiWhitespace(r.out));
   r = RunCli(absl::StrCat("robot add ", qualitative,
                           " --state x=0,y=0,battery=2 --opportunism max-probability",
-                          at));
+                          at_));
   EXPECT_EQ(r.status, 2);
   EXPECT_THAT(r.out, HasSubstr("[PROBABILITIES_NOT_COMPUTED] (field mode)"));
-  r = RunCli(absl::StrCat("act ", qualitative, " --state x=0,y=0,battery=2", at));
+  r = RunCli(absl::StrCat("act ", qualitative, " --state x=0,y=0,battery=2", at_));
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("do:          east"));
   EXPECT_THAT(r.out, ::testing::Not(HasSubstr("p*")));

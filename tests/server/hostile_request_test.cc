@@ -19,6 +19,7 @@
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
 #include "tests/server/server_process.h"
+#include "tests/server/suite_server.h"
 
 namespace opportune::testing {
 namespace {
@@ -105,14 +106,12 @@ class Canary {
   std::thread thread_;
 };
 
-class HostileRequestTest : public ::testing::Test {
+class HostileRequestTest : public SuiteServerTest<HostileRequestTest> {
  protected:
   static void SetUpTestSuite() {
-    auto server = ServerProcess::Start(MakeTempDir("hostile"),
-                                       {"--store=memory", "--max-model-memory-mb=64"});
-    ASSERT_TRUE(server.ok()) << server.status();
-    server_ = server->release();
-    auto c = server_->Connect();
+    MakeSuiteDir("hostile");
+    ASSERT_NO_FATAL_FAILURE(StartServer({"--store=memory", "--max-model-memory-mb=64"}));
+    auto c = server().Connect();
     ASSERT_TRUE(c.ok());
     client_ = c->release();
     absl::StatusOr<v1::Session> s = client_->CreateSession(RunningExampleRequest());
@@ -121,13 +120,18 @@ class HostileRequestTest : public ::testing::Test {
   }
   static void TearDownTestSuite() {
     delete client_;
-    delete server_;
+    client_ = nullptr;
     delete session_;
+    session_ = nullptr;
+    SuiteServerTest::TearDownTestSuite();
   }
   void SetUp() override {
-    canary_ = std::make_unique<Canary>(server_->target(), *session_);
+    ASSERT_NO_FATAL_FAILURE(SuiteServerTest::SetUp());
+    ASSERT_NE(session_, nullptr) << "the suite's session was not created";
+    canary_ = std::make_unique<Canary>(server().target(), *session_);
   }
   void TearDown() override {
+    if (canary_ == nullptr) return;  // SetUp failed
     canary_->Stop();
     EXPECT_GT(canary_->calls(), 0);
     EXPECT_EQ(canary_->failures(), 0) << canary_->last_error();
@@ -185,13 +189,11 @@ class HostileRequestTest : public ::testing::Test {
     return rpc::FromGrpcStatus(status);
   }
 
-  static ServerProcess* server_;
   static client::Client* client_;
   static std::string* session_;
   std::unique_ptr<Canary> canary_;
 };
 
-ServerProcess* HostileRequestTest::server_ = nullptr;
 client::Client* HostileRequestTest::client_ = nullptr;
 std::string* HostileRequestTest::session_ = nullptr;
 

@@ -14,26 +14,19 @@
 #include "proto/status_details.h"
 #include "server/decision_proto.h"
 #include "tests/server/server_process.h"
+#include "tests/server/suite_server.h"
 
 namespace opportune::testing {
 namespace {
 
-class ProbabilitiesServiceTest : public ::testing::Test {
+class ProbabilitiesServiceTest : public SuiteServerTest<ProbabilitiesServiceTest> {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new std::string(MakeTempDir("probabilities"));
-    absl::StatusOr<std::unique_ptr<ServerProcess>> s =
-        ServerProcess::Start(*dir_, {"--store=sqlite:" + *dir_ + "/store.db"});
-    ASSERT_TRUE(s.ok()) << s.status();
-    server_ = s->release();
-  }
-  static void TearDownTestSuite() {
-    delete server_;
-    delete dir_;
+    StartServer({"--store=sqlite:" + MakeSuiteDir("probabilities") + "/store.db"});
   }
   void SetUp() override {
-    ASSERT_NE(server_, nullptr);
-    absl::StatusOr<std::unique_ptr<client::Client>> c = server_->Connect();
+    ASSERT_NO_FATAL_FAILURE(SuiteServerTest::SetUp());
+    absl::StatusOr<std::unique_ptr<client::Client>> c = server().Connect();
     ASSERT_TRUE(c.ok()) << c.status();
     client_ = *std::move(c);
   }
@@ -49,13 +42,8 @@ class ProbabilitiesServiceTest : public ::testing::Test {
     return client_->CreateSession(request);
   }
 
-  static std::string* dir_;
-  static ServerProcess* server_;
   std::unique_ptr<client::Client> client_;
 };
-
-std::string* ProbabilitiesServiceTest::dir_ = nullptr;
-ServerProcess* ProbabilitiesServiceTest::server_ = nullptr;
 
 // The decision the server sent against the offline executor's at the same product
 // state: every field, then p* and p*_W read off the offline plan's own results.
@@ -104,6 +92,21 @@ void ExpectDecision(const v1::Decision& got, const planning::Plan& plan,
     // a target is a node some path visits, W's region is where it is secured.)
     EXPECT_LE(n.probability().lower(), got.improvement_probability().upper()) << where;
   }
+}
+
+// An update as a unary request (v1::GetActionRequest) or a stream's (v1::RobotUpdate):
+// the two messages share these fields.
+template <typename Update>
+Update UpdateOf(const std::string& session, const std::string& robot, uint64_t seq,
+                const std::string& state, const std::string& action, bool per_node) {
+  Update update;
+  update.set_session_id(session);
+  update.set_robot_id(robot);
+  update.set_seq(seq);
+  update.set_state(state);
+  update.set_action(action);
+  update.set_with_node_probabilities(per_node);
+  return update;
 }
 
 v1::GetActionRequest FreshStartAt(const std::string& session, const std::string& state,
@@ -204,13 +207,8 @@ TEST_F(ProbabilitiesServiceTest,
       const std::string where = absl::StrCat("episode ", episode, " seq ", seq);
       const bool per_node = rng() % 2 == 0;
       if (seq % 2 == 1) {  // unary, then the same update again asking the other way
-        v1::GetActionRequest update;
-        update.set_session_id(session->id());
-        update.set_robot_id(create.robot_id());
-        update.set_seq(seq);
-        update.set_state(m.StateName(s));
-        update.set_action(m.action(c));
-        update.set_with_node_probabilities(per_node);
+        v1::GetActionRequest update = UpdateOf<v1::GetActionRequest>(
+            session->id(), create.robot_id(), seq, m.StateName(s), m.action(c), per_node);
         absl::StatusOr<v1::ActionResponse> got = client_->GetAction(update);
         ASSERT_TRUE(got.ok()) << got.status();
         EXPECT_FALSE(got->replayed());
@@ -221,13 +219,8 @@ TEST_F(ProbabilitiesServiceTest,
         EXPECT_TRUE(again->replayed()) << where;
         ExpectDecision(again->decision(), *plan, d, !per_node, where + " (replayed)");
       } else {  // on the action stream
-        v1::RobotUpdate update;
-        update.set_session_id(session->id());
-        update.set_robot_id(create.robot_id());
-        update.set_seq(seq);
-        update.set_state(m.StateName(s));
-        update.set_action(m.action(c));
-        update.set_with_node_probabilities(per_node);
+        const v1::RobotUpdate update = UpdateOf<v1::RobotUpdate>(
+            session->id(), create.robot_id(), seq, m.StateName(s), m.action(c), per_node);
         ASSERT_TRUE(stream->Send(update));
         v1::StreamActionsResponse answer;
         ASSERT_TRUE(stream->Read(answer));
@@ -280,13 +273,9 @@ TEST_F(ProbabilitiesServiceTest, SessionsRefuseWhatTheyDoNotComputeAndApplyNothi
   const std::shared_ptr<const planning::Plan> plan = RunningExamplePlan("po2.pref");
   const mdp::Mdp& m = plan->model();
   const mdp::ChoiceIndex c = m.choice_begin(mdp::ParseState(m, create.state()).value());
-  v1::GetActionRequest update;
-  update.set_session_id(qualitative->id());
-  update.set_robot_id("r");
-  update.set_seq(1);
-  update.set_state(m.StateName(m.successor(m.transition_begin(c))));
-  update.set_action(m.action(c));
-  update.set_with_node_probabilities(true);
+  v1::GetActionRequest update = UpdateOf<v1::GetActionRequest>(
+      qualitative->id(), "r", 1, m.StateName(m.successor(m.transition_begin(c))),
+      m.action(c), /*per_node=*/true);
   absl::StatusOr<v1::ActionResponse> asked = client_->GetAction(update);
   EXPECT_EQ(asked.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_EQ(rpc::ReasonOf(asked.status()), "NODE_PROBABILITIES_NOT_COMPUTED");

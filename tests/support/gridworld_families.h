@@ -30,23 +30,29 @@ inline void AddRegions(GridworldSpec& spec, int32_t block, int count, std::mt199
   }
 }
 
-// Obstacles on a seeded fraction of the cells outside every region and the start.
-inline void AddObstacles(GridworldSpec& spec, double fraction, std::mt19937& rng) {
-  std::vector<bool> keep(size_t(spec.width) * spec.height);
+// A seeded fraction of the cells outside every region and the start, row by row.
+inline std::vector<Cell> SeededFreeCells(const GridworldSpec& spec, double fraction,
+                                         std::mt19937& rng) {
+  std::vector<bool> taken(size_t(spec.width) * spec.height);
   for (const mdp::Region& r : spec.regions) {
-    for (Cell c : r.cells) keep[size_t(c.y) * spec.width + c.x] = true;
+    for (Cell c : r.cells) taken[size_t(c.y) * spec.width + c.x] = true;
   }
   for (const mdp::GridStart& s : spec.starts) {
-    keep[size_t(s.cell.y) * spec.width + s.cell.x] = true;
+    taken[size_t(s.cell.y) * spec.width + s.cell.x] = true;
   }
-  std::bernoulli_distribution obstacle(fraction);
+  std::vector<Cell> cells;
+  std::bernoulli_distribution chosen(fraction);
   for (int32_t y = 0; y < spec.height; ++y) {
     for (int32_t x = 0; x < spec.width; ++x) {
-      if (!keep[size_t(y) * spec.width + x] && obstacle(rng)) {
-        spec.obstacles.push_back(Cell{x, y});
-      }
+      if (!taken[size_t(y) * spec.width + x] && chosen(rng)) cells.push_back(Cell{x, y});
     }
   }
+  return cells;
+}
+
+// Obstacles on a seeded fraction of the cells outside every region and the start.
+inline void AddObstacles(GridworldSpec& spec, double fraction, std::mt19937& rng) {
+  for (Cell c : SeededFreeCells(spec, fraction, rng)) spec.obstacles.push_back(c);
 }
 
 inline bool IsObstacle(const std::vector<bool>& blocked, const GridworldSpec& spec,
@@ -95,18 +101,7 @@ inline GridworldSpec Gambles(int32_t n) {
   spec.width = spec.height = n;
   spec.starts.push_back({Cell{n / 2, n / 2}, -1});
   AddRegions(spec, 6, 2, rng);
-  std::vector<bool> taken(size_t(n) * n);
-  for (const mdp::Region& r : spec.regions) {
-    for (Cell c : r.cells) taken[size_t(c.y) * n + c.x] = true;
-  }
-  taken[size_t(n / 2) * n + n / 2] = true;
-  mdp::Region hazards{"c", {}};
-  std::bernoulli_distribution hazard(0.08);
-  for (int32_t y = 0; y < n; ++y) {
-    for (int32_t x = 0; x < n; ++x) {
-      if (!taken[size_t(y) * n + x] && hazard(rng)) hazards.cells.push_back(Cell{x, y});
-    }
-  }
+  mdp::Region hazards{"c", SeededFreeCells(spec, 0.08, rng)};
   spec.regions.push_back(std::move(hazards));
   AddStochastic(spec, 1.0, 1, 0.2, rng);
   return spec;
