@@ -23,6 +23,7 @@
 #include "proto/status_details.h"
 #include "server/decision_proto.h"
 #include "tests/server/server_process.h"
+#include "tests/server/suite_server.h"
 #include "tests/support/running_example.h"
 
 namespace opportune::testing {
@@ -33,29 +34,22 @@ using ::testing::HasSubstr;
 constexpr char kAlpha[] = "alpha-token";
 constexpr char kBeta[] = "beta-token";
 
-class ServiceTest : public ::testing::Test {
+class ServiceTest : public SuiteServerTest<ServiceTest> {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new std::string(MakeTempDir("service"));
-    std::ofstream(*dir_ + "/tokens") << "# test tenants\n"
-                                     << kAlpha << " alpha\n"
-                                     << kBeta << " beta\n";
-    absl::StatusOr<std::unique_ptr<ServerProcess>> s = ServerProcess::Start(
-        *dir_, {"--store=sqlite:" + *dir_ + "/store.db", "--tokens=" + *dir_ + "/tokens",
-                "--max-message-mb=4", "--max-batch-updates=16"});
-    ASSERT_TRUE(s.ok()) << s.status();
-    server_ = s->release();
-  }
-  static void TearDownTestSuite() {
-    delete server_;
-    delete dir_;
+    const std::string& dir = MakeSuiteDir("service");
+    std::ofstream(dir + "/tokens") << "# test tenants\n"
+                                   << kAlpha << " alpha\n"
+                                   << kBeta << " beta\n";
+    StartServer({"--store=sqlite:" + dir + "/store.db", "--tokens=" + dir + "/tokens",
+                 "--max-message-mb=4", "--max-batch-updates=16"});
   }
   void SetUp() override {
-    ASSERT_NE(server_, nullptr);
-    absl::StatusOr<std::unique_ptr<client::Client>> c = server_->Connect(kAlpha);
+    ASSERT_NO_FATAL_FAILURE(SuiteServerTest::SetUp());
+    absl::StatusOr<std::unique_ptr<client::Client>> c = server().Connect(kAlpha);
     ASSERT_TRUE(c.ok()) << c.status();
     alpha_ = *std::move(c);
-    c = server_->Connect(kBeta);
+    c = server().Connect(kBeta);
     ASSERT_TRUE(c.ok()) << c.status();
     beta_ = *std::move(c);
   }
@@ -72,14 +66,21 @@ class ServiceTest : public ::testing::Test {
     return s.value_or(v1::Session());
   }
 
-  static std::string* dir_;
-  static ServerProcess* server_;
+  // The server's open action streams once their handlers have ended, waiting at most
+  // 5 s: a cancelled stream's handler may still be applying an update it had read.
+  uint64_t OpenStreamsOnceClosed() {
+    uint64_t open = 1;
+    for (int i = 0; i < 100 && open != 0; ++i) {
+      absl::StatusOr<v1::ServerStatus> status = alpha_->GetServerStatus();
+      open = status.ok() ? status->open_streams() : 1;
+      if (open != 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return open;
+  }
+
   std::unique_ptr<client::Client> alpha_;
   std::unique_ptr<client::Client> beta_;
 };
-
-std::string* ServiceTest::dir_ = nullptr;
-ServerProcess* ServiceTest::server_ = nullptr;
 
 void ExpectSameDecision(const v1::Decision& got, const v1::Decision& want,
                         const std::string& where) {
@@ -191,7 +192,7 @@ TEST_F(ServiceTest, SecondSessionWithTheSameSpecificationHitsTheCaches) {
   ASSERT_TRUE(after.ok()) << after.status();
   EXPECT_GT(after->automaton_cache().hits(), before->automaton_cache().hits());
   EXPECT_GT(after->plan_cache().hits(), before->plan_cache().hits());
-  absl::StatusOr<std::string> metrics = server_->ScrapeMetrics();
+  absl::StatusOr<std::string> metrics = server().ScrapeMetrics();
   ASSERT_TRUE(metrics.ok()) << metrics.status();
   EXPECT_THAT(*metrics, HasSubstr("opportune_automaton_cache_hits"));
   EXPECT_THAT(
@@ -247,6 +248,9 @@ TEST_F(ServiceTest, DroppedStreamResumesWithoutRepeatingOrSkipping) {
     stream->Cancel();
     EXPECT_FALSE(stream->Finish().ok());
   }
+  // Until its handler ends, the dropped stream may still apply an update it had read:
+  // then the resent update below would be stale instead of replayed.
+  ASSERT_EQ(OpenStreamsOnceClosed(), 0u) << "the dropped stream's handler did not end";
   // Resume: the robot tells how far the server got; send from there on.
   absl::StatusOr<v1::Robot> robot = alpha_->GetRobot(session.id(), "resumer");
   ASSERT_TRUE(robot.ok()) << robot.status();
@@ -285,12 +289,7 @@ TEST_F(ServiceTest, DroppedStreamResumesWithoutRepeatingOrSkipping) {
   EXPECT_GE(alpha_->GetServerStatus()->open_streams(), 1u);
   EXPECT_TRUE(stream->Finish().ok());
   EXPECT_EQ(alpha_->GetRobot(session.id(), "resumer")->seq(), 30u);
-  uint64_t open = 1;
-  for (int i = 0; i < 100 && open != 0; ++i) {  // at most 5 s for the handlers to end
-    open = alpha_->GetServerStatus()->open_streams();
-    if (open != 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  EXPECT_EQ(open, 0u);
+  EXPECT_EQ(OpenStreamsOnceClosed(), 0u);
 }
 
 TEST_F(ServiceTest, BatchedUpdatesAnswerLikeSingleOnesInOrder) {
