@@ -13,9 +13,12 @@ from typing import Any, Dict, List, Optional, Tuple
 import grpc
 from google.protobuf.message import DecodeError
 
-from opportune_client._generated.google.rpc import status_pb2
+# google.rpc's messages under a name of this package's own (setup.py says why).
+from opportune_client._generated.opportune.v1 import rpc_status_pb2 as status_pb2
 
 _DETAILS_KEY = "grpc-status-details-bin"
+_BAD_REQUEST = "google.rpc.BadRequest"
+_ERROR_INFO = "google.rpc.ErrorInfo"
 # A message is shown up to this many characters (a hostile or broken server may send
 # megabytes).
 MAX_MESSAGE_CHARS = 4096
@@ -64,14 +67,16 @@ class OpportuneError(Exception):
     def from_rpc_status(status: status_pb2.Status) -> OpportuneError:
         reason, violations, metadata = "", [], {}
         for detail in status.details:
+            # The type's full name ends its URL, as Any.Is reads it.
+            type_name = detail.type_url.rpartition("/")[2]
             try:
-                if detail.Is(status_pb2.BadRequest.DESCRIPTOR):
+                if type_name == _BAD_REQUEST:
                     bad = status_pb2.BadRequest()
-                    detail.Unpack(bad)
+                    bad.ParseFromString(detail.value)
                     violations += [(v.field, v.description) for v in bad.field_violations]
-                elif detail.Is(status_pb2.ErrorInfo.DESCRIPTOR):
+                elif type_name == _ERROR_INFO:
                     info = status_pb2.ErrorInfo()
-                    detail.Unpack(info)
+                    info.ParseFromString(detail.value)
                     reason = info.reason
                     metadata = dict(info.metadata)
             except (DecodeError, UnicodeDecodeError, ValueError):

@@ -9,7 +9,7 @@ import grpc
 import pytest
 
 from opportune_client import AsyncClient, Client, OpportuneError
-from opportune_client._generated.google.rpc import status_pb2
+from opportune_client._generated.opportune.v1 import rpc_status_pb2 as status_pb2
 from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
 from opportune_client._generated.opportune.v1 import opportune_pb2_grpc as pb_grpc
 
