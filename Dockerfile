@@ -7,11 +7,15 @@
 # /var/lib/opportune (the SQLite store). Health: the standard gRPC health protocol
 # (`opportune health`). SIGTERM drains (the server's --drain-seconds).
 
-FROM debian:12 AS build
+# The packages in a stage of their own: it stays cached while only the sources change,
+# and can be kept as a named image (`--target build-deps`, deploy/README.md) when the
+# build stages a build leaves behind are pruned.
+FROM debian:12 AS build-deps
 WORKDIR /src
-# The packages first: this layer stays cached while only the sources change.
 COPY scripts/install-deps.sh scripts/
 RUN bash scripts/install-deps.sh --build
+
+FROM build-deps AS build
 COPY . .
 RUN make build-server \
  && strip build/server/opportune-server build/tools/opportune/opportune

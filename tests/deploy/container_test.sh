@@ -25,16 +25,28 @@ run_id=opportune-test-$$
 work=$(mktemp -d "/tmp/$run_id.XXXXXX")
 project=${run_id//-/}
 image=localhost/opportune:test-$$
+deps_image=localhost/opportune-build-deps:latest  # kept: the packages' layer, cached
 compose=(podman-compose -p "$project" -f "$root/deploy/compose/compose.yaml"
          --podman-build-args="${CONTAINER_BUILD_FLAGS[*]}")
 started=$SECONDS
 
+# Removes what the test made: its containers with their anonymous volumes (the image's
+# VOLUME in each compose replica), its named volumes, its image, and the build stage
+# the image was built from (about 3 GB a run, kept as an untagged image otherwise).
+# Build stages are the untagged images that appeared while this test built; the
+# packages' stage stays, tagged, as the next build's cache.
+dangling() { podman images -q --no-trunc --filter dangling=true 2>/dev/null | sort; }
 cleanup() {
   set +e
-  podman rm -f -t 0 "$run_id-one" "$run_id-two" "$run_id-three" >/dev/null 2>&1
+  podman rm -f -v -t 0 "$run_id-one" "$run_id-two" "$run_id-three" >/dev/null 2>&1
+  podman ps -aq --filter "label=io.podman.compose.project=$project" |
+    xargs -r podman rm -f -v -t 0 >/dev/null 2>&1
   "${compose[@]}" down >/dev/null 2>&1
   podman volume rm -f "$run_id-data" "${project}_redis-data" >/dev/null 2>&1
   podman rmi -f "$image" >/dev/null 2>&1
+  if [[ -e $work/dangling-before ]]; then
+    comm -13 "$work/dangling-before" <(dangling) | xargs -r podman rmi >/dev/null 2>&1
+  fi
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -91,7 +103,10 @@ mkdir "$work/src"
 git -C "$root" ls-files -z -co --exclude-standard |
   (cd "$root" && tar --null -T - --ignore-failed-read -c 2>/dev/null) | tar -x -C "$work/src"
 build_started=$SECONDS
-podman build "${CONTAINER_BUILD_FLAGS[@]}" -t "$image" "$work/src" > "$work/build.log" 2>&1 ||
+dangling > "$work/dangling-before"
+podman build "${CONTAINER_BUILD_FLAGS[@]}" --target build-deps -t "$deps_image" "$work/src" \
+  > "$work/build.log" 2>&1 &&
+  podman build "${CONTAINER_BUILD_FLAGS[@]}" -t "$image" "$work/src" >> "$work/build.log" 2>&1 ||
   { tail -30 "$work/build.log" >&2; fail "podman build failed"; }
 size=$(podman image inspect "$image" --format '{{.Size}}')
 echo "image built in $((SECONDS - build_started)) s: $((size / 1000000)) MB"
