@@ -67,6 +67,7 @@ add_library(opportune_planning
   planning/strongly_connected_components.cc
   planning/max_reachability.cc
   planning/improvement_probability.cc
+  planning/solve_memory.cc
   planning/plan.cc
   planning/executor.cc
   planning/simulation.cc

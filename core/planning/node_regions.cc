@@ -20,37 +20,40 @@ std::vector<int> NodeRegions::Members(const NodeSet& set) const {
   return out;
 }
 
+std::vector<int> LocalNodes(const Product& product,
+                            const preferences::PreferenceAutomaton& automaton) {
+  // One automaton state per block (blocks are never empty): its node is looked up once.
+  std::vector<int> nodes;
+  for (const Product::AutomatonBlock& block : product.blocks) {
+    const int node = automaton.NodeOf(block.automaton_state);
+    if (node != preferences::kNoNode) nodes.push_back(node);
+  }
+  std::sort(nodes.begin(), nodes.end());
+  nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+  return nodes;
+}
+
 absl::StatusOr<NodeRegions> ComputeNodeRegions(
     const Product& product, const preferences::PreferenceAutomaton& automaton,
     const Predecessors& pred, const NodeRegionOptions& options) {
   const mdp::GraphView m = product.graph();
   const size_t n = m.num_states();
   NodeRegions r;
-  // Local nodes, read off the explored product. Automaton states have dense ids, so
-  // their nodes are looked up once each and kept in an array.
-  constexpr int kUnread = preferences::kNoNode - 1;
-  std::vector<int> node_of_q(automaton.num_states(), kUnread);
-  std::vector<int> globals;
-  for (StateIndex v = 0; v < n; ++v) {
-    int& node = node_of_q[product.automaton_state[v]];
-    if (node != kUnread) continue;
-    node = automaton.NodeOf(product.automaton_state[v]);
-    if (node != preferences::kNoNode) globals.push_back(node);
-  }
-  std::sort(globals.begin(), globals.end());
-  globals.erase(std::unique(globals.begin(), globals.end()), globals.end());
-  r.nodes = globals;
+  r.nodes = LocalNodes(product, automaton);
   const int k = r.num_nodes();
-  std::vector<int> local_of_q(node_of_q.size(), kNoLocalNode);
-  for (size_t q = 0; q < node_of_q.size(); ++q) {
-    const auto it = std::lower_bound(globals.begin(), globals.end(), node_of_q[q]);
-    if (it != globals.end() && *it == node_of_q[q]) {
-      local_of_q[q] = static_cast<int>(it - globals.begin());
-    }
-  }
   r.node_of_state.resize(n);
-  for (StateIndex v = 0; v < n; ++v) {
-    r.node_of_state[v] = local_of_q[product.automaton_state[v]];
+  for (size_t b = 0; b < product.blocks.size(); ++b) {
+    const int node = automaton.NodeOf(product.blocks[b].automaton_state);
+    const int local =
+        node == preferences::kNoNode
+            ? kNoLocalNode
+            : static_cast<int>(std::lower_bound(r.nodes.begin(), r.nodes.end(), node) -
+                               r.nodes.begin());
+    const StateIndex last = b + 1 < product.blocks.size() ? product.blocks[b + 1].first
+                                                          : static_cast<StateIndex>(n);
+    for (StateIndex v = product.blocks[b].first; v < last; ++v) {
+      r.node_of_state[v] = local;
+    }
   }
   r.better.assign(size_t(k) * k, 0);
   for (int i = 0; i < k; ++i) {

@@ -73,6 +73,11 @@ struct NodeRegionOptions {
   int threads = 1;
 };
 
+// The product's local nodes (NodeRegions::nodes): the preference nodes of its
+// automaton states, as automaton node ids in increasing order.
+std::vector<int> LocalNodes(const Product& product,
+                            const preferences::PreferenceAutomaton& automaton);
+
 absl::StatusOr<NodeRegions> ComputeNodeRegions(
     const Product& product, const preferences::PreferenceAutomaton& automaton,
     const Predecessors& pred, const NodeRegionOptions& options = {});

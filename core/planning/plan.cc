@@ -12,6 +12,23 @@
 #include "core/util/parallel_for.h"
 
 namespace opportune::planning {
+namespace {
+
+SolutionShape ShapeOf(const Product& p, const mdp::Mdp& m, size_t nodes,
+                      bool improvement_probability, bool node_probabilities) {
+  SolutionShape s;
+  s.product_states = p.num_states();
+  s.product_choices = p.num_choices();
+  s.product_transitions = p.num_transitions();
+  s.model_states = m.num_states();
+  s.model_transitions = m.num_transitions();
+  s.nodes = nodes;
+  s.improvement_probability = improvement_probability;
+  s.node_probabilities = node_probabilities;
+  return s;
+}
+
+}  // namespace
 
 absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
     std::shared_ptr<const mdp::Mdp> model,
@@ -44,6 +61,12 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   if (!product.ok()) return product.status();
   plan->product_ = *std::move(product);
   const Product& p = plan->product_;
+  const SolutionShape shape =
+      ShapeOf(p, m, LocalNodes(p, *plan->automaton_).size(),
+              options.improvement_probabilities, options.node_probabilities);
+  if (absl::Status s = CheckSolveMemory(shape, options.max_solve_bytes); !s.ok()) {
+    return s;
+  }
 
   phase("predecessors", 0.2);
   const Predecessors pred(p.graph(), ResolveThreads(options.threads));
@@ -128,6 +151,11 @@ std::string Plan::NodeSetName(const NodeSet& set) const {
   std::vector<std::string> names;
   for (int n : regions_.Members(set)) names.push_back(NodeName(n));
   return absl::StrCat("[", absl::StrJoin(names, ", "), "]");
+}
+
+SolutionShape Plan::shape() const {
+  return ShapeOf(product_, *model_, size_t(regions_.num_nodes()),
+                 improvement_probability_.has_value(), node_probabilities_.has_value());
 }
 
 mdp::ChoiceIndex Plan::ModelChoice(ChoiceIndex product_choice) const {

@@ -18,6 +18,7 @@
 #include "core/planning/max_reachability.h"
 #include "core/planning/node_regions.h"
 #include "core/planning/product.h"
+#include "core/planning/solve_memory.h"
 #include "core/preferences/preference_automaton.h"
 
 namespace opportune::planning {
@@ -42,6 +43,10 @@ struct SolveOptions {
   // per node on request.
   bool node_probabilities = false;
   double probability_epsilon = 1e-6;
+  // Memory the solve may take at its peak (PeakSolveBytes), checked once the product
+  // is built and its nodes are known, before anything per node is allocated; 0: no
+  // budget. Over it: RESOURCE_EXHAUSTED with the payload kSolveMemoryPayload.
+  uint64_t max_solve_bytes = 0;
 };
 
 struct PhaseTime {
@@ -70,6 +75,8 @@ class Plan {
     return node_probabilities_.has_value() ? &*node_probabilities_ : nullptr;
   }
   const std::vector<PhaseTime>& phases() const { return phases_; }
+  // Its sizes; HeldBytes(shape()) is what it holds in memory.
+  SolutionShape shape() const;
 
   // The product state of (model state, automaton state), or NOT_FOUND when the pair is
   // not reachable from the plan's starts.
