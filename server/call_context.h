@@ -15,6 +15,9 @@ struct ServerLimits {
   uint64_t max_model_bytes = uint64_t{512} << 20;       // the input's bytes
   uint64_t max_model_memory_bytes = uint64_t{8} << 30;  // the parsed model's memory
   uint64_t max_product_states = uint64_t{1} << 27;
+  // One solve's memory at its peak (planning::PeakSolveBytes), checked once its
+  // product is built.
+  uint64_t max_solve_memory_bytes = uint64_t{12} << 30;
   uint64_t max_sessions = 1000;
   uint64_t max_robots_per_session = 100000;
   uint64_t max_batch_updates = 1024;  // per StreamActionBatches message

@@ -11,24 +11,8 @@
 #include "server/service_errors.h"
 
 namespace opportune::server {
-namespace {
 
 using planning::Plan;
-
-uint64_t PlanBytes(const Plan& plan) {
-  // The product (4 bytes per transition, 8 per choice, 12 per state), the choice bit
-  // sets, and per state and node a strategy entry and region bits; then the model.
-  // Each probability result: two bounds and a strategy entry per state, two bits.
-  const planning::Product& p = plan.product();
-  const uint64_t k = plan.regions().num_nodes();
-  const uint64_t results = (plan.improvement_probability() != nullptr ? 1 : 0) +
-                           (plan.node_probabilities() != nullptr ? k : 0);
-  return p.num_transitions() * 4 + p.num_choices() * (8 + 1 + k / 8) +
-         p.num_states() * (24 + 5 * k + 21 * results) +
-         plan.model().num_transitions() * 12 + plan.model().num_states() * 24;
-}
-
-}  // namespace
 
 bool ComputesImprovementProbabilities(const v1::SessionOptions& options) {
   return options.improvement_probabilities() ||
@@ -123,7 +107,8 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
             *std::move(resolved), *compiled, options, max_states, report, stop);
         // Cached before the flight ends: a request arriving between the two would find
         // neither and solve again.
-        if (solved.ok()) plans_.Insert(key, *solved, PlanBytes(**solved));
+        if (solved.ok())
+          plans_.Insert(key, *solved, planning::HeldBytes((*solved)->shape()));
         return solved;
       },
       [&, waiting = false]() mutable {
@@ -189,6 +174,7 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
   solve.improvement_probabilities = ComputesImprovementProbabilities(options);
   solve.node_probabilities = options.node_probabilities();
   solve.probability_epsilon = ProbabilityEpsilon(options);
+  solve.max_solve_bytes = limits_.max_solve_memory_bytes;
   absl::Status stopped;
   solve.should_stop = [&] {
     stopped = stop();
@@ -200,6 +186,9 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
   absl::StatusOr<std::shared_ptr<const Plan>> plan =
       Plan::Solve(model, compiled.automaton, solve);
   if (!stopped.ok()) return stopped;
+  if (!plan.ok() && plan.status().GetPayload(planning::kSolveMemoryPayload)) {
+    return SolveTooLarge(plan.status());
+  }
   if (!plan.ok() && plan.status().code() == absl::StatusCode::kResourceExhausted) {
     return ProductTooLarge(plan.status());
   }

@@ -50,6 +50,7 @@ struct Flags {
   uint64_t max_model_mb = 512;
   uint64_t max_model_memory_mb = 8192;
   uint64_t max_product_states = uint64_t{1} << 27;
+  uint64_t max_solve_memory_mb = 12288;
   uint64_t max_sessions = 1000;
   uint64_t max_robots = 100000;
   uint64_t max_batch_updates = 1024;
@@ -164,6 +165,12 @@ void AddFlags(CLI::App& app, Flags& f) {
                      "Largest product a session may build")
           ->capture_default_str(),
       "OPPORTUNE_MAX_PRODUCT_STATES");
+  env(app.add_option("--max-solve-memory-mb", f.max_solve_memory_mb,
+                     "Memory one solve may take at its peak (estimated and checked once "
+                     "its product is built, before the per-node results)")
+          ->capture_default_str()
+          ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 24)),
+      "OPPORTUNE_MAX_SOLVE_MEMORY_MB");
   env(app.add_option("--max-sessions", f.max_sessions, "Sessions held at most")
           ->capture_default_str(),
       "OPPORTUNE_MAX_SESSIONS");
@@ -322,6 +329,7 @@ int Main(int argc, char** argv) {
   limits.max_model_bytes = flags.max_model_mb << 20;
   limits.max_model_memory_bytes = flags.max_model_memory_mb << 20;
   limits.max_product_states = flags.max_product_states;
+  limits.max_solve_memory_bytes = flags.max_solve_memory_mb << 20;
   limits.max_sessions = flags.max_sessions;
   limits.max_robots_per_session = flags.max_robots;
   limits.max_batch_updates = flags.max_batch_updates;

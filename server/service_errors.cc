@@ -2,7 +2,10 @@
 
 #include <utility>
 
+#include "absl/strings/cord.h"
 #include "absl/strings/str_cat.h"
+#include "absl/types/optional.h"
+#include "core/planning/solve_memory.h"
 #include "core/util/bounded_text.h"
 #include "opportune/v1/opportune.pb.h"
 #include "proto/status_details.h"
@@ -53,6 +56,14 @@ absl::Status NodeProbabilitiesNotComputed() {
 
 absl::Status ProductTooLarge(absl::Status s) {
   return BadField(std::move(s), "options.max_product_states", "PRODUCT_TOO_LARGE");
+}
+
+absl::Status SolveTooLarge(absl::Status s) {
+  const absl::optional<absl::Cord> blame = s.GetPayload(planning::kSolveMemoryPayload);
+  const bool per_node = blame.has_value() && *blame == "node_probabilities";
+  s.ErasePayload(planning::kSolveMemoryPayload);
+  return BadField(std::move(s), per_node ? "options.node_probabilities" : "model",
+                  "SOLVE_TOO_LARGE");
 }
 
 }  // namespace opportune::server

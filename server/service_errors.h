@@ -24,6 +24,10 @@ absl::Status CheckMode(int mode, bool session_has_probabilities, absl::string_vi
 absl::Status NodeProbabilitiesNotComputed();
 // A product above max_product_states (PRODUCT_TOO_LARGE on that option).
 absl::Status ProductTooLarge(absl::Status s);
+// A solve above the server's memory budget (planning::CheckSolveMemory's error):
+// SOLVE_TOO_LARGE, on options.node_probabilities when it would fit without them, on
+// the model otherwise.
+absl::Status SolveTooLarge(absl::Status s);
 
 }  // namespace opportune::server
 

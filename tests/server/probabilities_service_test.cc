@@ -8,13 +8,17 @@
 #include <random>
 
 #include "absl/strings/str_cat.h"
+#include "core/mdp/gridworld.h"
 #include "core/planning/executor.h"
+#include "core/planning/solve_memory.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
 #include "server/decision_proto.h"
 #include "tests/server/server_process.h"
 #include "tests/server/suite_server.h"
+#include "tests/support/gridworld_families.h"
+#include "tests/support/running_example.h"
 
 namespace opportune::testing {
 namespace {
@@ -353,6 +357,53 @@ TEST_F(ProbabilitiesServiceTest,
       Create("po1.pref", v1::MODE_MAX_PROBABILITY, true, false, 1e-4);
   ASSERT_TRUE(wider.ok()) << wider.status();
   EXPECT_FALSE(wider->plan_cache_hit());
+}
+
+// The server's solve budget (--max-solve-memory-mb): per-node probabilities multiply a
+// solve's memory by the number of nodes; a session whose solve would exceed the budget
+// is refused before its nodes are solved, naming the option that would make it fit,
+// and the server goes on serving.
+TEST(SolveMemoryServiceTest, ASolveAboveTheBudgetIsRefusedNamingWhatTakesTheMemory) {
+  const mdp::GridworldSpec world = WithBattery(24, 12, 6);
+  auto model = std::make_shared<const mdp::Mdp>(mdp::BuildGridworld(world).value());
+  planning::SolveOptions options;
+  options.improvement_probabilities = true;
+  options.node_probabilities = true;
+  const planning::SolutionShape with =
+      SolveFromEverywhere(model, AutomatonOf(ReadExample("po2.pref")).value(), options)
+          .value()
+          ->shape();
+  planning::SolutionShape without = with;
+  without.node_probabilities = false;
+  // A budget in whole MiB between the two.
+  const uint64_t budget_mb = planning::PeakSolveBytes(without) / (1 << 20) + 1;
+  ASSERT_GT(planning::PeakSolveBytes(with), budget_mb << 20)
+      << "a larger world is needed";
+
+  const std::string dir = MakeTempDir("solve-memory");
+  absl::StatusOr<std::unique_ptr<ServerProcess>> server = ServerProcess::Start(
+      dir, {"--store=memory", absl::StrCat("--max-solve-memory-mb=", budget_mb)});
+  ASSERT_TRUE(server.ok()) << server.status();
+  std::unique_ptr<client::Client> client = (*server)->Connect().value();
+  v1::CreateSessionRequest request = RunningExampleRequest("po2.pref");
+  request.mutable_model()->mutable_gridworld()->set_inline_(mdp::GridworldToText(world));
+  request.mutable_options()->set_mode(v1::MODE_MAX_PROBABILITY);
+  request.mutable_options()->set_node_probabilities(true);
+  absl::StatusOr<v1::Session> refused = client->CreateSession(request);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(rpc::ReasonOf(refused.status()), "SOLVE_TOO_LARGE");
+  EXPECT_EQ(rpc::FieldOf(refused.status()), "options.node_probabilities");
+  EXPECT_THAT(refused.status().message(), ::testing::HasSubstr("fits without them"));
+  EXPECT_THAT(refused.status().message(),
+              ::testing::HasSubstr(absl::StrCat(budget_mb, ".0 MiB")));
+
+  request.mutable_options()->set_node_probabilities(false);
+  absl::StatusOr<v1::Session> solved = client->CreateSession(request);
+  ASSERT_TRUE(solved.ok()) << solved.status();
+  absl::StatusOr<v1::ActionResponse> d = client->GetAction(FreshStartAt(
+      solved->id(), model->StateName(model->initial_states().front()), false));
+  ASSERT_TRUE(d.ok()) << d.status();
+  EXPECT_TRUE(d->decision().has_improvement_probability());
 }
 
 }  // namespace
