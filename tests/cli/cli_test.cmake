@@ -40,6 +40,15 @@ set(big_grid "${CMAKE_CURRENT_BINARY_DIR}/cli_test_big.grid")
 file(WRITE "${big_grid}" "size 4096 4096\nbattery 7\n")
 expect_run(over_budget 2 "more than the memory budget of 16 MiB" ${OPPORTUNE} mdp
            "${big_grid}" --memory-budget-mb 16)
+# A solve above its budget: refused once the product is built, saying what it takes.
+set(wide_grid "${CMAKE_CURRENT_BINARY_DIR}/cli_test_wide.grid")
+file(WRITE "${wide_grid}" "size 48 48\nbattery 12\ncost 1\nregion a 20,20\nregion b 28,28\n"
+     "region c 20,28\nregion d 28,20\nregion f 24,30\nstart 24,24\n")
+expect_run(solve_over_budget 2 "more than the solve budget of 1.0 MiB" ${OPPORTUNE} plan
+           "${wide_grid}" --spec "${CMAKE_CURRENT_LIST_DIR}/../../examples/po2.pref"
+           --probabilities --solve-memory-mb 1)
+expect_run(solve_within_budget 0 "preference nodes" ${OPPORTUNE} plan "${wide_grid}"
+           --spec "${CMAKE_CURRENT_LIST_DIR}/../../examples/po2.pref" --probabilities)
 
 set(dir "${CMAKE_CURRENT_BINARY_DIR}/cli_test_tmp")
 file(MAKE_DIRECTORY "${dir}")

@@ -44,6 +44,7 @@ absl::StatusOr<Problem> Load(const PlanArgs& args) {
   options.improvement_probabilities =
       args.probabilities || args.opportunism == "max-probability";
   options.node_probabilities = args.probabilities;
+  options.max_solve_bytes = args.solve_memory_mb << 20;
   absl::StatusOr<std::shared_ptr<const planning::Plan>> plan =
       planning::Plan::Solve(model, *automaton, options);
   if (!plan.ok()) return plan.status();
@@ -83,6 +84,15 @@ void AddOpportunism(CLI::App* cmd, PlanArgs& args) {
       ->check(CLI::IsMember({"qualitative", "max-probability"}));
 }
 
+// --solve-memory-mb for a command that solves.
+void AddSolveMemoryOption(CLI::App* cmd, PlanArgs& args) {
+  cmd->add_option("--solve-memory-mb", args.solve_memory_mb,
+                  "Memory the solve may take at its peak, checked once the product is "
+                  "built (per-node results grow with the preference's nodes)")
+      ->capture_default_str()
+      ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 24));
+}
+
 }  // namespace
 
 CLI::App* RegisterPlan(CLI::App& app, PlanArgs& args) {
@@ -110,6 +120,7 @@ CLI::App* RegisterPlan(CLI::App& app, PlanArgs& args) {
                   "(repeatable; default: the model's initial states)");
   cmd->add_flag("--positive", args.positive,
                 "Allow positive-probability improvement (SPI) when SASI is undefined");
+  AddSolveMemoryOption(cmd, args);
   AddOpportunism(cmd, args);
   cmd->add_flag("--probabilities", args.probabilities,
                 "Print p*, the best probability of an improvement (certified to 1e-6), "
@@ -129,6 +140,7 @@ CLI::App* RegisterSimulate(CLI::App& app, PlanArgs& args) {
   cmd->add_option("--lab", args.files.lab, "PRISM label file");
   cmd->add_option("--sta", args.files.sta, "PRISM state file");
   AddMemoryBudgetOption(cmd, args.files);
+  AddSolveMemoryOption(cmd, args);
   cmd->add_option("--spec", args.spec, "Preference specification")->required();
   cmd->add_option("--state", args.states, "The start state (default: the first initial)");
   cmd->add_flag("--positive", args.positive, "Allow SPI when SASI is undefined");
@@ -156,6 +168,7 @@ CLI::App* RegisterDraw(CLI::App& app, PlanArgs& args) {
       "\\\n      -o po1-4.svg");
   cmd->add_option("grid", args.files.model, "A .grid gridworld config")->required();
   cmd->add_option("--spec", args.spec, "Preference specification: draw the decisions");
+  AddSolveMemoryOption(cmd, args);
   cmd->add_option("--battery", args.battery,
                   "Battery level for the decisions (default: full)");
   cmd->add_flag("--positive", args.positive, "Allow SPI when SASI is undefined");
@@ -184,6 +197,7 @@ int RunDraw(const PlanArgs& args) {
     if (!automaton.ok()) return fail(automaton.status());
     planning::SolveOptions solve;
     for (mdp::StateIndex s = 0; s < model->num_states(); ++s) solve.starts.push_back(s);
+    solve.max_solve_bytes = args.solve_memory_mb << 20;
     absl::StatusOr<std::shared_ptr<const planning::Plan>> plan =
         planning::Plan::Solve(model, *automaton, solve);
     if (!plan.ok()) return fail(plan.status());

@@ -21,6 +21,7 @@ struct PlanArgs {
   // SPI action of highest p*); plan: --probabilities prints p* and p*_W.
   std::string opportunism = "qualitative";
   bool probabilities = false;
+  uint64_t solve_memory_mb = 12288;  // SolveOptions::max_solve_bytes, as the server's
   // simulate only
   int episodes = 1000;
   int steps = 100;
