@@ -128,6 +128,16 @@ echo "=== A simulated fleet of 8 robots streaming their observations (PO2, from 
   --robots 8 --steps 6 --quiet
 
 echo
+echo "=== Quantitative opportunism (the paper's future work): the best odds of improving"
+echo "At (0,0) with 2 units under PO2 no improvement is sure; SPI takes any action that"
+echo "may improve (east), the max-probability mode the one most likely to (north):"
+"$opportune" act "$po2" --state x=0,y=0,battery=2 --positive | grep -E "rule|do:"
+keep_last "$opportune" session create examples/cleaning-robot.grid --spec examples/po2.pref \
+  --opportunism max-probability --probabilities --name "cleaning robot, PO2, best odds"
+best=$last
+"$opportune" act "$best" --state x=0,y=0,battery=2 --probabilities
+
+echo
 echo "=== A second PO1 session: the automaton and the solution come from the caches"
 "$opportune" session create examples/cleaning-robot.grid --spec examples/po1.pref \
   --positive | sed -n 3p
@@ -144,3 +154,7 @@ echo
 echo "=== What opportunism buys: PO2 from (2,1) with 4 units, 10,000 seeded episodes"
 "$opportune" simulate examples/cleaning-robot.grid --spec examples/po2.pref \
   --state x=2,y=1,battery=4 --episodes 10000 --seed 1
+echo
+echo "=== What the best odds buy: PO2 from (0,0) with 2 units, three policies, 10,000 episodes each"
+"$opportune" simulate examples/cleaning-robot.grid --spec examples/po2.pref \
+  --state x=0,y=0,battery=2 --episodes 10000 --seed 1 --opportunism max-probability

@@ -18,6 +18,8 @@ for expected in \
   "(cleaning robot, PO1)" \
   "=== PO1 from (2,1) with 4 and with 2 units of battery, asked of the server" \
   "=== A simulated fleet of 8 robots" \
+  "=== Quantitative opportunism" \
+  "=== What the best odds buy" \
   "=== Stopping the server" \
   "=== What opportunism buys"; do
   if ! grep -qF -- "$expected" "$log"; then
