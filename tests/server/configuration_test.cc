@@ -118,13 +118,15 @@ TEST(ConfigurationTest, HelpListsEveryFlagAndBadFlagsFailToStart) {
   for (const char* flag :
        {"--listen", "--store", "--tokens", "--tls-cert", "--tls-client-ca",
         "--metrics-listen", "--max-model-mb", "--max-product-states",
-        "--keepalive-time-ms", "--drain-seconds", "--solver-threads", "--log-json"}) {
+        "--max-solve-memory-mb", "OPPORTUNE_MAX_SOLVE_MEMORY_MB", "--keepalive-time-ms",
+        "--drain-seconds", "--solver-threads", "--log-json"}) {
     EXPECT_THAT(out, HasSubstr(flag));
   }
   EXPECT_THAT(out, HasSubstr("OPPORTUNE_LISTEN"));
   const std::string dir = MakeTempDir("bad-flags");
   EXPECT_FALSE(ServerProcess::Start(dir, {"--store=postgres://nowhere"}).ok());
   EXPECT_FALSE(ServerProcess::Start(dir, {"--solver-threads=-1"}).ok());
+  EXPECT_FALSE(ServerProcess::Start(dir, {"--max-solve-memory-mb=0"}).ok());
   std::ofstream(dir + "/tokens") << "only-a-token\n";
   EXPECT_FALSE(ServerProcess::Start(dir, {"--tokens=" + dir + "/tokens"}).ok());
 }
