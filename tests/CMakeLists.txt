@@ -1,4 +1,3 @@
-
 # A test executable: `opportune_test(NAME LABEL label LIBRARIES libs... SOURCES files...)`.
 # LABEL is what `ctest -L` selects: unit (in-process, seconds), integration (starts
 # servers, stores, proxies or the CLI), slow (whole client packages). Its files compile as
@@ -83,7 +82,7 @@ if(NOT OPPORTUNE_SANITIZE)
     $<TARGET_FILE:opportune-server> $<TARGET_FILE:opportune>)
   set_tests_properties(dockerfile_runtime_packages PROPERTIES LABELS unit)
   # The image and the compose stack built and run with podman (its own time, about
-  # ten minutes, most of it building the image; alone, so it measures like an
+  # three minutes, most of it building the image; alone, so it measures like an
   # operator's build). container_client_test is its host side, run phase by phase.
   # Built by the container test itself (its first step, a fixture), so that its
   # compile counts in its own time, not in the other tests' build.
@@ -176,4 +175,3 @@ add_library(reflection_test_proto STATIC ${reflection_dir}/${reflection_proto}.p
 target_include_directories(reflection_test_proto SYSTEM PUBLIC ${reflection_dir})
 target_compile_options(reflection_test_proto PRIVATE -w)
 target_link_libraries(reflection_test_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
-
