@@ -6,7 +6,8 @@ target_link_libraries(opportune_content_hash PUBLIC absl::strings PRIVATE OpenSS
 # The service library (everything but main), shared by the server and its tests.
 add_library(opportune_server
   session_store.cc
-  deferred_updates.cc
+  call_context.cc
+  store_errors.cc
   memory_session_store.cc
   sqlite_session_store.cc
   redis_session_store.cc

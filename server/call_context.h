@@ -23,7 +23,8 @@ struct ServerLimits {
   uint64_t max_batch_updates = 1024;  // per StreamActionBatches message
   uint64_t automaton_cache_bytes = uint64_t{256} << 20;
   uint64_t plan_cache_bytes = uint64_t{8} << 30;
-  int solver_threads = 0;  // threads per solve (0: one per core)
+  int solver_threads = 0;        // threads per solve (0: one per core)
+  double max_solve_seconds = 0;  // one solve or translation's time (0: unlimited)
 };
 
 // Called while a session is created: phase, fraction of the whole creation (0..1).
@@ -31,6 +32,10 @@ using ProgressFn = std::function<void(const v1::Progress&)>;
 // Polled inside long computations; a non-OK answer (CANCELLED, DEADLINE_EXCEEDED,
 // UNAVAILABLE) stops them with that status.
 using StopFn = std::function<absl::Status()>;
+
+// `stop`, and DEADLINE_EXCEEDED (SOLVE_TOO_LONG) once `seconds` have passed from now
+// (seconds <= 0: `stop` alone).
+StopFn LimitedStop(StopFn stop, double seconds);
 
 }  // namespace opportune::server
 

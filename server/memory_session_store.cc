@@ -1,6 +1,7 @@
 // The store of a server that keeps nothing across restarts (tests, throwaway runs).
 #include <map>
 #include <utility>
+#include <vector>
 
 #include "absl/base/thread_annotations.h"
 #include "absl/strings/str_cat.h"
@@ -78,22 +79,26 @@ class MemorySessionStore : public SessionStore {
   }
   absl::Status CreateRobot(const StoredRobot& robot) override {
     absl::MutexLock lock(&mu_);
-    if (!robots_.emplace(Key(robot.session_id, robot.robot_id), robot).second) {
+    auto [it, inserted] = robots_.emplace(Key(robot.session_id, robot.robot_id), robot);
+    if (!inserted && it->second.incarnation != robot.incarnation) {
       return absl::AlreadyExistsError(absl::StrCat("robot ", robot.robot_id, " exists"));
     }
     return absl::OkStatus();
   }
   absl::Status UpdateRobot(const StoredRobot& robot, uint64_t expected_seq) override {
     absl::MutexLock lock(&mu_);
-    auto it = robots_.find(Key(robot.session_id, robot.robot_id));
-    if (it == robots_.end()) {
-      return absl::NotFoundError(absl::StrCat("robot ", robot.robot_id, " is gone"));
+    if (absl::Status s = CheckWrite(robot, expected_seq); !s.ok()) return s;
+    robots_[Key(robot.session_id, robot.robot_id)] = robot;
+    return absl::OkStatus();
+  }
+  absl::Status UpdateRobots(const std::vector<RobotWrite>& writes) override {
+    absl::MutexLock lock(&mu_);
+    for (const RobotWrite& w : writes) {
+      if (absl::Status s = CheckWrite(w.robot, w.expected_seq); !s.ok()) return s;
     }
-    if (it->second.seq != expected_seq) {
-      return absl::AbortedError(absl::StrCat("robot ", robot.robot_id, " is at seq ",
-                                             it->second.seq, ", not ", expected_seq));
+    for (const RobotWrite& w : writes) {
+      robots_[Key(w.robot.session_id, w.robot.robot_id)] = w.robot;
     }
-    it->second = robot;
     return absl::OkStatus();
   }
   absl::Status DeleteRobot(absl::string_view session_id,
@@ -113,6 +118,24 @@ class MemorySessionStore : public SessionStore {
   using RobotKey = std::pair<std::string, std::string>;
   static RobotKey Key(absl::string_view s, absl::string_view r) {
     return {std::string(s), std::string(r)};
+  }
+
+  // The compare-and-set of a robot write.
+  absl::Status CheckWrite(const StoredRobot& robot, uint64_t expected_seq)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    auto it = robots_.find(Key(robot.session_id, robot.robot_id));
+    if (it == robots_.end()) {
+      return absl::NotFoundError(absl::StrCat("robot ", robot.robot_id, " is gone"));
+    }
+    if (it->second.incarnation != robot.incarnation) {
+      return absl::AbortedError(
+          absl::StrCat("robot ", robot.robot_id, " was deleted and created again"));
+    }
+    if (it->second.seq != expected_seq) {
+      return absl::AbortedError(absl::StrCat("robot ", robot.robot_id, " is at seq ",
+                                             it->second.seq, ", not ", expected_seq));
+    }
+    return absl::OkStatus();
   }
 
   absl::Mutex mu_;

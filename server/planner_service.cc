@@ -60,18 +60,7 @@ absl::StatusOr<std::string> PlannerService::Admit(grpc::ServerContext* context) 
 }
 
 StopFn PlannerService::StopWorkFor(grpc::ServerContext* context) const {
-  StopFn call = StopFor(context);
-  if (max_work_seconds_ <= 0) return call;
-  const absl::Time end = absl::Now() + absl::Seconds(max_work_seconds_);
-  return [call = std::move(call), end, limit = max_work_seconds_]() -> absl::Status {
-    if (absl::Now() > end) {
-      return WithReason(absl::DeadlineExceededError(absl::StrCat(
-                            "the work took longer than this server's limit of ", limit,
-                            " s (--max-solve-seconds)")),
-                        "SOLVE_TOO_LONG");
-    }
-    return call();
-  };
+  return LimitedStop(StopFor(context), max_work_seconds_);
 }
 
 StopFn PlannerService::StopFor(grpc::ServerContext* context) const {

@@ -3,11 +3,14 @@
 //   blob:<sha256>             the bytes                 blobs                set of shas
 //   session:<id>              hash tenant, created, request
 //   sessions                  set of ids
-//   robot:<session>:<robot>   hash seq, mode, model_state, automaton_state, rule, aim,
-//                             improved, last_response
+//   robot:<session>:<robot>   hash incarnation, seq, mode, model_state,
+//                             automaton_state, rule, aim, improved, last_response
 //   robots:<session>          set of robot ids
-// Multi-key changes and the compare-and-set on a robot's seq run as Lua scripts, which
-// Redis executes atomically, so concurrent writers on several replicas are safe.
+// Multi-key changes and the compare-and-set on a robot's incarnation and seq run as Lua
+// scripts, which Redis executes atomically, so concurrent writers on several replicas
+// are safe. A command whose connection broke is sent again once on a new connection,
+// so the scripts are idempotent: a creation or update that finds itself already
+// stored (the same incarnation; the same seq and answer) succeeds.
 // Durability is Redis's (run it with appendonly yes for per-write durability).
 #include <hiredis/hiredis.h>
 
@@ -15,6 +18,7 @@
 #include <array>
 #include <functional>
 #include <memory>
+#include <random>
 #include <utility>
 
 #include "absl/base/thread_annotations.h"
@@ -23,8 +27,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
-#include "server/deferred_updates.h"
 #include "server/session_store.h"
+#include "server/store_errors.h"
 
 namespace opportune::server {
 namespace {
@@ -32,43 +36,40 @@ namespace {
 constexpr absl::string_view kPrefix = "opportune:";
 
 // KEYS[1] robot hash, KEYS[2] the session's robot set, KEYS[3] the session hash;
-// ARGV[1] robot id, then field/value pairs.
+// ARGV[1] robot id, ARGV[2] its incarnation, then field/value pairs.
 constexpr absl::string_view kCreateRobot = R"lua(
 if redis.call('EXISTS', KEYS[3]) == 0 then return 'NOSESSION' end
-if redis.call('EXISTS', KEYS[1]) == 1 then return 'EXISTS' end
-redis.call('HSET', KEYS[1], unpack(ARGV, 2))
+if redis.call('EXISTS', KEYS[1]) == 1 then
+  if redis.call('HGET', KEYS[1], 'incarnation') == ARGV[2] then return 'OK' end
+  return 'EXISTS'
+end
+redis.call('HSET', KEYS[1], unpack(ARGV, 3))
 redis.call('SADD', KEYS[2], ARGV[1])
 return 'OK'
 )lua";
 
-// KEYS[1] robot hash; ARGV[1] the expected seq, then field/value pairs.
-constexpr absl::string_view kUpdateRobot = R"lua(
-local seq = redis.call('HGET', KEYS[1], 'seq')
-if not seq then return 'GONE' end
-if seq ~= ARGV[1] then return 'SEQ ' .. seq end
-redis.call('HSET', KEYS[1], unpack(ARGV, 2))
-return 'OK'
-)lua";
-
-// A write group's robot updates, all or nothing. KEYS: the robot hashes, in order (a
-// robot may appear more than once); ARGV[1] the number of field/value pairs per
-// robot; then per robot its expected seq, its new seq and the pairs. Checks every
-// compare-and-set first (later updates of a robot against its earlier ones), then
-// writes them all; on a failed check writes nothing and names the update.
+// Robot updates, all or nothing. KEYS: the robot hashes (each robot once); ARGV[1] the
+// number of field/value pairs per robot; then per robot its incarnation, expected
+// seq, the write's token and the pairs (which store the token as field `write`).
+// Checks every compare-and-set first, then writes them all; on a failed check writes
+// nothing and names the robot. A robot that holds this write's token is this very
+// write, stored by an attempt whose reply was lost: it passes (and is written again,
+// unchanged). Another writer's identical update has another token and loses.
 constexpr absl::string_view kUpdateRobots = R"lua(
 local pairs_per = tonumber(ARGV[1])
-local stride = 2 + 2 * pairs_per
-local now = {}
+local stride = 3 + 2 * pairs_per
 for i, key in ipairs(KEYS) do
   local at = 2 + (i - 1) * stride
-  local seq = now[key] or redis.call('HGET', key, 'seq')
-  if not seq then return 'GONE ' .. i end
-  if seq ~= ARGV[at] then return 'SEQ ' .. i .. ' ' .. seq end
-  now[key] = ARGV[at + 1]
+  local now = redis.call('HMGET', key, 'seq', 'incarnation', 'write')
+  if not now[1] then return 'GONE ' .. i end
+  if (now[2] or '0') ~= ARGV[at] then return 'AGAIN ' .. i end
+  if now[1] ~= ARGV[at + 1] and now[3] ~= ARGV[at + 2] then
+    return 'SEQ ' .. i .. ' ' .. now[1]
+  end
 end
 for i, key in ipairs(KEYS) do
   local at = 2 + (i - 1) * stride
-  redis.call('HSET', key, unpack(ARGV, at + 2, at + 1 + 2 * pairs_per))
+  redis.call('HSET', key, unpack(ARGV, at + 3, at + 2 + 2 * pairs_per))
 end
 return 'OK'
 )lua";
@@ -90,7 +91,8 @@ struct ReplyDeleter {
 using Reply = std::unique_ptr<redisReply, ReplyDeleter>;
 
 std::string Str(const redisReply* r) {
-  return r != nullptr && (r->type == REDIS_REPLY_STRING || r->type == REDIS_REPLY_STATUS)
+  return r != nullptr && (r->type == REDIS_REPLY_STRING ||
+                          r->type == REDIS_REPLY_STATUS || r->type == REDIS_REPLY_ERROR)
              ? std::string(r->str, r->len)
              : std::string();
 }
@@ -183,7 +185,7 @@ class RedisSessionStore : public SessionStore {
   }
 
   absl::Status CreateRobot(const StoredRobot& robot) override {
-    std::vector<std::string> argv = {robot.robot_id};
+    std::vector<std::string> argv = {robot.robot_id, absl::StrCat(robot.incarnation)};
     AppendFields(robot, argv);
     absl::StatusOr<Reply> r =
         Script(kCreateRobot,
@@ -200,20 +202,22 @@ class RedisSessionStore : public SessionStore {
     }
     return absl::OkStatus();
   }
-  // The group's robot updates are kept until its end and then checked and written by
-  // one script, atomically: one round trip for the batch, all or nothing.
-  absl::Status WriteGroup(const std::function<void()>& writes) override {
-    const std::vector<DeferredUpdate> updates = CollectUpdates(this, writes);
-    if (updates.empty()) return absl::OkStatus();
+  // One script, one round trip for any number of robots: all or nothing.
+  absl::Status UpdateRobots(const std::vector<RobotWrite>& writes) override {
+    if (writes.empty()) return absl::OkStatus();
+    const std::string token = WriteToken();
     std::vector<std::string> keys;
     std::vector<std::string> argv = {""};
     size_t pairs_per = 0;
-    for (const DeferredUpdate& u : updates) {
-      keys.push_back(RobotKey(u.robot.session_id, u.robot.robot_id));
-      argv.push_back(absl::StrCat(u.expected_seq));
-      argv.push_back(absl::StrCat(u.robot.seq));
+    for (const RobotWrite& w : writes) {
+      keys.push_back(RobotKey(w.robot.session_id, w.robot.robot_id));
+      argv.push_back(absl::StrCat(w.robot.incarnation));
+      argv.push_back(absl::StrCat(w.expected_seq));
+      argv.push_back(token);
       const size_t before = argv.size();
-      AppendFields(u.robot, argv);
+      AppendFields(w.robot, argv);
+      argv.emplace_back("write");
+      argv.push_back(token);
       pairs_per = (argv.size() - before) / 2;
     }
     argv[0] = absl::StrCat(pairs_per);
@@ -224,35 +228,26 @@ class RedisSessionStore : public SessionStore {
     std::vector<std::string> words = absl::StrSplit(answer, ' ');
     size_t i = 0;
     if (words.size() < 2 || !absl::SimpleAtoi(words[1], &i) || i == 0 ||
-        i > updates.size()) {
-      return absl::InternalError(absl::StrCat("redis: unexpected answer `", answer, "`"));
+        i > writes.size()) {
+      return StoreError(StoreFault::kOther, "redis", "updating robots",
+                        absl::StrCat("unexpected answer `", answer, "`"));
     }
-    const DeferredUpdate& failed = updates[i - 1];
+    const RobotWrite& failed = writes[i - 1];
+    const std::string& id = failed.robot.robot_id;
     if (words[0] == "GONE") {
-      return absl::NotFoundError(absl::StrCat("robot ", failed.robot.robot_id,
-                                              " is gone; nothing of the "
-                                              "batch was stored"));
+      return absl::NotFoundError(absl::StrCat("robot ", id, " is gone"));
     }
-    return absl::AbortedError(absl::StrCat(
-        "robot ", failed.robot.robot_id, " is at ", words.size() > 2 ? words[2] : "?",
-        ", not ", failed.expected_seq, "; nothing of the batch was stored"));
+    if (words[0] == "AGAIN") {
+      return absl::AbortedError(
+          absl::StrCat("robot ", id, " was deleted and created again"));
+    }
+    return absl::AbortedError(absl::StrCat("robot ", id, " is at seq ",
+                                           words.size() > 2 ? words[2] : "?", ", not ",
+                                           failed.expected_seq));
   }
 
   absl::Status UpdateRobot(const StoredRobot& robot, uint64_t expected_seq) override {
-    if (DeferUpdate(this, robot, expected_seq)) return absl::OkStatus();  // at the end
-    std::vector<std::string> argv = {absl::StrCat(expected_seq)};
-    AppendFields(robot, argv);
-    absl::StatusOr<Reply> r =
-        Script(kUpdateRobot, {RobotKey(robot.session_id, robot.robot_id)}, argv);
-    if (!r.ok()) return r.status();
-    const std::string answer = Str(r->get());
-    if (answer == "OK") return absl::OkStatus();
-    if (answer == "GONE") {
-      return absl::NotFoundError(absl::StrCat("robot ", robot.robot_id, " is gone"));
-    }
-    return absl::AbortedError(absl::StrCat("robot ", robot.robot_id, " is at ",
-                                           absl::StripPrefix(answer, "SEQ "), ", not ",
-                                           expected_seq));
+    return UpdateRobots({RobotWrite{robot, expected_seq}});
   }
   absl::Status DeleteRobot(absl::string_view session_id,
                            absl::string_view robot_id) override {
@@ -288,11 +283,11 @@ class RedisSessionStore : public SessionStore {
   }
   absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
                                         absl::string_view robot_id) override {
-    absl::StatusOr<Reply> r =
-        Command({"HMGET", RobotKey(session_id, robot_id), "seq", "mode", "model_state",
-                 "automaton_state", "rule", "aim", "improved", "last_response"});
+    absl::StatusOr<Reply> r = Command(
+        {"HMGET", RobotKey(session_id, robot_id), "seq", "mode", "model_state",
+         "automaton_state", "rule", "aim", "improved", "last_response", "incarnation"});
     if (!r.ok()) return r.status();
-    if ((*r)->elements != 8 || (*r)->element[0]->type == REDIS_REPLY_NIL) {
+    if ((*r)->elements != 9 || (*r)->element[0]->type == REDIS_REPLY_NIL) {
       return absl::NotFoundError(absl::StrCat("no robot ", robot_id));
     }
     StoredRobot out;
@@ -301,9 +296,15 @@ class RedisSessionStore : public SessionStore {
     std::array<int64_t, 7> v{};
     for (int i = 0; i < 7; ++i) {
       if (!absl::SimpleAtoi(Str((*r)->element[i]), &v[size_t(i)])) {
-        return absl::DataLossError(
-            absl::StrCat("robot ", robot_id, ": unreadable field"));
+        return StoreError(StoreFault::kCorrupt, "redis", "loading a robot",
+                          absl::StrCat("robot ", robot_id, ": unreadable field"));
       }
+    }
+    // Robots stored before incarnations have none: incarnation 0.
+    if ((*r)->element[8]->type != REDIS_REPLY_NIL &&
+        !absl::SimpleAtoi(Str((*r)->element[8]), &out.incarnation)) {
+      return StoreError(StoreFault::kCorrupt, "redis", "loading a robot",
+                        absl::StrCat("robot ", robot_id, ": unreadable incarnation"));
     }
     out.seq = static_cast<uint64_t>(v[0]);
     out.mode = static_cast<int>(v[1]);
@@ -325,6 +326,7 @@ class RedisSessionStore : public SessionStore {
   }
   static void AppendFields(const StoredRobot& r, std::vector<std::string>& argv) {
     for (auto& [field, value] : std::vector<std::pair<const char*, std::string>>{
+             {"incarnation", absl::StrCat(r.incarnation)},
              {"seq", absl::StrCat(r.seq)},
              {"mode", absl::StrCat(r.mode)},
              {"model_state", absl::StrCat(r.model_state)},
@@ -344,15 +346,16 @@ class RedisSessionStore : public SessionStore {
     if (c == nullptr || c->err != 0) {
       const std::string error = c != nullptr ? c->errstr : "out of memory";
       if (c != nullptr) redisFree(c);
-      return absl::UnavailableError(
-          absl::StrCat("session store redis://", host_, ":", port_, ": ", error));
+      return StoreError(StoreFault::kUnavailable, Address(), "connecting", error);
     }
     redisSetTimeout(c, timeout);
     if (db_ != 0) {
       Reply r(static_cast<redisReply*>(redisCommand(c, "SELECT %d", db_)));
       if (r == nullptr || r->type == REDIS_REPLY_ERROR) {
+        const std::string error = r != nullptr ? Str(r.get()) : c->errstr;
         redisFree(c);
-        return absl::UnavailableError(absl::StrCat("redis: cannot select db ", db_));
+        return StoreError(StoreFault::kUnavailable, Address(),
+                          absl::StrCat("selecting db ", db_), error);
       }
     }
     return c;
@@ -426,14 +429,22 @@ class RedisSessionStore : public SessionStore {
       }
       Release(*c);
       if (r->type == REDIS_REPLY_ERROR) {
-        return absl::InternalError(
-            absl::StrCat("redis: ", Str(r.get()), " (", args[0], ")"));
+        const std::string error = Str(r.get());
+        return StoreError(RedisFault(error), Address(), args[0], error);
       }
       return r;
     }
-    return absl::UnavailableError(
-        absl::StrCat("session store redis://", host_, ":", port_, ": ", last_error));
+    return StoreError(StoreFault::kUnavailable, Address(), args[0], last_error);
   }
+
+  // Tells this write's own retry from any other writer's (random, 128 bits).
+  static std::string WriteToken() {
+    thread_local std::mt19937_64 rng{std::random_device{}()};
+    return absl::StrCat(absl::Hex(rng(), absl::kZeroPad16),
+                        absl::Hex(rng(), absl::kZeroPad16));
+  }
+
+  std::string Address() const { return absl::StrCat("redis://", host_, ":", port_); }
 
   absl::StatusOr<Reply> Script(absl::string_view script,
                                const std::vector<std::string>& keys,

@@ -1,7 +1,12 @@
 #include "server/robot_updates.h"
 
+#include <algorithm>
+#include <optional>
+#include <random>
 #include <utility>
 
+#include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "core/mdp/mdp.h"
 #include "core/util/bounded_text.h"
@@ -59,6 +64,54 @@ absl::StatusOr<RobotUpdates::FreshStart> RobotUpdates::Start(SessionState& sessi
   return FreshStart{*std::move(plan), std::move(executor), *std::move(d)};
 }
 
+namespace {
+
+// Drawn for every creation: a robot deleted and created again under its id is told
+// apart from the one before (SessionStore's compare-and-set), on every replica.
+uint64_t NewIncarnation() {
+  thread_local std::mt19937_64 rng{std::random_device{}()};
+  uint64_t v = 0;
+  while (v == 0) v = rng();  // 0 is "stored before incarnations"
+  return v;
+}
+
+// The update a creation answers as seq 0: the start state, observed, no action. A
+// GetAction with seq 0 repeats it exactly or reuses its seq.
+std::string CreationUpdateFingerprint(const std::string& state) {
+  v1::GetActionRequest update;
+  update.set_state(state);
+  return UpdateFingerprint(update);
+}
+
+absl::Status EnsureExecutor(const SessionState& session,
+                            const std::shared_ptr<const Plan>& plan,
+                            RobotRecord& record) {
+  if (record.executor.has_value()) return absl::OkStatus();
+  planning::Executor executor(plan, ModeOf(session, record.stored.mode));
+  const StoredRobot& r = record.stored;
+  absl::StatusOr<planning::Decision> d =
+      executor.Restore(r.model_state, r.automaton_state,
+                       static_cast<planning::Rule>(r.rule), r.aim, r.improved);
+  if (!d.ok()) {
+    return absl::DataLossError(absl::StrCat(
+        "robot ", r.robot_id, " cannot be restored: ", d.status().message()));
+  }
+  record.executor = std::move(executor);
+  return absl::OkStatus();
+}
+
+absl::Status Concurrent(absl::Status s) {
+  return s.code() == absl::StatusCode::kAborted ? rpc::WithReason(s, "CONCURRENT_UPDATE")
+                                                : s;
+}
+
+bool Conflict(const absl::Status& s) {
+  return s.code() == absl::StatusCode::kAborted ||
+         s.code() == absl::StatusCode::kNotFound;
+}
+
+}  // namespace
+
 absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
                                                const v1::CreateRobotRequest& request,
                                                const std::string& robot_id,
@@ -70,9 +123,11 @@ absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
   const planning::Decision& d = start->decision;
   auto robot = std::make_shared<RobotState>();
   absl::MutexLock robot_lock(&robot->mu);
-  StoredRobot& r = robot->stored;
+  RobotRecord& record = robot->record;
+  StoredRobot& r = record.stored;
   r.session_id = session.id;
   r.robot_id = robot_id;
+  r.incarnation = NewIncarnation();
   r.seq = 0;
   r.mode = mode;
   r.model_state = d.model_state;
@@ -80,19 +135,55 @@ absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
   r.rule = static_cast<int>(d.rule);
   r.aim = d.aim;
   r.improved = d.improved;
-  robot->last.set_session_id(session.id);
-  robot->last.set_robot_id(robot_id);
-  robot->last.set_seq(0);
-  *robot->last.mutable_decision() = DecisionToProto(*start->plan, d);
-  r.last_response = EncodeStoredAnswer(robot->last, "");
-  robot->executor = std::make_unique<planning::Executor>(std::move(start->executor));
+  record.last.set_session_id(session.id);
+  record.last.set_robot_id(robot_id);
+  record.last.set_seq(0);
+  *record.last.mutable_decision() = DecisionToProto(*start->plan, d);
+  record.last_update = CreationUpdateFingerprint(request.state());
+  r.last_response = EncodeStoredAnswer(record.last, record.last_update,
+                                       CreationFingerprint(request, robot_id));
+  record.executor = std::move(start->executor);
   // The per-node probabilities are the caller's view, not part of the stored answer.
   const v1::Robot out = RobotProto(session.id, robot_id, 0, mode,
                                    request.with_node_probabilities()
                                        ? DecisionToProto(*start->plan, d, true)
-                                       : robot->last.decision());
-  if (absl::Status s = registry_.AddRobot(session, robot, max_robots); !s.ok()) return s;
+                                       : record.last.decision());
+  absl::Status added = registry_.AddRobot(session, robot, max_robots);
+  if (added.code() == absl::StatusCode::kAlreadyExists && !request.request_id().empty()) {
+    return Recreated(session, request, robot_id, start->plan, added);
+  }
+  if (!added.ok()) return added;
   return out;
+}
+
+absl::StatusOr<v1::Robot> RobotUpdates::Recreated(SessionState& session,
+                                                  const v1::CreateRobotRequest& request,
+                                                  const std::string& robot_id,
+                                                  const std::shared_ptr<const Plan>& plan,
+                                                  absl::Status exists) {
+  absl::StatusOr<std::shared_ptr<RobotState>> found =
+      registry_.FindRobot(session, robot_id);
+  if (!found.ok()) return exists;  // deleted meanwhile: the creation was not this one
+  RobotState& robot = **found;
+  absl::MutexLock lock(&robot.mu);
+  if (store_.shared()) {
+    if (absl::StatusOr<bool> r = Refresh(session, robot); !r.ok()) return r.status();
+  }
+  RobotRecord& record = robot.record;
+  absl::StatusOr<StoredAnswer> stored = DecodeStoredAnswer(record.stored.last_response);
+  if (!stored.ok() || record.stored.seq != 0 ||
+      stored->creation != CreationFingerprint(request, robot_id)) {
+    return rpc::WithMessageSuffix(
+        exists,
+        "(a retry of a creation repeats its request_id, state and mode, and "
+        "finds the robot only while it is at seq 0)");
+  }
+  v1::Decision decision = record.last.decision();
+  if (request.with_node_probabilities()) {  // as asked now, as a replay would
+    if (absl::Status s = EnsureExecutor(session, plan, record); !s.ok()) return s;
+    AddNodeProbabilities(*plan, *record.executor->last(), &decision);
+  }
+  return RobotProto(session.id, robot_id, 0, record.stored.mode, decision);
 }
 
 absl::StatusOr<v1::Robot> RobotUpdates::View(SessionState& session,
@@ -103,14 +194,15 @@ absl::StatusOr<v1::Robot> RobotUpdates::View(SessionState& session,
   RobotState& r = **robot;
   absl::MutexLock lock(&r.mu);
   if (store_.shared()) {  // another replica may have moved it: the store knows
-    if (absl::Status s = Refresh(session, r); !s.ok()) return s;
+    if (absl::StatusOr<bool> s = Refresh(session, r); !s.ok()) return s.status();
   }
-  return RobotProto(session.id, robot_id, r.stored.seq, r.stored.mode, r.last.decision());
+  const StoredRobot& stored = r.record.stored;
+  return RobotProto(session.id, robot_id, stored.seq, stored.mode,
+                    r.record.last.decision());
 }
 
-absl::StatusOr<v1::ActionResponse> RobotUpdates::Act(SessionState& session,
-                                                     const v1::GetActionRequest& request,
-                                                     const StopFn& stop) {
+absl::Status RobotUpdates::CheckUpdate(const SessionState& session,
+                                       const v1::GetActionRequest& request) {
   // A robot keeps its own mode: the request's applies to stateless answers only.
   if (absl::Status s =
           CheckRequest(session, v1::MODE_UNSPECIFIED, request.with_node_probabilities());
@@ -120,104 +212,215 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Act(SessionState& session,
   if (request.mode() < 0 || request.mode() > v1::MODE_MAX_PROBABILITY) {
     return UnknownMode(request.mode(), "mode");
   }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<v1::ActionResponse> RobotUpdates::Act(SessionState& session,
+                                                     const v1::GetActionRequest& request,
+                                                     const StopFn& stop) {
+  if (absl::Status s = CheckUpdate(session, request); !s.ok()) return s;
+  // The plan before the robot's lock: a rebuild (after a restart) waits with this
+  // caller's stop, and no other caller waits on this robot meanwhile.
+  absl::StatusOr<std::shared_ptr<const Plan>> plan = plan_of_(session, stop);
+  if (!plan.ok()) return plan.status();
   absl::StatusOr<std::shared_ptr<RobotState>> found =
       registry_.FindRobot(session, request.robot_id());
   if (!found.ok()) return found.status();
   RobotState& robot = **found;
   absl::MutexLock lock(&robot.mu);
+  bool refreshed = false;
   for (int attempt = 0;; ++attempt) {
-    absl::StatusOr<v1::ActionResponse> out = Apply(session, robot, request, stop);
-    // Another replica moved the robot first (shared store): read it again and decide
-    // on the fresh state (a replay, a stale or a skipped update, or this step again).
-    if (out.ok() || !store_.shared() || attempt == 3 ||
-        (out.status().code() != absl::StatusCode::kAborted &&
-         out.status().code() != absl::StatusCode::kNotFound)) {
+    RobotRecord next = robot.record;
+    bool applied = false;
+    absl::StatusOr<v1::ActionResponse> out =
+        Decide(session, *plan, next, request, &applied);
+    if (applied) {
+      absl::Status s = store_.UpdateRobot(next.stored, robot.record.stored.seq);
+      if (s.ok()) {
+        robot.record = std::move(next);
+        return out;
+      }
+      // Another replica moved, deleted or re-created the robot first: decide again on
+      // what the store holds (a replay, a refusal, or this step on the fresh state).
+      if (!store_.shared() || !Conflict(s) || attempt == 3) return Concurrent(s);
+    } else if (!store_.shared() || refreshed) {
       return out;
     }
-    if (absl::Status s = Refresh(session, robot); !s.ok()) return s;
+    // On a shared store an update that does not apply may have met a robot that other
+    // replicas moved on: decided again on the robot as stored before it is answered.
+    refreshed = true;
+    absl::StatusOr<bool> changed = Refresh(session, robot);
+    if (!changed.ok()) return changed.status();
+    if (!applied && !*changed) return out;
   }
 }
 
-void RobotUpdates::Reload(SessionState& session, const std::string& robot_id) {
-  absl::StatusOr<std::shared_ptr<RobotState>> robot =
-      registry_.FindRobot(session, robot_id);
-  if (!robot.ok()) return;
-  absl::MutexLock lock(&(*robot)->mu);
-  Refresh(session, **robot).IgnoreError();
+std::vector<absl::StatusOr<v1::ActionResponse>> RobotUpdates::ActBatch(
+    const std::vector<BatchItem>& items,
+    const StopFn& stop) ABSL_NO_THREAD_SAFETY_ANALYSIS {
+  std::vector<absl::StatusOr<v1::ActionResponse>> out(items.size(),
+                                                      absl::UnknownError("not decided"));
+  // What each update needs before any robot is locked: its checks, its session's plan
+  // (solved again here if needed), its robot.
+  std::vector<RobotState*> robot_of(items.size(), nullptr);
+  std::vector<std::shared_ptr<const Plan>> plan_of(items.size());
+  std::vector<std::shared_ptr<RobotState>> held;  // keeps them alive while locked
+  for (size_t i = 0; i < items.size(); ++i) {
+    SessionState& session = *items[i].session;
+    const v1::GetActionRequest& request = *items[i].request;
+    if (absl::Status s = CheckUpdate(session, request); !s.ok()) {
+      out[i] = s;
+      continue;
+    }
+    absl::StatusOr<std::shared_ptr<const Plan>> plan = plan_of_(session, stop);
+    if (!plan.ok()) {
+      out[i] = plan.status();
+      continue;
+    }
+    absl::StatusOr<std::shared_ptr<RobotState>> robot =
+        registry_.FindRobot(session, request.robot_id());
+    if (!robot.ok()) {
+      out[i] = robot.status();
+      continue;
+    }
+    plan_of[i] = *std::move(plan);
+    robot_of[i] = robot->get();
+    held.push_back(*std::move(robot));
+  }
+  std::vector<RobotState*> locked;
+  for (RobotState* r : robot_of) {
+    if (r != nullptr) locked.push_back(r);
+  }
+  std::sort(locked.begin(), locked.end());  // address order: no two batches deadlock
+  locked.erase(std::unique(locked.begin(), locked.end()), locked.end());
+  for (RobotState* r : locked) r->mu.Lock();
+
+  // Each robot's updates are decided on a copy of its record, in order; the copies
+  // replace the records only once the store has committed them all.
+  absl::flat_hash_map<RobotState*, RobotRecord> next_of;
+  std::vector<bool> on_commit(items.size(), false);  // answers that need the commit
+  auto decide_all = [&]() {
+    next_of.clear();
+    absl::flat_hash_set<RobotState*> changed;
+    for (size_t i = 0; i < items.size(); ++i) {
+      RobotState* r = robot_of[i];
+      if (r == nullptr) continue;
+      auto [it, fresh] = next_of.try_emplace(r);
+      if (fresh) it->second = r->record;
+      bool applied = false;
+      out[i] =
+          Decide(*items[i].session, plan_of[i], it->second, *items[i].request, &applied);
+      if (applied) changed.insert(r);
+      // A replay or a refusal after an update of this batch answers what is not
+      // stored yet: it stands or falls with the commit.
+      on_commit[i] = changed.contains(r);
+    }
+    return changed;
+  };
+  absl::flat_hash_set<RobotState*> changed = decide_all();
+  if (store_.shared()) {
+    // Updates that did not apply may have met robots other replicas moved on: their
+    // robots are read again, and the batch decided again if any had moved.
+    bool moved = false;
+    for (size_t i = 0; i < items.size(); ++i) {
+      if (robot_of[i] == nullptr || on_commit[i]) continue;
+      absl::StatusOr<bool> m = Refresh(*items[i].session, *robot_of[i]);
+      if (!m.ok()) out[i] = m.status();
+      moved = moved || (m.ok() && *m);
+    }
+    if (moved) changed = decide_all();
+  }
+  std::vector<RobotWrite> writes;
+  for (RobotState* r : locked) {
+    if (changed.contains(r)) writes.push_back({next_of[r].stored, r->record.stored.seq});
+  }
+  const absl::Status committed = store_.UpdateRobots(writes);
+  if (committed.ok()) {
+    for (RobotState* r : locked) {
+      if (changed.contains(r)) r->record = std::move(next_of[r]);
+    }
+  } else {
+    for (size_t i = 0; i < items.size(); ++i) {
+      if (on_commit[i]) out[i] = Concurrent(committed);
+    }
+  }
+  for (auto it = locked.rbegin(); it != locked.rend(); ++it) (*it)->mu.Unlock();
+  // Another replica moved or deleted one of the robots: the batch is decided again one
+  // update at a time, each resolving its own conflict as a single update does.
+  if (!committed.ok() && store_.shared() && Conflict(committed)) {
+    for (size_t i = 0; i < items.size(); ++i) {
+      if (robot_of[i] != nullptr)
+        out[i] = Act(*items[i].session, *items[i].request, stop);
+    }
+  }
+  return out;
 }
 
-absl::Status RobotUpdates::Refresh(SessionState& session, RobotState& robot) {
+absl::StatusOr<bool> RobotUpdates::Refresh(SessionState& session, RobotState& robot) {
+  RobotRecord& record = robot.record;
   absl::StatusOr<StoredRobot> fresh =
-      store_.LoadRobot(robot.stored.session_id, robot.stored.robot_id);
+      store_.LoadRobot(record.stored.session_id, record.stored.robot_id);
   if (!fresh.ok()) {
     if (fresh.status().code() == absl::StatusCode::kNotFound) {  // deleted elsewhere
-      registry_.DropRobot(session, robot.stored.robot_id);
-      return RobotNotFound(session.id, robot.stored.robot_id);
+      registry_.DropRobot(session, record.stored.robot_id);
+      return RobotNotFound(session.id, record.stored.robot_id);
     }
     return fresh.status();
   }
-  if (fresh->seq == robot.stored.seq) return absl::OkStatus();
+  if (fresh->seq == record.stored.seq &&
+      fresh->incarnation == record.stored.incarnation) {
+    return false;
+  }
   absl::StatusOr<StoredAnswer> last = DecodeStoredAnswer(fresh->last_response);
   if (!last.ok()) {
     return absl::DataLossError(
         absl::StrCat("stored robot ", QuoteExcerpt(fresh->robot_id), " is unreadable"));
   }
-  robot.stored = *std::move(fresh);
-  robot.last = std::move(last->response);
-  robot.last_update = std::move(last->update);
-  robot.executor.reset();  // restored from the fresh state when next needed
-  return absl::OkStatus();
+  record.stored = *std::move(fresh);
+  record.last = std::move(last->response);
+  record.last_update = std::move(last->update);
+  record.executor.reset();  // restored from the fresh state when next needed
+  return true;
 }
 
-absl::Status RobotUpdates::EnsureExecutor(SessionState& session, RobotState& robot,
-                                          const StopFn& stop) {
-  if (robot.executor != nullptr) return absl::OkStatus();
-  absl::StatusOr<std::shared_ptr<const Plan>> plan = plan_of_(session, stop);
-  if (!plan.ok()) return plan.status();
-  auto executor =
-      std::make_unique<planning::Executor>(*plan, ModeOf(session, robot.stored.mode));
-  const StoredRobot& r = robot.stored;
-  absl::StatusOr<planning::Decision> d =
-      executor->Restore(r.model_state, r.automaton_state,
-                        static_cast<planning::Rule>(r.rule), r.aim, r.improved);
-  if (!d.ok()) {
-    return absl::DataLossError(absl::StrCat(
-        "robot ", r.robot_id, " cannot be restored: ", d.status().message()));
-  }
-  robot.executor = std::move(executor);
-  return absl::OkStatus();
-}
-
-absl::StatusOr<v1::ActionResponse> RobotUpdates::Apply(
-    SessionState& session, RobotState& robot, const v1::GetActionRequest& request,
-    const StopFn& stop) {
-  const uint64_t current = robot.stored.seq;
+absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
+    SessionState& session, const std::shared_ptr<const Plan>& plan_ptr,
+    RobotRecord& record, const v1::GetActionRequest& request, bool* applied) const {
+  *applied = false;
+  const Plan& plan = *plan_ptr;
+  const uint64_t current = record.stored.seq;
   std::string fingerprint = UpdateFingerprint(request);
-  absl::StatusOr<SequenceStep> step = CheckSequence(
-      robot.stored.robot_id, current, request.seq(), robot.last_update, fingerprint);
+  std::string last = record.last_update;
+  if (last.empty() && current == 0 && request.seq() == 0) {
+    // A creation stored before creations had fingerprints: seq 0 repeats it only with
+    // its start state, observed, without an action.
+    absl::StatusOr<mdp::StateIndex> s = mdp::ParseState(plan.model(), request.state());
+    const bool same = s.ok() && *s == record.stored.model_state &&
+                      request.action().empty() && !request.resync();
+    last = same ? fingerprint : "another update";
+  }
+  absl::StatusOr<SequenceStep> step =
+      CheckSequence(record.stored.robot_id, current, request.seq(), last, fingerprint);
   if (!step.ok()) return step.status();
   if (*step == SequenceStep::kReplay) {  // a retry of the last update: the same answer
-    v1::ActionResponse replay = robot.last;
+    v1::ActionResponse replay = record.last;
     replay.set_replayed(true);
     if (request.with_node_probabilities()) {  // as asked now: the robot is still there
-      if (absl::Status s = EnsureExecutor(session, robot, stop); !s.ok()) return s;
-      AddNodeProbabilities(robot.executor->plan(), *robot.executor->last(),
-                           replay.mutable_decision());
+      if (absl::Status s = EnsureExecutor(session, plan_ptr, record); !s.ok()) return s;
+      AddNodeProbabilities(plan, *record.executor->last(), replay.mutable_decision());
     }
     return replay;
   }
-  if (absl::Status s = EnsureExecutor(session, robot, stop); !s.ok()) return s;
-  const Plan& plan = robot.executor->plan();
+  if (absl::Status s = EnsureExecutor(session, plan_ptr, record); !s.ok()) return s;
   absl::StatusOr<mdp::StateIndex> next = mdp::ParseState(plan.model(), request.state());
   if (!next.ok()) {
     return BadField(absl::InvalidArgumentError(next.status().message()), "state",
                     "BAD_STATE");
   }
-  // Step a copy: the robot changes only once the update is stored.
-  planning::Executor stepped = *robot.executor;
+  planning::Executor stepped = *record.executor;
   absl::StatusOr<planning::Decision> d;
   if (request.resync()) {
-    const uint32_t q = plan.Step(robot.stored.automaton_state, *next);
+    const uint32_t q = plan.Step(record.stored.automaton_state, *next);
     d = stepped.Resync(*next, q);
     if (!d.ok()) {
       return BadField(absl::FailedPreconditionError(absl::StrCat(
@@ -233,7 +436,7 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Apply(
     return BadField(d.status(), impossible ? "state" : "action",
                     impossible ? "IMPOSSIBLE_OBSERVATION" : "BAD_ACTION");
   }
-  StoredRobot r = robot.stored;
+  StoredRobot& r = record.stored;
   r.seq = request.seq();
   r.model_state = d->model_state;
   r.automaton_state = d->automaton_state;
@@ -246,15 +449,10 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Apply(
   out.set_seq(r.seq);
   *out.mutable_decision() = DecisionToProto(plan, *d);
   r.last_response = EncodeStoredAnswer(out, fingerprint);
-  if (absl::Status s = store_.UpdateRobot(r, current); !s.ok()) {
-    return s.code() == absl::StatusCode::kAborted
-               ? rpc::WithReason(s, "CONCURRENT_UPDATE")
-               : s;
-  }
-  robot.stored = std::move(r);
-  *robot.executor = std::move(stepped);
-  robot.last = out;
-  robot.last_update = std::move(fingerprint);
+  record.executor = std::move(stepped);
+  record.last = out;
+  record.last_update = std::move(fingerprint);
+  *applied = true;
   if (request.with_node_probabilities()) {
     AddNodeProbabilities(plan, *d, out.mutable_decision());
   }

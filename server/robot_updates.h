@@ -1,9 +1,13 @@
 // Robots: created at a start state, moved by updates, read back. An update is the
 // robot's next sequence number with what it observed and did (CheckSequence decides:
-// apply, replay the last answer, or refuse); it is applied to a copy of the executor
-// and takes effect only once the store has it, by compare-and-set on the robot's
-// sequence number. On a shared store a lost compare-and-set means another replica
-// moved the robot: it is read again and the update decided on the fresh state.
+// apply, replay the last answer, or refuse). It is decided on a copy of the robot's
+// record, and the copy replaces the record only once the store has it, by
+// compare-and-set on the robot's incarnation and sequence number: memory never holds
+// what the store did not acknowledge, so nothing unconfirmed is ever replayed.
+//
+// On a shared store other replicas move, delete and re-create robots: a lost
+// compare-and-set, and any answer that is not a fresh application (a replay, a
+// sequence refused), is decided again on the robot as the store holds it now.
 //
 // Independent of gRPC: tests drive it with a store and a plan (robot_updates_test).
 #ifndef OPPORTUNE_SERVER_ROBOT_UPDATES_H_
@@ -12,6 +16,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/planning/executor.h"
@@ -46,7 +51,8 @@ class RobotUpdates {
                                    const StopFn& stop);
 
   // A new robot at request.state() with sequence number 0, named `robot_id` (already
-  // checked; the request's may be empty).
+  // checked; the request's may be empty). A retry of a creation with a request_id
+  // answers the robot it made while that robot is still at seq 0.
   absl::StatusOr<v1::Robot> Create(SessionState& session,
                                    const v1::CreateRobotRequest& request,
                                    const std::string& robot_id, size_t max_robots,
@@ -55,10 +61,19 @@ class RobotUpdates {
   absl::StatusOr<v1::ActionResponse> Act(SessionState& session,
                                          const v1::GetActionRequest& request,
                                          const StopFn& stop);
+  // Updates of robots (each of a session of the caller's; updates of one robot in
+  // order), stored in one commit (SessionStore::UpdateRobots) before any answer is
+  // returned. If the commit fails, every update it carried answers with its error
+  // and no robot changes; on a shared store, if another replica moved one of the
+  // robots meanwhile, the batch is decided again update by update.
+  struct BatchItem {
+    SessionState* session;
+    const v1::GetActionRequest* request;
+  };
+  std::vector<absl::StatusOr<v1::ActionResponse>> ActBatch(
+      const std::vector<BatchItem>& items, const StopFn& stop);
   // The robot as GetRobot answers it (read again from a shared store).
   absl::StatusOr<v1::Robot> View(SessionState& session, const std::string& robot_id);
-  // Puts the robot back to what the store holds (after a group commit failed).
-  void Reload(SessionState& session, const std::string& robot_id);
 
   // OK when the session computes what a request asks for: the probabilities `mode`
   // plays by (MODE_UNSPECIFIED: the session's mode), and per-node probabilities.
@@ -66,17 +81,25 @@ class RobotUpdates {
                                    bool with_node_probabilities);
 
  private:
-  // One update under the robot's lock; Act retries it after a lost compare-and-set.
-  absl::StatusOr<v1::ActionResponse> Apply(SessionState& session, RobotState& robot,
-                                           const v1::GetActionRequest& request,
-                                           const StopFn& stop)
+  // What one update does to `record`: the answer, with `record` changed to the robot
+  // after the update when it applies (*applied set) and unchanged otherwise.
+  absl::StatusOr<v1::ActionResponse> Decide(
+      SessionState& session, const std::shared_ptr<const planning::Plan>& plan,
+      RobotRecord& record, const v1::GetActionRequest& request, bool* applied) const;
+  // The checks of an update that need no robot: the session serves what it asks.
+  static absl::Status CheckUpdate(const SessionState& session,
+                                  const v1::GetActionRequest& request);
+  // Reads the robot again from the store: whether it differed from memory (another
+  // incarnation or seq); ROBOT_NOT_FOUND (and dropped) if deleted.
+  absl::StatusOr<bool> Refresh(SessionState& session, RobotState& robot)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
-  // Reads the robot again from the store; ROBOT_NOT_FOUND (and dropped) if deleted.
-  absl::Status Refresh(SessionState& session, RobotState& robot)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
-  // The robot's executor, restored from its stored state if needed.
-  absl::Status EnsureExecutor(SessionState& session, RobotState& robot,
-                              const StopFn& stop) ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
+  // The retry of a creation with a request_id: the robot it made, if it is that one
+  // and still at seq 0; otherwise `exists` (ROBOT_EXISTS).
+  absl::StatusOr<v1::Robot> Recreated(SessionState& session,
+                                      const v1::CreateRobotRequest& request,
+                                      const std::string& robot_id,
+                                      const std::shared_ptr<const planning::Plan>& plan,
+                                      absl::Status exists);
 
   SessionStore& store_;
   SessionRegistry& registry_;

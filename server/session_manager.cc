@@ -101,12 +101,11 @@ absl::StatusOr<v1::ValidateSpecificationResponse> SessionManager::ValidateSpecif
 absl::StatusOr<v1::Session> SessionManager::CreateSession(
     const std::string& tenant, const v1::CreateSessionRequest& request,
     const ProgressFn& progress, const StopFn& stop) {
-  if (num_sessions() >= limits_.max_sessions) {
-    return WithReason(absl::ResourceExhaustedError(absl::StrCat(
-                          "this server holds its limit of ", limits_.max_sessions,
-                          " sessions; delete some first")),
-                      "TOO_MANY_SESSIONS");
-  }
+  // The place is taken before the solve, so that creations solving at once cannot
+  // all pass the limit; it is given back if the creation fails.
+  absl::StatusOr<SessionRegistry::Reservation> place =
+      registry_.Reserve(limits_.max_sessions);
+  if (!place.ok()) return place.status();
   absl::StatusOr<SolvedPlan> solved = solver_.Solve(request, progress, stop);
   if (!solved.ok()) return solved.status();
 
@@ -142,12 +141,10 @@ absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::EnsurePlan(
     absl::MutexLock lock(&session.mu);
     if (session.plan != nullptr) return session.plan;
   }
-  absl::MutexLock solve_lock(&session.solve_mu);
-  {
-    absl::MutexLock lock(&session.mu);
-    if (session.plan != nullptr) return session.plan;  // solved while we waited
-  }
-  absl::StatusOr<SolvedPlan> solved = solver_.Solve(session.request, nullptr, stop);
+  // Concurrent callers share one solve (PlanSolver's single flight), each waiting with
+  // its own stop; the server's solve-time limit applies as it does to a creation.
+  absl::StatusOr<SolvedPlan> solved = solver_.Solve(
+      session.request, nullptr, LimitedStop(stop, limits_.max_solve_seconds));
   if (!solved.ok()) {
     return absl::Status(
         solved.status().code(),
@@ -156,8 +153,10 @@ absl::StatusOr<std::shared_ptr<const Plan>> SessionManager::EnsurePlan(
   const v1::Session summary =
       SummarizeSolved(*solved, ModeOf(session, v1::MODE_UNSPECIFIED));
   absl::MutexLock lock(&session.mu);
-  session.plan = solved->plan;
-  session.summary = summary;
+  if (session.plan == nullptr) {  // else solved by a concurrent caller first
+    session.plan = solved->plan;
+    session.summary = summary;
+  }
   return session.plan;
 }
 
@@ -195,8 +194,22 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
       registry_.Find(tenant, request.session_id());
   if (!found.ok()) return found.status();
   SessionState& session = **found;
-  std::string robot_id =
-      request.robot_id().empty() ? RandomId("robot-") : request.robot_id();
+  std::string robot_id = request.robot_id();
+  if (robot_id.empty()) {
+    // Named after the request_id when there is one, so that a retry finds its robot.
+    robot_id =
+        request.request_id().empty()
+            ? RandomId("robot-")
+            : absl::StrCat("robot-", Sha256Hex(absl::StrCat(request.session_id().size(),
+                                                            ":", request.session_id(),
+                                                            ":", request.request_id()))
+                                         .substr(0, 16));
+  }
+  if (!request.request_id().empty() && !ValidRobotId(request.request_id())) {
+    return BadField(absl::InvalidArgumentError(
+                        "request ids are 1 to 128 letters, digits, '-', '_' or '.'"),
+                    "request_id", "BAD_REQUEST_ID");
+  }
   if (!ValidRobotId(robot_id)) {
     return BadField(absl::InvalidArgumentError(
                         "robot ids are 1 to 128 letters, digits, '-', '_' or '.'"),
@@ -275,28 +288,28 @@ absl::StatusOr<v1::ActionResponse> SessionManager::Act(
 std::vector<absl::StatusOr<v1::ActionResponse>> SessionManager::ActBatch(
     const std::string& tenant, const std::vector<v1::GetActionRequest>& requests,
     const StopFn& stop) {
-  std::vector<absl::StatusOr<v1::ActionResponse>> out;
-  out.reserve(requests.size());
-  const absl::Status committed = store_->WriteGroup([&] {
-    for (const v1::GetActionRequest& r : requests) out.push_back(Act(tenant, r, stop));
-  });
-  if (committed.ok()) return out;
-  // Nothing of the group is stored: its applied updates fail, and their robots go
-  // back to what the store holds.
-  for (size_t i = 0; i < out.size(); ++i) {
-    if (!out[i].ok() || out[i]->replayed()) continue;
-    out[i] = committed;
+  std::vector<absl::StatusOr<v1::ActionResponse>> out(requests.size(),
+                                                      absl::UnknownError("not decided"));
+  std::vector<std::shared_ptr<SessionState>> sessions;  // alive while the batch runs
+  std::vector<RobotUpdates::BatchItem> items;
+  std::vector<size_t> index_of;
+  for (size_t i = 0; i < requests.size(); ++i) {
+    if (requests[i].robot_id().empty()) {  // stateless: nothing to store
+      out[i] = Act(tenant, requests[i], stop);
+      continue;
+    }
     absl::StatusOr<std::shared_ptr<SessionState>> session =
         registry_.Find(tenant, requests[i].session_id(), /*confirm=*/false);
-    if (session.ok()) robots_.Reload(**session, requests[i].robot_id());
+    if (!session.ok()) {
+      out[i] = session.status();
+      continue;
+    }
+    items.push_back({session->get(), &requests[i]});
+    index_of.push_back(i);
+    sessions.push_back(*std::move(session));
   }
-  // Another replica moved or deleted one of the robots: decide the batch again one
-  // update at a time, each resolving its own conflict as a single update does
-  // (replayed, stale, or applied on the fresh state).
-  if (store_->shared() && (committed.code() == absl::StatusCode::kAborted ||
-                           committed.code() == absl::StatusCode::kNotFound)) {
-    for (size_t i = 0; i < out.size(); ++i) out[i] = Act(tenant, requests[i], stop);
-  }
+  std::vector<absl::StatusOr<v1::ActionResponse>> decided = robots_.ActBatch(items, stop);
+  for (size_t k = 0; k < items.size(); ++k) out[index_of[k]] = std::move(decided[k]);
   return out;
 }
 

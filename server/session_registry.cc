@@ -68,9 +68,9 @@ absl::StatusOr<std::shared_ptr<RobotState>> SessionRegistry::RobotFromStore(
     return absl::DataLossError(
         absl::StrCat("stored robot ", QuoteExcerpt(stored.robot_id), " is unreadable"));
   }
-  robot->last = std::move(last->response);
-  robot->last_update = std::move(last->update);
-  robot->stored = std::move(stored);
+  robot->record.last = std::move(last->response);
+  robot->record.last_update = std::move(last->update);
+  robot->record.stored = std::move(stored);
   return robot;
 }
 
@@ -160,16 +160,37 @@ absl::StatusOr<std::vector<std::shared_ptr<SessionState>>> SessionRegistry::List
 }
 
 void SessionRegistry::Forget(SessionState& session) {
-  size_t robots = 0;
   {
     absl::MutexLock lock(&session.mu);
     if (session.deleted) return;
     session.deleted = true;
-    robots = session.robots.size();
+    // Counted robots leave with their session, once: a deleted session holds none, so
+    // a later DropRobot or FindRobot on it changes no count.
+    robots_ -= session.robots.size();
+    session.robots.clear();
   }
-  robots_ -= robots;
   absl::MutexLock lock(&mu_);
   sessions_.erase(session.id);
+}
+
+absl::StatusOr<SessionRegistry::Reservation> SessionRegistry::Reserve(
+    uint64_t max_sessions) {
+  absl::MutexLock lock(&mu_);
+  if (sessions_.size() + reserved_ >= max_sessions) {
+    return rpc::WithReason(
+        absl::ResourceExhaustedError(absl::StrCat(
+            "this server holds its limit of ", max_sessions, " sessions",
+            reserved_ > 0 ? absl::StrCat(" (", reserved_, " being created)") : "",
+            "; delete some first")),
+        "TOO_MANY_SESSIONS");
+  }
+  ++reserved_;
+  return Reservation(this);
+}
+
+void SessionRegistry::Release() {
+  absl::MutexLock lock(&mu_);
+  --reserved_;
 }
 
 uint64_t SessionRegistry::num_sessions() const {
@@ -191,6 +212,7 @@ absl::StatusOr<std::shared_ptr<RobotState>> SessionRegistry::FindRobot(
           RobotFromStore(*std::move(stored));
       if (!robot.ok()) return robot.status();
       absl::MutexLock lock(&session.mu);
+      if (session.deleted) return SessionNotFound(session.id);
       auto [it, inserted] = session.robots.try_emplace(robot_id, *robot);
       if (inserted) ++robots_;
       return it->second;
@@ -203,7 +225,7 @@ absl::StatusOr<std::shared_ptr<RobotState>> SessionRegistry::FindRobot(
 absl::Status SessionRegistry::AddRobot(SessionState& session,
                                        std::shared_ptr<RobotState> robot,
                                        size_t max_robots) {
-  const std::string robot_id = robot->stored.robot_id;
+  const std::string robot_id = robot->record.stored.robot_id;
   {
     absl::MutexLock lock(&session.mu);
     if (session.deleted) return SessionNotFound(session.id);
@@ -219,14 +241,24 @@ absl::Status SessionRegistry::AddRobot(SessionState& session,
               "session ", session.id, " holds its limit of ", max_robots, " robots")),
           "TOO_MANY_ROBOTS");
     }
-    if (absl::Status st = store_.CreateRobot(robot->stored); !st.ok()) {
-      return st.code() == absl::StatusCode::kAlreadyExists  // created by another replica
-                 ? BadField(st, "robot_id", "ROBOT_EXISTS")
-                 : st;
+    if (absl::Status st = store_.CreateRobot(robot->record.stored); !st.ok()) {
+      if (st.code() != absl::StatusCode::kAlreadyExists) return st;
+      // Stored, but not known here: created by another replica, or by an earlier
+      // attempt whose reply was lost. Held from now on, as the store has it.
+      absl::StatusOr<StoredRobot> there = store_.LoadRobot(session.id, robot_id);
+      if (there.ok()) {
+        absl::StatusOr<std::shared_ptr<RobotState>> known =
+            RobotFromStore(*std::move(there));
+        if (known.ok()) {
+          session.robots[robot_id] = *std::move(known);
+          ++robots_;
+        }
+      }
+      return BadField(st, "robot_id", "ROBOT_EXISTS");
     }
     session.robots[robot_id] = std::move(robot);
+    ++robots_;
   }
-  ++robots_;
   return absl::OkStatus();
 }
 

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
@@ -28,6 +29,24 @@ class SessionRegistry {
 
   // Loads every stored session with its robots (their plans are solved on first use).
   absl::Status LoadAll() ABSL_LOCKS_EXCLUDED(mu_);
+
+  // A place for one more session, held until the session is added or the creation
+  // fails: concurrent creations cannot pass `max_sessions` between checking and
+  // adding (TOO_MANY_SESSIONS).
+  class Reservation {
+   public:
+    explicit Reservation(SessionRegistry* registry) : registry_(registry) {}
+    Reservation(Reservation&& other) noexcept
+        : registry_(std::exchange(other.registry_, nullptr)) {}
+    Reservation& operator=(Reservation&&) = delete;
+    ~Reservation() {
+      if (registry_ != nullptr) registry_->Release();
+    }
+
+   private:
+    SessionRegistry* registry_;
+  };
+  absl::StatusOr<Reservation> Reserve(uint64_t max_sessions) ABSL_LOCKS_EXCLUDED(mu_);
 
   void Add(std::shared_ptr<SessionState> session) ABSL_LOCKS_EXCLUDED(mu_);
   // Another tenant's session is reported exactly like a missing one (SESSION_NOT_FOUND).
@@ -69,6 +88,7 @@ class SessionRegistry {
   static absl::StatusOr<std::shared_ptr<RobotState>> RobotFromStore(StoredRobot stored);
 
  private:
+  void Release() ABSL_LOCKS_EXCLUDED(mu_);
   // A session another replica created, loaded from the (shared) store.
   absl::StatusOr<std::shared_ptr<SessionState>> Adopt(const std::string& id)
       ABSL_LOCKS_EXCLUDED(mu_);
@@ -77,6 +97,7 @@ class SessionRegistry {
   mutable absl::Mutex mu_;
   absl::flat_hash_map<std::string, std::shared_ptr<SessionState>> sessions_
       ABSL_GUARDED_BY(mu_);
+  uint64_t reserved_ ABSL_GUARDED_BY(mu_) = 0;  // sessions being created
   std::atomic<uint64_t> robots_{0};
 };
 

@@ -2,14 +2,15 @@
 // registry (session_registry.h) owns them; robot updates (robot_updates.h) change
 // robots; SessionManager solves plans.
 //
-// Lock order: the registry's table, then a robot, then its session: robots are
+// Lock order: the registry's table, then robots, then their session: robots are
 // created and refreshed under their own lock, and take the session's lock briefly to
-// be added or dropped.
+// be added or dropped. A batch holds several robots' locks, taken in address order.
 #ifndef OPPORTUNE_SERVER_SESSION_STATE_H_
 #define OPPORTUNE_SERVER_SESSION_STATE_H_
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "absl/base/thread_annotations.h"
@@ -22,12 +23,18 @@
 
 namespace opportune::server {
 
+// A robot as the store has confirmed it: memory holds nothing the store did not
+// acknowledge (an update decides on a copy, which replaces this once stored).
+struct RobotRecord {
+  StoredRobot stored;
+  std::optional<planning::Executor> executor;  // restored from `stored` when needed
+  v1::ActionResponse last;                     // the answer to update `stored.seq`
+  std::string last_update;                     // its UpdateFingerprint, or ""
+};
+
 struct RobotState {
   absl::Mutex mu;
-  StoredRobot stored ABSL_GUARDED_BY(mu);
-  std::unique_ptr<planning::Executor> executor ABSL_GUARDED_BY(mu);  // null until used
-  v1::ActionResponse last ABSL_GUARDED_BY(mu);
-  std::string last_update ABSL_GUARDED_BY(mu);  // its UpdateFingerprint, or ""
+  RobotRecord record ABSL_GUARDED_BY(mu);
 };
 
 struct SessionState {
@@ -35,7 +42,6 @@ struct SessionState {
   std::string tenant;
   int64_t created_unix_ms = 0;
   v1::CreateSessionRequest request;  // as stored: files by content or blob
-  absl::Mutex solve_mu;              // one solve at a time per session
   mutable absl::Mutex mu;
   std::shared_ptr<const planning::Plan> plan ABSL_GUARDED_BY(mu);
   v1::Session summary ABSL_GUARDED_BY(mu);  // filled when solved

@@ -4,13 +4,17 @@
 // rebuilt from the inputs on demand.
 //
 // Every write is durable when it returns (the service answers only after it), and
-// robot updates are compare-and-set on the sequence number, so two writers (threads or
-// replicas sharing a store) can never both apply update n.
+// robot updates are compare-and-set on the robot's incarnation and sequence number, so
+// two writers (threads or replicas sharing a store) can never both apply update n, and
+// no writer applies an update to a robot deleted and created again under the same id.
+//
+// Errors say what a client can do: UNAVAILABLE when the store cannot be reached or is
+// not the one opened (retry later), RESOURCE_EXHAUSTED when it is full, DATA_LOSS
+// when what it holds is unreadable; each with the store's own words, bounded.
 #ifndef OPPORTUNE_SERVER_SESSION_STORE_H_
 #define OPPORTUNE_SERVER_SESSION_STORE_H_
 
 #include <cstdint>
-#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -31,6 +35,10 @@ struct StoredSession {
 struct StoredRobot {
   std::string session_id;
   std::string robot_id;
+  // Drawn at random when the robot is created, never changed: a robot deleted and
+  // created again under the same id is another incarnation (0: stored before
+  // incarnations existed).
+  uint64_t incarnation = 0;
   uint64_t seq = 0;
   int mode = 0;  // opportune.v1.Mode
   // The executor's state after the last decision (planning::Executor::Restore).
@@ -40,6 +48,13 @@ struct StoredRobot {
   int aim = -1;
   bool improved = false;
   std::string last_response;  // a serialized opportune.v1.ActionResponse
+};
+
+// One robot's next stored state, written if the store still holds the robot's
+// incarnation at `expected_seq`.
+struct RobotWrite {
+  StoredRobot robot;
+  uint64_t expected_seq = 0;
 };
 
 class SessionStore {
@@ -58,11 +73,18 @@ class SessionStore {
   // One session, or NOT_FOUND: how a replica adopts a session another one created.
   virtual absl::StatusOr<StoredSession> LoadSession(absl::string_view id) = 0;
 
-  // ALREADY_EXISTS if the robot exists.
+  // ALREADY_EXISTS if the robot exists in another incarnation (the same incarnation
+  // is this creation stored by an earlier attempt: OK), NOT_FOUND if the session is
+  // gone (stores that know).
   virtual absl::Status CreateRobot(const StoredRobot& robot) = 0;
-  // Writes the robot if its stored seq is still `expected_seq`; ABORTED otherwise
-  // (another writer applied that update first), NOT_FOUND if it was deleted.
+  // Writes the robot if the store holds it in the same incarnation at `expected_seq`;
+  // ABORTED otherwise (another writer applied that update first, or the robot was
+  // created again), NOT_FOUND if it was deleted.
   virtual absl::Status UpdateRobot(const StoredRobot& robot, uint64_t expected_seq) = 0;
+  // UpdateRobot for several robots (each at most once), all or nothing, in one commit:
+  // on the first failed compare-and-set nothing is written and that error (naming the
+  // robot) is returned.
+  virtual absl::Status UpdateRobots(const std::vector<RobotWrite>& writes) = 0;
   virtual absl::Status DeleteRobot(absl::string_view session_id,
                                    absl::string_view robot_id) = 0;
   virtual absl::StatusOr<std::vector<StoredRobot>> LoadRobots() = 0;
@@ -76,15 +98,9 @@ class SessionStore {
   // vanish behind this process's back).
   virtual bool shared() const { return false; }
 
-  // Runs `writes` (on this thread) with their writes made durable together, in one
-  // commit where the store can (SQLite: one transaction, other threads' calls waiting
-  // meanwhile). The writes see their own effects and report their own errors; the
-  // result is the commit's: if it fails, none of them is stored. The default runs
-  // them as they come (each durable on its own).
-  virtual absl::Status WriteGroup(const std::function<void()>& writes) {
-    writes();
-    return absl::OkStatus();
-  }
+  // OK while the store is the one opened and writable; UNAVAILABLE once it is not
+  // (a SQLite file deleted or replaced under the server). Cheap: health checks ask.
+  virtual absl::Status Check() { return absl::OkStatus(); }
 };
 
 std::unique_ptr<SessionStore> NewMemorySessionStore();

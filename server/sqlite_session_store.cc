@@ -5,9 +5,14 @@
 // file's lock for its lifetime (locking_mode=EXCLUSIVE): a second server on the same
 // file is refused at start-up instead of interleaving writes, and a commit costs no
 // lock system calls (half of a small update's cost on a virtual machine).
+//
+// The file is the store only while it is the file opened: deleted or replaced under a
+// running server, writes would go to an unlinked inode and vanish at the next start.
+// Every write (and Check, which health asks) compares the path's device and inode
+// with those opened, and refuses with UNAVAILABLE once they differ.
 #include <sqlite3.h>
+#include <sys/stat.h>
 
-#include <functional>
 #include <utility>
 #include <vector>
 
@@ -15,8 +20,8 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
-#include "server/deferred_updates.h"
 #include "server/session_store.h"
+#include "server/store_errors.h"
 
 namespace opportune::server {
 namespace {
@@ -35,6 +40,7 @@ CREATE TABLE IF NOT EXISTS sessions (
 CREATE TABLE IF NOT EXISTS robots (
   session_id TEXT NOT NULL REFERENCES sessions(id) ON DELETE CASCADE,
   robot_id TEXT NOT NULL,
+  incarnation INTEGER NOT NULL DEFAULT 0,
   seq INTEGER NOT NULL,
   mode INTEGER NOT NULL,
   model_state INTEGER NOT NULL,
@@ -84,8 +90,8 @@ class Statement {
                            : std::string(static_cast<const char*>(data), size_t(n));
   }
   absl::Status Error(absl::string_view what) const {
-    return absl::InternalError(
-        absl::StrCat("session store: ", what, ": ", sqlite3_errmsg(db_)));
+    return StoreError(SqliteFault(status_ != SQLITE_OK ? status_ : sqlite3_errcode(db_)),
+                      "sqlite", what, sqlite3_errmsg(db_));
   }
 
  private:
@@ -96,7 +102,7 @@ class Statement {
 
 class SqliteSessionStore : public SessionStore {
  public:
-  explicit SqliteSessionStore(sqlite3* db) : db_(db) {}
+  SqliteSessionStore(sqlite3* db, std::string path) : db_(db), path_(std::move(path)) {}
   ~SqliteSessionStore() override {
     for (auto& [sql, stmt] : statements_) sqlite3_finalize(stmt);
     sqlite3_close(db_);
@@ -115,16 +121,31 @@ class SqliteSessionStore : public SessionStore {
             "the session store is in use by another process (one server per file)");
       }
       if (rc != SQLITE_OK) {
-        absl::Status s = absl::InternalError(absl::StrCat("session store: ", message));
+        absl::Status s = StoreError(SqliteFault(rc), "sqlite", "opening",
+                                    message != nullptr ? message : sqlite3_errstr(rc));
         sqlite3_free(message);
         return s;
       }
     }
+    if (absl::Status s = AddIncarnations(); !s.ok()) return s;
+    struct stat opened;
+    if (stat(path_.c_str(), &opened) != 0) {
+      return StoreError(StoreFault::kUnavailable, "sqlite", "opening",
+                        absl::StrCat("cannot stat `", path_, "`"));
+    }
+    device_ = opened.st_dev;
+    inode_ = opened.st_ino;
     return absl::OkStatus();
+  }
+
+  absl::Status Check() override {
+    absl::MutexLock lock(&mu_);
+    return CheckFile();
   }
 
   absl::Status PutBlob(absl::string_view sha256, absl::string_view data) override {
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = CheckFile(); !s.ok()) return s;
     Statement st = Prepare("INSERT OR IGNORE INTO blobs (sha256, data) VALUES (?, ?)");
     st.Bind(1, sha256);
     st.BindBlob(2, data);
@@ -157,6 +178,7 @@ class SqliteSessionStore : public SessionStore {
 
   absl::Status PutSession(const StoredSession& s) override {
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = CheckFile(); !s.ok()) return s;
     Statement st = Prepare(
         "INSERT OR REPLACE INTO sessions (id, tenant, created_unix_ms, request) "
         "VALUES (?, ?, ?, ?)");
@@ -168,6 +190,7 @@ class SqliteSessionStore : public SessionStore {
   }
   absl::Status DeleteSession(absl::string_view id) override {
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = CheckFile(); !s.ok()) return s;
     Statement st = Prepare("DELETE FROM sessions WHERE id = ?");  // robots cascade
     st.Bind(1, id);
     return st.Step() == SQLITE_DONE ? absl::OkStatus() : st.Error("deleting a session");
@@ -187,28 +210,28 @@ class SqliteSessionStore : public SessionStore {
 
   absl::Status CreateRobot(const StoredRobot& r) override {
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = CheckFile(); !s.ok()) return s;
     Statement st = Prepare(
         "INSERT INTO robots (session_id, robot_id, seq, mode, model_state, "
-        "automaton_state, rule, aim, improved, last_response) "
-        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+        "automaton_state, rule, aim, improved, last_response, incarnation) "
+        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     BindRobot(st, r);
     const int rc = st.Step();
     if (rc == SQLITE_CONSTRAINT) {
+      absl::StatusOr<StoredRobot> there = LoadRobotLocked(r.session_id, r.robot_id);
+      if (there.ok() && there->incarnation == r.incarnation) return absl::OkStatus();
       return absl::AlreadyExistsError(absl::StrCat("robot ", r.robot_id, " exists"));
     }
     return rc == SQLITE_DONE ? absl::OkStatus() : st.Error("storing a robot");
   }
-  // The group's robot updates are kept until the group ends and then written in one
-  // transaction: the group holds no lock while its caller works (which takes robot
-  // and session locks of its own), so no lock order can invert.
-  absl::Status WriteGroup(const std::function<void()>& writes) override {
-    const std::vector<DeferredUpdate> updates = CollectUpdates(this, writes);
-    if (updates.empty()) return absl::OkStatus();
+  absl::Status UpdateRobots(const std::vector<RobotWrite>& writes) override {
+    if (writes.empty()) return absl::OkStatus();
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = CheckFile(); !s.ok()) return s;
     if (absl::Status s = Exec("BEGIN IMMEDIATE"); !s.ok()) return s;
-    for (const DeferredUpdate& u : updates) {
-      if (absl::Status s = UpdateRobotLocked(u.robot, u.expected_seq); !s.ok()) {
-        Exec("ROLLBACK").IgnoreError();  // none of the group is stored
+    for (const RobotWrite& w : writes) {
+      if (absl::Status s = UpdateRobotLocked(w.robot, w.expected_seq); !s.ok()) {
+        Exec("ROLLBACK").IgnoreError();  // none of them is stored
         return s;
       }
     }
@@ -218,8 +241,8 @@ class SqliteSessionStore : public SessionStore {
   }
 
   absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
-    if (DeferUpdate(this, r, expected_seq)) return absl::OkStatus();  // at the end
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = CheckFile(); !s.ok()) return s;
     return UpdateRobotLocked(r, expected_seq);
   }
   absl::Status UpdateRobotLocked(const StoredRobot& r, uint64_t expected_seq)
@@ -227,17 +250,24 @@ class SqliteSessionStore : public SessionStore {
     Statement st = Prepare(
         "UPDATE robots SET seq = ?3, mode = ?4, model_state = ?5, "
         "automaton_state = ?6, rule = ?7, aim = ?8, improved = ?9, "
-        "last_response = ?10 WHERE session_id = ?1 AND robot_id = ?2 AND seq = ?11");
+        "last_response = ?10 WHERE session_id = ?1 AND robot_id = ?2 AND seq = ?12 "
+        "AND incarnation = ?11");
     BindRobot(st, r);
-    st.Bind(11, static_cast<int64_t>(expected_seq));
+    st.Bind(12, static_cast<int64_t>(expected_seq));
     if (st.Step() != SQLITE_DONE) return st.Error("updating a robot");
     if (sqlite3_changes(db_) == 1) return absl::OkStatus();
-    Statement check =
-        Prepare("SELECT seq FROM robots WHERE session_id = ? AND robot_id = ?");
+    Statement check = Prepare(
+        "SELECT seq, incarnation FROM robots WHERE session_id = ? AND robot_id = ?");
     check.Bind(1, r.session_id);
     check.Bind(2, r.robot_id);
-    if (check.Step() != SQLITE_ROW) {
+    const int rc = check.Step();
+    if (rc == SQLITE_DONE) {
       return absl::NotFoundError(absl::StrCat("robot ", r.robot_id, " is gone"));
+    }
+    if (rc != SQLITE_ROW) return check.Error("updating a robot");
+    if (static_cast<uint64_t>(check.Int(1)) != r.incarnation) {
+      return absl::AbortedError(
+          absl::StrCat("robot ", r.robot_id, " was deleted and created again"));
     }
     return absl::AbortedError(absl::StrCat("robot ", r.robot_id, " is at seq ",
                                            check.Int(0), ", not ", expected_seq));
@@ -245,6 +275,7 @@ class SqliteSessionStore : public SessionStore {
   absl::Status DeleteRobot(absl::string_view session_id,
                            absl::string_view robot_id) override {
     absl::MutexLock lock(&mu_);
+    if (absl::Status s = CheckFile(); !s.ok()) return s;
     Statement st = Prepare("DELETE FROM robots WHERE session_id = ? AND robot_id = ?");
     st.Bind(1, session_id);
     st.Bind(2, robot_id);
@@ -255,7 +286,8 @@ class SqliteSessionStore : public SessionStore {
     return Robots(
         Prepare("SELECT session_id, robot_id, seq, mode, model_state, automaton_state, "
                 "rule, aim, "
-                "improved, last_response FROM robots ORDER BY session_id, robot_id"),
+                "improved, last_response, incarnation FROM robots ORDER BY session_id, "
+                "robot_id"),
         "loading robots");
   }
   absl::StatusOr<std::vector<StoredRobot>> LoadRobotsOf(
@@ -264,17 +296,23 @@ class SqliteSessionStore : public SessionStore {
     Statement st = Prepare(
         "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, rule, "
         "aim, "
-        "improved, last_response FROM robots WHERE session_id = ? ORDER BY robot_id");
+        "improved, last_response, incarnation FROM robots WHERE session_id = ? ORDER BY "
+        "robot_id");
     st.Bind(1, session_id);
     return Robots(std::move(st), "loading a session's robots");
   }
   absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
                                         absl::string_view robot_id) override {
     absl::MutexLock lock(&mu_);
+    return LoadRobotLocked(session_id, robot_id);
+  }
+  absl::StatusOr<StoredRobot> LoadRobotLocked(absl::string_view session_id,
+                                              absl::string_view robot_id)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     Statement st = Prepare(
         "SELECT session_id, robot_id, seq, mode, model_state, automaton_state, rule, "
-        "aim, "
-        "improved, last_response FROM robots WHERE session_id = ? AND robot_id = ?");
+        "aim, improved, last_response, incarnation FROM robots "
+        "WHERE session_id = ? AND robot_id = ?");
     st.Bind(1, session_id);
     st.Bind(2, robot_id);
     absl::StatusOr<std::vector<StoredRobot>> r = Robots(std::move(st), "loading a robot");
@@ -310,6 +348,7 @@ class SqliteSessionStore : public SessionStore {
       r.aim = static_cast<int>(st.Int(7));
       r.improved = st.Int(8) != 0;
       r.last_response = st.Bytes(9);
+      r.incarnation = static_cast<uint64_t>(st.Int(10));
       out.push_back(std::move(r));
     }
     if (rc != SQLITE_DONE) return st.Error(what);
@@ -335,6 +374,37 @@ class SqliteSessionStore : public SessionStore {
     st.Bind(8, int64_t{r.aim});
     st.Bind(9, int64_t{r.improved ? 1 : 0});
     st.BindBlob(10, r.last_response);
+    st.Bind(11, static_cast<int64_t>(r.incarnation));  // the bits, read back as such
+  }
+
+  // Files made before robots had incarnations get the column (their robots are
+  // incarnation 0).
+  absl::Status AddIncarnations() {
+    absl::MutexLock lock(&mu_);
+    Statement st = Prepare(
+        "SELECT 1 FROM pragma_table_info('robots') "
+        "WHERE name = 'incarnation'");
+    const int rc = st.Step();
+    if (rc == SQLITE_ROW) return absl::OkStatus();
+    if (rc != SQLITE_DONE) return st.Error("reading the schema");
+    return Exec("ALTER TABLE robots ADD COLUMN incarnation INTEGER NOT NULL DEFAULT 0");
+  }
+
+  absl::Status CheckFile() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    struct stat now;
+    if (stat(path_.c_str(), &now) != 0) {
+      return StoreError(StoreFault::kUnavailable, "sqlite", "writing",
+                        absl::StrCat("`", path_,
+                                     "` was deleted under the server; its writes "
+                                     "would be lost: restore the file and restart"));
+    }
+    if (now.st_dev != device_ || now.st_ino != inode_) {
+      return StoreError(StoreFault::kUnavailable, "sqlite", "writing",
+                        absl::StrCat("`", path_,
+                                     "` was replaced under the server (not the file "
+                                     "opened); restart the server to open it"));
+    }
+    return absl::OkStatus();
   }
 
   absl::Status Exec(const char* sql) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
@@ -342,8 +412,8 @@ class SqliteSessionStore : public SessionStore {
     if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) == SQLITE_OK) {
       return absl::OkStatus();
     }
-    absl::Status s = absl::InternalError(absl::StrCat(
-        "session store: ", sql, ": ", message != nullptr ? message : "unknown error"));
+    absl::Status s = StoreError(SqliteFault(sqlite3_errcode(db_)), "sqlite", sql,
+                                message != nullptr ? message : "unknown error");
     sqlite3_free(message);
     return s;
   }
@@ -351,6 +421,9 @@ class SqliteSessionStore : public SessionStore {
   absl::Mutex mu_;
   sqlite3* db_ ABSL_PT_GUARDED_BY(mu_);
   absl::flat_hash_map<const char*, sqlite3_stmt*> statements_ ABSL_GUARDED_BY(mu_);
+  const std::string path_;
+  dev_t device_ = 0;  // of the file opened
+  ino_t inode_ = 0;
 };
 
 }  // namespace
@@ -367,7 +440,7 @@ absl::StatusOr<std::unique_ptr<SessionStore>> OpenSqliteSessionStore(
     sqlite3_close(db);
     return s;
   }
-  auto store = std::make_unique<SqliteSessionStore>(db);
+  auto store = std::make_unique<SqliteSessionStore>(db, path);
   if (absl::Status s = store->Init(); !s.ok()) return s;
   return store;
 }

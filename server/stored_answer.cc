@@ -1,6 +1,7 @@
 #include "server/stored_answer.h"
 
 #include <cstdint>
+#include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/unknown_field_set.h"
@@ -10,6 +11,7 @@ namespace opportune::server {
 namespace {
 
 constexpr int kFingerprintField = 100;
+constexpr int kCreationField = 101;
 
 void AppendVarint(uint64_t v, std::string& out) {
   while (v >= 0x80) {
@@ -32,14 +34,32 @@ std::string UpdateFingerprint(const v1::GetActionRequest& update) {
   return hash.HexDigest();
 }
 
+std::string CreationFingerprint(const v1::CreateRobotRequest& request,
+                                absl::string_view robot_id) {
+  if (request.request_id().empty()) return "";
+  Sha256 hash;
+  for (absl::string_view part :
+       {absl::string_view(request.session_id()), robot_id,
+        absl::string_view(request.request_id()), absl::string_view(request.state())}) {
+    hash.Update(absl::StrCat(part.size(), ":"));
+    hash.Update(part);
+  }
+  hash.Update(absl::StrCat("mode:", request.mode()));
+  return hash.HexDigest();
+}
+
 std::string EncodeStoredAnswer(const v1::ActionResponse& response,
-                               absl::string_view update_fingerprint) {
+                               absl::string_view update_fingerprint,
+                               absl::string_view creation_fingerprint) {
   std::string out = response.SerializeAsString();
-  if (update_fingerprint.empty()) return out;
   // A length-delimited field appended to a message's bytes is parsed as part of it.
-  AppendVarint((uint64_t{kFingerprintField} << 3) | 2, out);
-  AppendVarint(update_fingerprint.size(), out);
-  out.append(update_fingerprint.data(), update_fingerprint.size());
+  for (auto [field, value] : {std::pair{kFingerprintField, update_fingerprint},
+                              std::pair{kCreationField, creation_fingerprint}}) {
+    if (value.empty()) continue;
+    AppendVarint((uint64_t(field) << 3) | 2, out);
+    AppendVarint(value.size(), out);
+    out.append(value.data(), value.size());
+  }
   return out;
 }
 
@@ -52,12 +72,12 @@ absl::StatusOr<StoredAnswer> DecodeStoredAnswer(absl::string_view bytes) {
       v1::ActionResponse::GetReflection()->MutableUnknownFields(&answer.response);
   for (int i = 0; i < unknown->field_count(); ++i) {
     const google::protobuf::UnknownField& f = unknown->field(i);
-    if (f.number() == kFingerprintField &&
-        f.type() == google::protobuf::UnknownField::TYPE_LENGTH_DELIMITED) {
-      answer.update = f.length_delimited();
-    }
+    if (f.type() != google::protobuf::UnknownField::TYPE_LENGTH_DELIMITED) continue;
+    if (f.number() == kFingerprintField) answer.update = f.length_delimited();
+    if (f.number() == kCreationField) answer.creation = f.length_delimited();
   }
   unknown->DeleteByNumber(kFingerprintField);  // never sent to clients
+  unknown->DeleteByNumber(kCreationField);
   return answer;
 }
 

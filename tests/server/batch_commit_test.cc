@@ -5,7 +5,6 @@
 
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
-#include "server/deferred_updates.h"
 #include "server/metrics.h"
 #include "server/session_manager.h"
 #include "server/session_store.h"
@@ -16,25 +15,15 @@
 namespace opportune::server {
 namespace {
 
-// A memory store whose write groups keep their robot updates until the group ends
-// and then, while `fail` is set, drop them and fail as a broken commit would.
+// A memory store whose batch commits fail, while `fail` is set, as a broken commit
+// would: nothing stored.
 class FlakyCommitStore : public testing::ForwardingStore {
  public:
   std::atomic<bool> fail{false};
 
-  absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected) override {
-    if (DeferUpdate(this, r, expected)) return absl::OkStatus();
-    return ForwardingStore::UpdateRobot(r, expected);
-  }
-  absl::Status WriteGroup(const std::function<void()>& writes) override {
-    const std::vector<DeferredUpdate> updates = CollectUpdates(this, writes);
+  absl::Status UpdateRobots(const std::vector<RobotWrite>& writes) override {
     if (fail) return absl::InternalError("session store: disk I/O error (injected)");
-    for (const DeferredUpdate& u : updates) {
-      if (absl::Status s = inner().UpdateRobot(u.robot, u.expected_seq); !s.ok()) {
-        return s;
-      }
-    }
-    return absl::OkStatus();
+    return ForwardingStore::UpdateRobots(writes);
   }
 };
 
@@ -78,7 +67,9 @@ TEST(BatchCommitTest, AFailedGroupCommitUndoesTheWholeBatch) {
   for (int i = 0; i < 3; ++i) {
     EXPECT_EQ(failed[size_t(i)].status().code(), absl::StatusCode::kInternal) << i;
   }
-  EXPECT_EQ(rpc::ReasonOf(failed[3].status()), "SKIPPED_SEQUENCE");  // its own error
+  // A refusal after an update of its robot in the batch was decided on what is not
+  // stored: it fails with the commit too.
+  EXPECT_EQ(failed[3].status().code(), absl::StatusCode::kInternal);
   for (const char* id : {"r1", "r2"}) {
     EXPECT_EQ(manager->GetRobot("t", session.id(), id)->seq(), 0u) << id;
     EXPECT_EQ(manager->GetRobot("t", session.id(), id)->decision().state(),

@@ -46,6 +46,9 @@ class ForwardingStore : public server::SessionStore {
   absl::Status UpdateRobot(const StoredRobot& r, uint64_t expected_seq) override {
     return inner_->UpdateRobot(r, expected_seq);
   }
+  absl::Status UpdateRobots(const std::vector<server::RobotWrite>& writes) override {
+    return inner_->UpdateRobots(writes);
+  }
   absl::Status DeleteRobot(absl::string_view session_id,
                            absl::string_view robot_id) override {
     return inner_->DeleteRobot(session_id, robot_id);
@@ -61,12 +64,19 @@ class ForwardingStore : public server::SessionStore {
                                         absl::string_view robot_id) override {
     return inner_->LoadRobot(session_id, robot_id);
   }
+  bool shared() const override { return inner_->shared(); }
+  absl::Status Check() override { return inner_->Check(); }
+
+  ForwardingStore() : owned_(server::NewMemorySessionStore()), inner_(owned_.get()) {}
+  // Forwards to a store owned elsewhere (replicas sharing one store).
+  explicit ForwardingStore(server::SessionStore* inner) : inner_(inner) {}
 
  protected:
   server::SessionStore& inner() { return *inner_; }
 
  private:
-  std::unique_ptr<server::SessionStore> inner_ = server::NewMemorySessionStore();
+  std::unique_ptr<server::SessionStore> owned_;
+  server::SessionStore* inner_;
 };
 
 }  // namespace opportune::testing

@@ -22,6 +22,7 @@
 #include "server/decision_proto.h"
 #include "server/session_store.h"
 #include "tests/server/server_process.h"
+#include "tests/server/store_contract.h"
 
 namespace opportune::testing {
 namespace {
@@ -76,39 +77,11 @@ TEST(RedisStoreTest, ReconnectsWhenRedisComesBack) {
   EXPECT_TRUE(store->LoadSession("s1").ok());
 }
 
-TEST(RedisStoreTest, AWriteGroupIsOneAtomicAllOrNothingScript) {
+TEST(RedisStoreTest, KeepsTheRobotWriteContract) {
   RedisProcess redis;
   ASSERT_TRUE(redis.ready());
   auto store = server::OpenSessionStore(redis.url()).value();
-  ASSERT_TRUE(store->PutSession({"s1", "alpha", 1, "a"}).ok());
-  ASSERT_TRUE(store->CreateRobot(Robot("s1", "r1", 0)).ok());
-  ASSERT_TRUE(store->CreateRobot(Robot("s1", "r2", 0)).ok());
-  absl::Status group = store->WriteGroup([&] {
-    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 1), 0).ok());
-    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 2), 1).ok());  // after the first
-    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r2", 1), 0).ok());
-  });
-  ASSERT_TRUE(group.ok()) << group;
-  EXPECT_EQ(store->LoadRobot("s1", "r1")->seq, 2u);
-  EXPECT_EQ(store->LoadRobot("s1", "r1")->last_response,
-            Robot("s1", "r1", 2).last_response);
-  EXPECT_EQ(store->LoadRobot("s1", "r2")->seq, 1u);
-  // One lost compare-and-set: nothing of the group is written.
-  group = store->WriteGroup([&] {
-    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 3), 2).ok());
-    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r2", 9), 7).ok());
-  });
-  EXPECT_EQ(group.code(), absl::StatusCode::kAborted);
-  EXPECT_NE(group.message().find("r2"), absl::string_view::npos) << group;
-  EXPECT_EQ(store->LoadRobot("s1", "r1")->seq, 2u);
-  // A robot deleted meanwhile: NOT_FOUND, nothing written.
-  ASSERT_TRUE(store->DeleteRobot("s1", "r2").ok());
-  group = store->WriteGroup([&] {
-    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r1", 3), 2).ok());
-    EXPECT_TRUE(store->UpdateRobot(Robot("s1", "r2", 2), 1).ok());
-  });
-  EXPECT_EQ(group.code(), absl::StatusCode::kNotFound);
-  EXPECT_EQ(store->LoadRobot("s1", "r1")->seq, 2u);
+  CheckRobotWriteContract(*store);
 }
 
 TEST(RedisStoreTest, KeepsTheStoreContract) {
@@ -127,8 +100,9 @@ TEST(RedisStoreTest, KeepsTheStoreContract) {
   EXPECT_EQ(store->LoadSession("s1")->request, std::string("req\0", 4));
   EXPECT_EQ(store->LoadSession("nope").status().code(), absl::StatusCode::kNotFound);
   ASSERT_TRUE(store->CreateRobot(Robot("s1", "r", 0)).ok());
-  EXPECT_EQ(store->CreateRobot(Robot("s1", "r", 0)).code(),
-            absl::StatusCode::kAlreadyExists);
+  server::StoredRobot other = Robot("s1", "r", 0);
+  other.incarnation = 5;  // another creation of the same id
+  EXPECT_EQ(store->CreateRobot(other).code(), absl::StatusCode::kAlreadyExists);
   EXPECT_EQ(store->CreateRobot(Robot("gone", "r", 0)).code(),
             absl::StatusCode::kNotFound);
   ASSERT_TRUE(store->UpdateRobot(Robot("s1", "r", 1), 0).ok());

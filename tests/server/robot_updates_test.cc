@@ -19,6 +19,7 @@
 #include "server/session_store.h"
 #include "server/specification_compiler.h"
 #include "tests/server/forwarding_store.h"
+#include "tests/server/robot_fixtures.h"
 #include "tests/server/server_process.h"
 #include "tests/support/never_stop.h"
 
@@ -26,8 +27,6 @@ namespace opportune::server {
 namespace {
 
 using testing::NeverStop;
-
-constexpr char kStart[] = "x=2,y=1,battery=4";
 
 // A store to share between "replicas" in one process: shared() as Redis is, and
 // writes of robots that can be made to fail.
@@ -45,78 +44,6 @@ class TestStore : public testing::ForwardingStore {
  private:
   bool shared_;
 };
-
-// The running example's plan, solved as a session's is.
-std::shared_ptr<const planning::Plan> SolvedPlan(SessionStore& store) {
-  ServerLimits limits;
-  SpecificationCompiler compiler(limits.automaton_cache_bytes);
-  PlanSolver solver(store, compiler, limits, nullptr);
-  return solver.Solve(testing::RunningExampleRequest(), nullptr, NeverStop).value().plan;
-}
-
-// What one server process holds: a registry and robot updates on the store.
-struct Replica {
-  Replica(SessionStore& store, std::shared_ptr<const planning::Plan> plan)
-      : registry(store),
-        updates(store, registry,
-                [this, plan](SessionState&, const StopFn&)
-                    -> absl::StatusOr<std::shared_ptr<const planning::Plan>> {
-                  ++plans_asked;
-                  return plan;
-                }) {}
-  SessionRegistry registry;
-  RobotUpdates updates;
-  int plans_asked = 0;
-};
-
-std::shared_ptr<SessionState> NewSession(SessionStore& store, const std::string& id,
-                                         const std::string& tenant) {
-  auto session = std::make_shared<SessionState>();
-  session->id = id;
-  session->tenant = tenant;
-  session->request = testing::RunningExampleRequest();
-  EXPECT_TRUE(
-      store.PutSession({id, tenant, 0, session->request.SerializeAsString()}).ok());
-  return session;
-}
-
-v1::CreateRobotRequest StartAt(const std::string& state) {
-  v1::CreateRobotRequest r;
-  r.set_state(state);
-  return r;
-}
-
-v1::GetActionRequest Update(const std::string& session, const std::string& robot,
-                            uint64_t seq, const std::string& state,
-                            const std::string& action) {
-  v1::GetActionRequest u;
-  u.set_session_id(session);
-  u.set_robot_id(robot);
-  u.set_seq(seq);
-  u.set_state(state);
-  u.set_action(action);
-  return u;
-}
-
-// A successor of the oracle's current decision, drawn with `rng`: the update a robot
-// following the plan would send.
-struct Move {
-  std::string state;
-  std::string action;
-  mdp::StateIndex next;
-};
-Move DrawMove(const planning::Plan& plan, const planning::Decision& d,
-              std::mt19937_64& rng) {
-  const mdp::Mdp& m = plan.model();
-  const mdp::ChoiceIndex c = d.choices[rng() % d.choices.size()];
-  const mdp::StateIndex next = m.successor(
-      m.transition_begin(c) + rng() % (m.transition_end(c) - m.transition_begin(c)));
-  return {m.StateName(next), m.action(c), next};
-}
-
-bool SameDecision(const v1::Decision& a, const v1::Decision& b) {
-  return a.SerializeAsString() == b.SerializeAsString();
-}
 
 TEST(RobotUpdatesTest, UpdatesApplyReplayOrAreRefusedAndRefusalsChangeNothing) {
   TestStore store(/*shared=*/false);
@@ -179,7 +106,6 @@ TEST(RobotUpdatesTest, UpdatesApplyReplayOrAreRefusedAndRefusalsChangeNothing) {
     EXPECT_EQ(view->seq(), seq);
     EXPECT_EQ(store.LoadRobot("s-1", "r1")->seq, seq);
   }
-  EXPECT_EQ(replica.plans_asked, 1);  // the executor is kept between updates
 }
 
 TEST(RobotUpdatesTest, AFailedStoreWriteLeavesTheRobotAsItWas) {

@@ -12,6 +12,7 @@
 #include "server/session_store.h"
 #include "server/tenants.h"
 #include "tests/server/server_process.h"
+#include "tests/server/store_contract.h"
 
 namespace opportune::server {
 namespace {
@@ -65,8 +66,9 @@ TEST_P(StoreTest, BlobsAreContentAddressedAndIdempotent) {
 TEST_P(StoreTest, RobotUpdatesAreCompareAndSet) {
   ASSERT_TRUE(store_->PutSession({"s1", "alpha", 123, "request"}).ok());
   ASSERT_TRUE(store_->CreateRobot(Robot("s1", "r", 0)).ok());
-  EXPECT_EQ(store_->CreateRobot(Robot("s1", "r", 0)).code(),
-            absl::StatusCode::kAlreadyExists);
+  StoredRobot other = Robot("s1", "r", 0);
+  other.incarnation = 99;  // another creation of the same id
+  EXPECT_EQ(store_->CreateRobot(other).code(), absl::StatusCode::kAlreadyExists);
   ASSERT_TRUE(store_->UpdateRobot(Robot("s1", "r", 1), 0).ok());
   // A second writer that also read seq 0 loses.
   EXPECT_EQ(store_->UpdateRobot(Robot("s1", "r", 1), 0).code(),
@@ -112,36 +114,8 @@ TEST_P(StoreTest, SqliteKeepsEverythingAcrossReopening) {
   EXPECT_EQ(store_->LoadRobots().value().at(0).seq, 1u);
 }
 
-TEST_P(StoreTest, AWriteGroupStoresAllOrNothing) {
-  ASSERT_TRUE(store_->PutSession({"s1", "alpha", 1, "a"}).ok());
-  ASSERT_TRUE(store_->CreateRobot(Robot("s1", "r1", 0)).ok());
-  ASSERT_TRUE(store_->CreateRobot(Robot("s1", "r2", 0)).ok());
-  // Two steps of one robot and one of another: stored together, in order.
-  absl::Status group = store_->WriteGroup([&] {
-    EXPECT_TRUE(store_->UpdateRobot(Robot("s1", "r1", 1), 0).ok());
-    EXPECT_TRUE(store_->UpdateRobot(Robot("s1", "r1", 2), 1).ok());
-    EXPECT_TRUE(store_->UpdateRobot(Robot("s1", "r2", 1), 0).ok());
-  });
-  ASSERT_TRUE(group.ok()) << group;
-  EXPECT_EQ(store_->LoadRobot("s1", "r1")->seq, 2u);
-  EXPECT_EQ(store_->LoadRobot("s1", "r2")->seq, 1u);
-  // A lost compare-and-set in the group: with SQLite nothing of the group is stored
-  // and the group fails; the memory store writes as it goes and the write fails.
-  bool inner_failed = false;
-  group = store_->WriteGroup([&] {
-    EXPECT_TRUE(store_->UpdateRobot(Robot("s1", "r1", 3), 2).ok());
-    inner_failed = !store_->UpdateRobot(Robot("s1", "r2", 9), 7).ok();
-  });
-  if (GetParam() == "sqlite") {
-    EXPECT_EQ(group.code(), absl::StatusCode::kAborted);
-    EXPECT_FALSE(inner_failed);  // checked at the end, with the rest
-    EXPECT_EQ(store_->LoadRobot("s1", "r1")->seq, 2u);
-  } else {
-    EXPECT_TRUE(group.ok());
-    EXPECT_TRUE(inner_failed);
-    EXPECT_EQ(store_->LoadRobot("s1", "r1")->seq, 3u);
-  }
-  EXPECT_EQ(store_->LoadRobot("s1", "r2")->seq, 1u);
+TEST_P(StoreTest, KeepsTheRobotWriteContract) {
+  testing::CheckRobotWriteContract(*store_);
 }
 
 TEST_P(StoreTest, SqliteRefusesASecondOpenerOfTheSameFile) {
