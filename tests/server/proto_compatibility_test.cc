@@ -1,7 +1,8 @@
-// The wire contract grows backwards compatibly (issue 22's probabilities): a client
-// built from the contract before them (no Decision fields 15 and 16, no SessionOptions
-// fields 6 to 8, no MODE_MAX_PROBABILITY, ...) reads the new answers field for field and
-// keeps the new fields as unknown ones, and its requests mean what they meant.
+// The wire contract grows backwards compatibly (issue 22's probabilities, the lists'
+// pages): a client built from the contract before them (no Decision fields 15 and 16,
+// no SessionOptions fields 6 to 8, no MODE_MAX_PROBABILITY, no page_size, page_token
+// or next_page_token, ...) reads the new answers field for field and keeps the new
+// fields as unknown ones, and its requests mean what they meant.
 #include <algorithm>
 #include <map>
 #include <memory>
@@ -22,8 +23,8 @@ namespace {
 using google::protobuf::DescriptorPool;
 using google::protobuf::FileDescriptorProto;
 
-// The fields each message had before the probabilities, by name and number: a field
-// renumbered or renamed since fails here.
+// The fields each message had before the probabilities and the pages, by name and
+// number: a field renumbered or renamed since fails here.
 const std::map<std::string, std::string>& OldFields() {
   static const auto* fields = new std::map<std::string, std::string>{
       {"Decision",
@@ -37,6 +38,10 @@ const std::map<std::string, std::string>& OldFields() {
       {"GetActionRequest",
        "session_id=1 robot_id=2 seq=3 state=4 action=5 mode=6 resync=7"},
       {"RobotUpdate", "session_id=1 robot_id=2 seq=3 state=4 action=5 resync=6"},
+      {"ListSessionsRequest", ""},
+      {"ListSessionsResponse", "sessions=1"},
+      {"ListRobotsRequest", "session_id=1"},
+      {"ListRobotsResponse", "robots=1"},
   };
   return *fields;
 }
@@ -162,6 +167,37 @@ TEST(ProtoCompatibility, OldRequestsMeanWhatTheyMeant) {
   EXPECT_FALSE(read.improvement_probabilities());
   EXPECT_FALSE(read.node_probabilities());
   EXPECT_EQ(read.probability_epsilon(), 0);  // the server's default, 1e-6
+}
+
+TEST(ProtoCompatibility, OldListRequestsAskForEverythingAndOldClientsSkipTheToken) {
+  OldContract contract;
+  std::unique_ptr<google::protobuf::Message> request = contract.New("ListRobotsRequest");
+  ASSERT_NE(request, nullptr);
+  request->GetReflection()->SetString(
+      request.get(), request->GetDescriptor()->FindFieldByName("session_id"), "s-1");
+  v1::ListRobotsRequest now;
+  ASSERT_TRUE(now.ParseFromString(request->SerializeAsString()));
+  EXPECT_EQ(now.session_id(), "s-1");
+  EXPECT_EQ(now.page_size(), 0);  // with no token: everything that fits (list_pages.h)
+  EXPECT_EQ(now.page_token(), "");
+  std::unique_ptr<google::protobuf::Message> sessions =
+      contract.New("ListSessionsRequest");
+  ASSERT_NE(sessions, nullptr);
+  EXPECT_EQ(sessions->GetDescriptor()->field_count(), 0);
+
+  v1::ListRobotsResponse page;
+  page.add_robots()->set_robot_id("r1");
+  page.add_robots()->set_robot_id("r2");
+  page.set_next_page_token("AQIDcy0xAnIyAAAAAA");
+  std::unique_ptr<google::protobuf::Message> old = contract.New("ListRobotsResponse");
+  ASSERT_NE(old, nullptr);
+  ASSERT_TRUE(old->ParseFromString(page.SerializeAsString()));
+  const google::protobuf::FieldDescriptor* robots =
+      old->GetDescriptor()->FindFieldByName("robots");
+  ASSERT_NE(robots, nullptr);
+  EXPECT_EQ(old->GetReflection()->FieldSize(*old, robots), 2);
+  EXPECT_EQ(old->GetDescriptor()->FindFieldByName("next_page_token"), nullptr);
+  EXPECT_FALSE(old->GetReflection()->GetUnknownFields(*old).empty());
 }
 
 }  // namespace
