@@ -21,6 +21,7 @@ add_library(opportune_server
   specification_compiler.cc
   plan_solver.cc
   session_views.cc
+  list_pages.cc
   update_sequence.cc
   session_state.cc
   session_registry.cc

@@ -24,6 +24,8 @@ struct ServerLimits {
   uint64_t automaton_cache_bytes = uint64_t{256} << 20;
   uint64_t plan_cache_bytes = uint64_t{8} << 30;
   int solver_threads = 0;  // threads per solve (0: one per core)
+  // gRPC's send and receive limit (--max-message-mb): lists fill their pages up to it.
+  uint64_t max_message_bytes = uint64_t{64} << 20;
 };
 
 // Called while a session is created: phase, fraction of the whole creation (0..1).

@@ -255,18 +255,17 @@ grpc::Status PlannerService::GetSession(grpc::ServerContext* context,
 }
 
 grpc::Status PlannerService::ListSessions(grpc::ServerContext* context,
-                                          const v1::ListSessionsRequest* /*request*/,
+                                          const v1::ListSessionsRequest* request,
                                           v1::ListSessionsResponse* response) {
   const CallScope scope(this);
   const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<std::vector<v1::Session>> sessions =
-      tenant.ok() ? manager_->ListSessions(*tenant)
-                  : absl::StatusOr<std::vector<v1::Session>>(tenant.status());
-  if (sessions.ok()) {
-    for (v1::Session& s : *sessions) *response->add_sessions() = std::move(s);
-  }
-  return Finish("ListSessions", start, sessions.status());
+  absl::StatusOr<v1::ListSessionsResponse> page =
+      tenant.ok() ? manager_->ListSessions(*tenant, *request)
+                  : absl::StatusOr<v1::ListSessionsResponse>(tenant.status());
+  const absl::Status status = page.status();
+  if (page.ok()) *response = *std::move(page);
+  return Finish("ListSessions", start, status);
 }
 
 grpc::Status PlannerService::DeleteSession(grpc::ServerContext* context,
@@ -317,13 +316,12 @@ grpc::Status PlannerService::ListRobots(grpc::ServerContext* context,
   const CallScope scope(this);
   const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<std::vector<v1::Robot>> r =
-      tenant.ok() ? manager_->ListRobots(*tenant, request->session_id())
-                  : absl::StatusOr<std::vector<v1::Robot>>(tenant.status());
-  if (r.ok()) {
-    for (v1::Robot& robot : *r) *response->add_robots() = std::move(robot);
-  }
-  return Finish("ListRobots", start, r.status(), request->session_id());
+  absl::StatusOr<v1::ListRobotsResponse> page =
+      tenant.ok() ? manager_->ListRobots(*tenant, *request)
+                  : absl::StatusOr<v1::ListRobotsResponse>(tenant.status());
+  const absl::Status status = page.status();
+  if (page.ok()) *response = *std::move(page);
+  return Finish("ListRobots", start, status, request->session_id());
 }
 
 grpc::Status PlannerService::DeleteRobot(grpc::ServerContext* context,

@@ -105,6 +105,17 @@ class RedisSessionStore : public SessionStore {
 
   bool shared() const override { return true; }
 
+  // The session's id set alone (a page of ListRobots then loads its own robots).
+  absl::StatusOr<std::vector<std::string>> LoadRobotIdsOf(
+      absl::string_view session_id) override {
+    absl::StatusOr<Reply> ids = Command({"SMEMBERS", Key("robots:", session_id)});
+    if (!ids.ok()) return ids.status();
+    std::vector<std::string> out;
+    out.reserve((*ids)->elements);
+    for (size_t i = 0; i < (*ids)->elements; ++i) out.push_back(Str((*ids)->element[i]));
+    return out;
+  }
+
   // Opens the first connection (and so checks the address).
   absl::Status Connect() {
     absl::StatusOr<redisContext*> c = NewConnection();

@@ -336,6 +336,7 @@ int Main(int argc, char** argv) {
   limits.automaton_cache_bytes = flags.automaton_cache_mb << 20;
   limits.plan_cache_bytes = flags.plan_cache_mb << 20;
   limits.solver_threads = flags.solver_threads;
+  limits.max_message_bytes = uint64_t(flags.max_message_mb) << 20;
   absl::StatusOr<std::unique_ptr<SessionManager>> manager =
       SessionManager::Create(*std::move(store), limits, &metrics);
   if (!manager.ok()) return Fail(std::string(manager.status().message()));

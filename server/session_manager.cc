@@ -13,6 +13,7 @@
 #include "proto/status_details.h"
 #include "server/content_hash.h"
 #include "server/decision_proto.h"
+#include "server/list_pages.h"
 #include "server/service_errors.h"
 #include "server/session_views.h"
 
@@ -168,14 +169,35 @@ absl::StatusOr<v1::Session> SessionManager::GetSession(const std::string& tenant
   return Describe(**s);
 }
 
-absl::StatusOr<std::vector<v1::Session>> SessionManager::ListSessions(
-    const std::string& tenant) {
+absl::StatusOr<v1::ListSessionsResponse> SessionManager::ListSessions(
+    const std::string& tenant, const v1::ListSessionsRequest& request) {
+  absl::StatusOr<PageRequest> page = ReadPageRequest(
+      request.page_size(), request.page_token(), Listing::kSessions, /*scope=*/"");
+  if (!page.ok()) return page.status();
   absl::StatusOr<std::vector<std::shared_ptr<SessionState>>> mine =
-      registry_.List(tenant);
+      registry_.List(tenant);  // by id
   if (!mine.ok()) return mine.status();
-  std::vector<v1::Session> out;
-  out.reserve(mine->size());
-  for (const auto& s : *mine) out.push_back(Describe(*s));
+  auto next = std::upper_bound(
+      mine->begin(), mine->end(), page->after,
+      [](const std::string& after, const auto& s) { return after < s->id; });
+  v1::ListSessionsResponse out;
+  PageBudget budget(limits_.max_message_bytes);
+  for (; next != mine->end(); ++next) {
+    if (static_cast<size_t>(out.sessions_size()) == page->max_items) break;
+    v1::Session described = Describe(**next);
+    const size_t bytes = described.ByteSizeLong();
+    if (!budget.Take(bytes)) {
+      if (out.sessions_size() == 0) {
+        return ItemTooLarge("session", (*next)->id, bytes, limits_.max_message_bytes);
+      }
+      break;
+    }
+    *out.add_sessions() = std::move(described);
+  }
+  if (next != mine->end()) {
+    out.set_next_page_token(
+        PageToken(Listing::kSessions, "", out.sessions(out.sessions_size() - 1).id()));
+  }
   return out;
 }
 
@@ -214,26 +236,49 @@ absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
   return robots_.View(**session, robot_id);
 }
 
-absl::StatusOr<std::vector<v1::Robot>> SessionManager::ListRobots(
-    const std::string& tenant, const std::string& session_id) {
+absl::StatusOr<v1::ListRobotsResponse> SessionManager::ListRobots(
+    const std::string& tenant, const v1::ListRobotsRequest& request) {
+  const std::string& session_id = request.session_id();
   absl::StatusOr<std::shared_ptr<SessionState>> session =
       registry_.Find(tenant, session_id);
   if (!session.ok()) return session.status();
+  absl::StatusOr<PageRequest> page = ReadPageRequest(
+      request.page_size(), request.page_token(), Listing::kRobots, session_id);
+  if (!page.ok()) return page.status();
   std::vector<std::string> ids;
   if (store_->shared()) {  // robots added through other replicas too
-    absl::StatusOr<std::vector<StoredRobot>> stored = store_->LoadRobotsOf(session_id);
+    absl::StatusOr<std::vector<std::string>> stored = store_->LoadRobotIdsOf(session_id);
     if (!stored.ok()) return stored.status();
-    for (const StoredRobot& r : *stored) ids.push_back(r.robot_id);
+    ids = *std::move(stored);
   } else {
     absl::MutexLock lock(&(*session)->mu);
+    ids.reserve((*session)->robots.size());
     for (const auto& [id, r] : (*session)->robots) ids.push_back(id);
   }
-  std::sort(ids.begin(), ids.end());
-  std::vector<v1::Robot> out;
-  for (const std::string& id : ids) {
+  bool more = false;
+  const std::vector<std::string> chosen = PageOfIds(std::move(ids), *page, more);
+  v1::ListRobotsResponse out;
+  PageBudget budget(limits_.max_message_bytes);
+  std::string last;  // the last id looked at: the next page starts after it
+  for (const std::string& id : chosen) {
     absl::StatusOr<v1::Robot> r = robots_.View(**session, id);
-    if (r.ok()) out.push_back(*std::move(r));  // skips robots deleted meanwhile
+    if (!r.ok()) {
+      if (r.status().code() != absl::StatusCode::kNotFound) return r.status();
+      last = id;  // deleted meanwhile
+      continue;
+    }
+    const size_t bytes = r->ByteSizeLong();
+    if (!budget.Take(bytes)) {
+      if (out.robots_size() == 0) {
+        return ItemTooLarge("robot", id, bytes, limits_.max_message_bytes);
+      }
+      more = true;
+      break;
+    }
+    *out.add_robots() = *std::move(r);
+    last = id;
   }
+  if (more) out.set_next_page_token(PageToken(Listing::kRobots, session_id, last));
   return out;
 }
 

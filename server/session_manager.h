@@ -54,7 +54,10 @@ class SessionManager {
                                             const StopFn& stop);
   absl::StatusOr<v1::Session> GetSession(const std::string& tenant,
                                          const std::string& id);
-  absl::StatusOr<std::vector<v1::Session>> ListSessions(const std::string& tenant);
+  // A page of the tenant's sessions (server/list_pages.h): BAD_PAGE_SIZE,
+  // BAD_PAGE_TOKEN, RESPONSE_TOO_LARGE.
+  absl::StatusOr<v1::ListSessionsResponse> ListSessions(
+      const std::string& tenant, const v1::ListSessionsRequest& request);
   absl::Status DeleteSession(const std::string& tenant, const std::string& id);
 
   absl::StatusOr<v1::Robot> CreateRobot(const std::string& tenant,
@@ -63,8 +66,10 @@ class SessionManager {
   absl::StatusOr<v1::Robot> GetRobot(const std::string& tenant,
                                      const std::string& session_id,
                                      const std::string& robot_id);
-  absl::StatusOr<std::vector<v1::Robot>> ListRobots(const std::string& tenant,
-                                                    const std::string& session_id);
+  // A page of a session's robots, as ListSessions; with a shared store a page loads
+  // the session's robot ids and then only the page's robots.
+  absl::StatusOr<v1::ListRobotsResponse> ListRobots(const std::string& tenant,
+                                                    const v1::ListRobotsRequest& request);
   absl::Status DeleteRobot(const std::string& tenant, const std::string& session_id,
                            const std::string& robot_id);
 

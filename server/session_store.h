@@ -72,6 +72,10 @@ class SessionStore {
   // One robot as stored now, or NOT_FOUND (after a lost compare-and-set).
   virtual absl::StatusOr<StoredRobot> LoadRobot(absl::string_view session_id,
                                                 absl::string_view robot_id) = 0;
+  // The ids of one session's robots, in any order: what a page of ListRobots reads
+  // before it loads the page's robots. The default loads every robot (LoadRobotsOf).
+  virtual absl::StatusOr<std::vector<std::string>> LoadRobotIdsOf(
+      absl::string_view session_id);
   // Whether other processes may write this store too (sessions can appear, change and
   // vanish behind this process's back).
   virtual bool shared() const { return false; }

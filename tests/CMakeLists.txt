@@ -155,7 +155,7 @@ opportune_test(server_parts_test LABEL unit
   LIBRARIES opportune_server opportune_server_test_support
   SOURCES server/store_test.cc server/single_flight_test.cc server/batch_commit_test.cc
           server/session_parts_test.cc server/robot_updates_test.cc
-          server/proto_compatibility_test.cc)
+          server/proto_compatibility_test.cc server/list_pages_test.cc)
 
 # Test-only stubs of gRPC's reflection protocol (the server links gRPC's own copy).
 set(reflection_proto grpc/reflection/v1alpha/reflection)

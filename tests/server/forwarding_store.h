@@ -61,6 +61,10 @@ class ForwardingStore : public server::SessionStore {
                                         absl::string_view robot_id) override {
     return inner_->LoadRobot(session_id, robot_id);
   }
+  absl::StatusOr<std::vector<std::string>> LoadRobotIdsOf(
+      absl::string_view session_id) override {
+    return inner_->LoadRobotIdsOf(session_id);
+  }
 
  protected:
   server::SessionStore& inner() { return *inner_; }
