@@ -198,14 +198,32 @@ absl::StatusOr<v1::Session> Client::GetSession(const std::string& session_id) {
   return response;
 }
 
-absl::StatusOr<std::vector<v1::Session>> Client::ListSessions() {
+absl::StatusOr<v1::ListSessionsResponse> Client::ListSessionsPage(
+    int page_size, const std::string& page_token) {
   grpc::ClientContext context;
   Prepare(context, "", options_.deadline);
+  v1::ListSessionsRequest request;
+  request.set_page_size(page_size);
+  request.set_page_token(page_token);
   v1::ListSessionsResponse response;
-  absl::Status s =
-      FromGrpcStatus(stub_->ListSessions(&context, v1::ListSessionsRequest(), &response));
+  absl::Status s = FromGrpcStatus(stub_->ListSessions(&context, request, &response));
   if (!s.ok()) return s;
-  return std::vector<v1::Session>(response.sessions().begin(), response.sessions().end());
+  return response;
+}
+
+absl::StatusOr<std::vector<v1::Session>> Client::ListSessions(int page_size) {
+  std::vector<v1::Session> out;
+  std::string token;
+  do {
+    absl::StatusOr<v1::ListSessionsResponse> page = ListSessionsPage(page_size, token);
+    if (!page.ok()) return page.status();
+    for (v1::Session& s : *page->mutable_sessions()) out.push_back(std::move(s));
+    if (!page->next_page_token().empty() && page->next_page_token() == token) {
+      return absl::InternalError("the server answered a page token with itself");
+    }
+    token = page->next_page_token();
+  } while (!token.empty());
+  return out;
 }
 
 absl::Status Client::DeleteSession(const std::string& session_id) {
@@ -239,15 +257,35 @@ absl::StatusOr<v1::Robot> Client::GetRobot(const std::string& session_id,
   return response;
 }
 
-absl::StatusOr<std::vector<v1::Robot>> Client::ListRobots(const std::string& session_id) {
+absl::StatusOr<v1::ListRobotsResponse> Client::ListRobotsPage(
+    const std::string& session_id, int page_size, const std::string& page_token) {
   grpc::ClientContext context;
   Prepare(context, session_id, options_.deadline);
   v1::ListRobotsRequest request;
   request.set_session_id(session_id);
+  request.set_page_size(page_size);
+  request.set_page_token(page_token);
   v1::ListRobotsResponse response;
   absl::Status s = FromGrpcStatus(stub_->ListRobots(&context, request, &response));
   if (!s.ok()) return s;
-  return std::vector<v1::Robot>(response.robots().begin(), response.robots().end());
+  return response;
+}
+
+absl::StatusOr<std::vector<v1::Robot>> Client::ListRobots(const std::string& session_id,
+                                                          int page_size) {
+  std::vector<v1::Robot> out;
+  std::string token;
+  do {
+    absl::StatusOr<v1::ListRobotsResponse> page =
+        ListRobotsPage(session_id, page_size, token);
+    if (!page.ok()) return page.status();
+    for (v1::Robot& r : *page->mutable_robots()) out.push_back(std::move(r));
+    if (!page->next_page_token().empty() && page->next_page_token() == token) {
+      return absl::InternalError("the server answered a page token with itself");
+    }
+    token = page->next_page_token();
+  } while (!token.empty());
+  return out;
 }
 
 absl::Status Client::DeleteRobot(const std::string& session_id,

@@ -74,6 +74,9 @@ using ActionBatchStream = BidiStream<v1::RobotUpdateBatch, v1::ActionBatch>;
 
 class Client {
  public:
+  // The page size the list methods ask for by default: the server's maximum.
+  static constexpr int kListPageSize = 1000;
+
   static absl::StatusOr<std::unique_ptr<Client>> Connect(const ClientOptions& options);
 
   absl::StatusOr<v1::Blob> Upload(const std::string& bytes, size_t chunk_bytes = 1 << 20);
@@ -87,13 +90,23 @@ class Client {
       const v1::CreateSessionRequest& request,
       const std::function<void(const v1::Progress&)>& progress = nullptr);
   absl::StatusOr<v1::Session> GetSession(const std::string& session_id);
-  absl::StatusOr<std::vector<v1::Session>> ListSessions();
+  // Every session of the caller, by id: the pages followed, `page_size` a page (the
+  // server takes at most 1000).
+  absl::StatusOr<std::vector<v1::Session>> ListSessions(int page_size = kListPageSize);
+  // One page: `page_token` "" for the first, then the last page's next_page_token
+  // (empty after the last page).
+  absl::StatusOr<v1::ListSessionsResponse> ListSessionsPage(
+      int page_size, const std::string& page_token = "");
   absl::Status DeleteSession(const std::string& session_id);
 
   absl::StatusOr<v1::Robot> CreateRobot(const v1::CreateRobotRequest& request);
   absl::StatusOr<v1::Robot> GetRobot(const std::string& session_id,
                                      const std::string& robot_id);
-  absl::StatusOr<std::vector<v1::Robot>> ListRobots(const std::string& session_id);
+  // Every robot of the session, by id, the pages followed as ListSessions does.
+  absl::StatusOr<std::vector<v1::Robot>> ListRobots(const std::string& session_id,
+                                                    int page_size = kListPageSize);
+  absl::StatusOr<v1::ListRobotsResponse> ListRobotsPage(
+      const std::string& session_id, int page_size, const std::string& page_token = "");
   absl::Status DeleteRobot(const std::string& session_id, const std::string& robot_id);
 
   absl::StatusOr<v1::ActionResponse> GetAction(const v1::GetActionRequest& request);

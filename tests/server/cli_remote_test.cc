@@ -1,6 +1,7 @@
 // The `opportune` subcommands that talk to a server, run as a user runs them.
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
@@ -84,6 +85,17 @@ TEST_F(CliRemoteTest, SessionsRobotsActionsFleetsExportsAndHealth) {
   EXPECT_THAT(r.out, HasSubstr("HOA: v1"));
   r = RunCli("session list" + at_);
   EXPECT_THAT(r.out, HasSubstr(session));
+  r = RunCli("session list --page-size 1" + at_);
+  EXPECT_THAT(r.out, HasSubstr(session));
+  // Every robot by id, in pages of 3 (the fleet's three and cli-robot).
+  r = RunCli(absl::StrCat("robot list ", session, " --page-size 3", at_));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 4) << r.out;
+  EXPECT_THAT(r.out, ::testing::StartsWith("cli-robot  seq 1  at (x=1,y=1,battery=3)"));
+  EXPECT_THAT(r.out, HasSubstr("\nfleet-1-0  seq "));
+  EXPECT_THAT(r.out, HasSubstr("\nfleet-1-2  seq "));
+  r = RunCli(absl::StrCat("robot list ", session, " --page-size 0", at_));
+  EXPECT_EQ(r.status, 1) << r.out;  // a usage error
   r = RunCli("status" + at_);
   EXPECT_THAT(r.out, HasSubstr("sessions: 1, robots: 4"));
   r = RunCli(absl::StrCat("session delete ", session, at_));

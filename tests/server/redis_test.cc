@@ -378,5 +378,49 @@ TEST(RedisReplicasTest, EveryReplicaAnswersWhatTheStoreHolds) {
   EXPECT_EQ(on_b->ListRobots(session->id()).status().code(), absl::StatusCode::kNotFound);
 }
 
+// A listing's pages may come from any replica: a token says where the listing goes on,
+// not who made it, and each page reads the store's robots as they are then.
+TEST(RedisReplicasTest, PagesOfAListingComeFromAnyReplica) {
+  RedisProcess redis;
+  ASSERT_TRUE(redis.ready());
+  auto a = ServerProcess::Start(MakeTempDir("pages-a"), {"--store=" + redis.url()});
+  ASSERT_TRUE(a.ok()) << a.status();
+  auto b = ServerProcess::Start(MakeTempDir("pages-b"), {"--store=" + redis.url()});
+  ASSERT_TRUE(b.ok()) << b.status();
+  auto on_a = (*a)->Connect().value();
+  auto on_b = (*b)->Connect().value();
+  absl::StatusOr<v1::Session> session = on_a->CreateSession(RunningExampleRequest());
+  ASSERT_TRUE(session.ok()) << session.status();
+  std::vector<std::string> ids;
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_state("x=2,y=1,battery=4");
+  for (int i = 10; i < 35; ++i) {
+    create.set_robot_id(absl::StrCat("r", i));
+    ASSERT_TRUE(on_a->CreateRobot(create).ok()) << i;
+    ids.push_back(create.robot_id());
+  }
+  std::vector<std::string> listed;
+  std::string token;
+  int pages = 0;
+  do {
+    client::Client& replica = pages % 2 == 0 ? *on_a : *on_b;
+    absl::StatusOr<v1::ListRobotsResponse> page =
+        replica.ListRobotsPage(session->id(), 4, token);
+    ASSERT_TRUE(page.ok()) << page.status();
+    ASSERT_LE(page->robots_size(), 4);
+    for (const v1::Robot& r : page->robots()) listed.push_back(r.robot_id());
+    if (pages == 1) {  // added through B ahead of the listing: the next pages show it
+      create.set_robot_id("r99");
+      ASSERT_TRUE(on_b->CreateRobot(create).ok());
+      ids.push_back("r99");
+    }
+    token = page->next_page_token();
+    ++pages;
+  } while (!token.empty() && pages < 20);
+  EXPECT_EQ(listed, ids);
+  EXPECT_EQ(pages, 7);
+}
+
 }  // namespace
 }  // namespace opportune::testing

@@ -38,8 +38,9 @@ int Main(int argc, char** argv) {
       cli::AddDrawCommand(app)};
   for (cli::Subcommand& c : cli::AddSessionCommands(app))
     commands.push_back(std::move(c));
-  for (auto add : {cli::AddRobotCommand, cli::AddActCommand, cli::AddFleetCommand,
-                   cli::AddExportCommand, cli::AddStatusCommand, cli::AddHealthCommand}) {
+  for (cli::Subcommand& c : cli::AddRobotCommands(app)) commands.push_back(std::move(c));
+  for (auto add : {cli::AddActCommand, cli::AddFleetCommand, cli::AddExportCommand,
+                   cli::AddStatusCommand, cli::AddHealthCommand}) {
     commands.push_back(add(app));
   }
 

@@ -42,6 +42,14 @@ void AddOpportunism(CLI::App* cmd, RemoteArgs& args) {
       ->check(CLI::IsMember({"qualitative", "max-probability"}));
 }
 
+void AddPageSize(CLI::App* cmd, RemoteArgs& args) {
+  cmd->add_option("--page-size", args.page_size,
+                  "Items asked for per call; every page is listed (the server sends at "
+                  "most 1000 a page)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1 << 30));
+}
+
 v1::Mode ModeOf(const RemoteArgs& args, v1::Mode otherwise) {
   if (args.opportunism == "max-probability") return v1::MODE_MAX_PROBABILITY;
   return args.positive ? v1::MODE_ALLOW_POSITIVE : otherwise;

@@ -41,6 +41,8 @@ struct RemoteArgs {
   int robots = 4;
   int steps = 20;
   uint64_t seed = 1;
+  // session list, robot list: the pages' size (the lists follow every page)
+  int page_size = client::Client::kListPageSize;
   // export
   std::string format = "graph";
   std::string output;
@@ -55,6 +57,9 @@ int FailRemote(absl::string_view command, const absl::Status& s);
 // Connects, runs `call` and reports what fails through FailRemote; 0 on success.
 int WithClient(absl::string_view command, const client::ClientOptions& options,
                absl::FunctionRef<absl::Status(client::Client&)> call);
+
+// --page-size of the list subcommands (every page is listed; this sets their size).
+void AddPageSize(CLI::App* cmd, RemoteArgs& args);
 
 // --opportunism (qualitative, max-probability); --positive is then the qualitative mode.
 void AddOpportunism(CLI::App* cmd, RemoteArgs& args);

@@ -29,9 +29,24 @@ int RunAddRobot(const RemoteArgs& args) {
   });
 }
 
+int RunListRobots(const RemoteArgs& args) {
+  return WithClient(
+      "robot list", args.connection, [&](client::Client& c) -> absl::Status {
+        absl::StatusOr<std::vector<v1::Robot>> robots =
+            c.ListRobots(args.session, args.page_size);
+        if (!robots.ok()) return robots.status();
+        for (const v1::Robot& r : *robots) {
+          std::cout << r.robot_id() << "  seq " << r.seq() << "  at "
+                    << r.decision().state() << "  " << RuleText(r.decision().rule())
+                    << " " << r.decision().action() << "\n";
+        }
+        return absl::OkStatus();
+      });
+}
+
 }  // namespace
 
-Subcommand AddRobotCommand(CLI::App& app) {
+std::vector<Subcommand> AddRobotCommands(CLI::App& app) {
   auto args = std::make_shared<RemoteArgs>();
   CLI::App* robot = app.add_subcommand("robot", "Robots of a session");
   robot->require_subcommand(1);
@@ -47,8 +62,14 @@ Subcommand AddRobotCommand(CLI::App& app) {
   robot_add->add_flag("--probabilities", args->probabilities,
                       "With p*_W per node (the session must compute them)");
 
-  AddConnection(robot_add, args->connection);
-  return {robot_add, [args] { return RunAddRobot(*args); }};
+  CLI::App* robot_list = robot->add_subcommand(
+      "list", "A session's robots by id: seq, state and last action of each");
+  robot_list->add_option("session", args->session, "Session id")->required();
+  AddPageSize(robot_list, *args);
+
+  for (CLI::App* cmd : {robot_add, robot_list}) AddConnection(cmd, args->connection);
+  return {{robot_add, [args] { return RunAddRobot(*args); }},
+          {robot_list, [args] { return RunListRobots(*args); }}};
 }
 
 }  // namespace opportune::cli

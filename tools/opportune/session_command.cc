@@ -60,7 +60,8 @@ int RunCreateSession(const RemoteArgs& args) {
 int RunListSessions(const RemoteArgs& args) {
   return WithClient(
       "session list", args.connection, [&](client::Client& c) -> absl::Status {
-        absl::StatusOr<std::vector<v1::Session>> sessions = c.ListSessions();
+        absl::StatusOr<std::vector<v1::Session>> sessions =
+            c.ListSessions(args.page_size);
         if (!sessions.ok()) return sessions.status();
         for (const v1::Session& s : *sessions) {
           std::cout << s.id() << "  " << (s.solved() ? "solved" : "restored") << "  "
@@ -126,6 +127,7 @@ std::vector<Subcommand> AddSessionCommands(CLI::App& app) {
   session_create->add_option("--name", args->name, "Display name");
   session_create->add_flag("-q,--quiet", args->quiet, "Print only the session id");
   CLI::App* session_list = session->add_subcommand("list", "The caller's sessions");
+  AddPageSize(session_list, *args);
   CLI::App* session_get = session->add_subcommand("get", "One session's summary");
   session_get->add_option("session", args->session, "Session id")->required();
   CLI::App* session_delete =
