@@ -27,10 +27,10 @@ from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
 from opportune_client._generated.opportune.v1 import opportune_pb2_grpc as pb_grpc
 from opportune_client.client import RETRYABLE, model_source, open_channel
 from opportune_client.errors import OpportuneError
-from opportune_client.results import (FORMATS, VERDICTS, ActionResult, Robot, Session,
-                                      StreamResult, Update, action_request, call_metadata,
-                                      robot_request, robot_update, session_request,
-                                      stream_result)
+from opportune_client.results import (FORMATS, LIST_PAGE_SIZE, VERDICTS, ActionResult,
+                                      Robot, Session, StreamResult, Update, action_request,
+                                      call_metadata, next_page_token, robot_request,
+                                      robot_update, session_request, stream_result)
 
 
 class AsyncClient:
@@ -124,9 +124,22 @@ class AsyncClient:
         return Session.of(await self._call(
             self._stub.GetSession, pb.GetSessionRequest(session_id=session_id), session_id))
 
-    async def list_sessions(self) -> List[Session]:
-        response = await self._call(self._stub.ListSessions, pb.ListSessionsRequest())
-        return [Session.of(s) for s in response.sessions]
+    async def list_sessions(self, page_size: int = LIST_PAGE_SIZE) -> List[Session]:
+        """Every session of the caller, by id: the pages followed, `page_size` a call."""
+        return [s async for s in self.iter_sessions(page_size)]
+
+    async def iter_sessions(self, page_size: int = LIST_PAGE_SIZE) -> AsyncIterator[Session]:
+        """The caller's sessions by id, each page asked for when the last is used up."""
+        token = ""
+        while True:
+            page = await self._call(
+                self._stub.ListSessions,
+                pb.ListSessionsRequest(page_size=page_size, page_token=token))
+            for s in page.sessions:
+                yield Session.of(s)
+            token = next_page_token(token, page.next_page_token)
+            if not token:
+                return
 
     async def delete_session(self, session_id: str) -> None:
         await self._call(self._stub.DeleteSession,
@@ -145,10 +158,26 @@ class AsyncClient:
             self._stub.GetRobot, pb.GetRobotRequest(session_id=session_id, robot_id=robot_id),
             session_id))
 
-    async def list_robots(self, session_id: str) -> List[Robot]:
-        response = await self._call(self._stub.ListRobots,
-                                    pb.ListRobotsRequest(session_id=session_id), session_id)
-        return [Robot.of(r) for r in response.robots]
+    async def list_robots(self, session_id: str,
+                          page_size: int = LIST_PAGE_SIZE) -> List[Robot]:
+        """Every robot of the session, by id, the pages followed as list_sessions."""
+        return [r async for r in self.iter_robots(session_id, page_size)]
+
+    async def iter_robots(self, session_id: str,
+                          page_size: int = LIST_PAGE_SIZE) -> AsyncIterator[Robot]:
+        """The session's robots by id, each page asked for when the last is used up."""
+        token = ""
+        while True:
+            page = await self._call(
+                self._stub.ListRobots,
+                pb.ListRobotsRequest(session_id=session_id, page_size=page_size,
+                                     page_token=token),
+                session_id)
+            for r in page.robots:
+                yield Robot.of(r)
+            token = next_page_token(token, page.next_page_token)
+            if not token:
+                return
 
     async def delete_robot(self, session_id: str, robot_id: str) -> None:
         await self._call(self._stub.DeleteRobot,

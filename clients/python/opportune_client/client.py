@@ -12,10 +12,10 @@ import grpc
 from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
 from opportune_client._generated.opportune.v1 import opportune_pb2_grpc as pb_grpc
 from opportune_client.errors import OpportuneError
-from opportune_client.results import (FORMATS, VERDICTS, ActionResult, Robot, Session,
-                                      StreamResult, Update, action_request, call_metadata,
-                                      robot_request, robot_update, session_request,
-                                      stream_result)
+from opportune_client.results import (FORMATS, LIST_PAGE_SIZE, VERDICTS, ActionResult,
+                                      Robot, Session, StreamResult, Update, action_request,
+                                      call_metadata, next_page_token, robot_request,
+                                      robot_update, session_request, stream_result)
 
 # Errors carry their details in trailing metadata: allow large ones (gRPC's default of
 # 8 KiB would turn a long server message into a transport failure instead).
@@ -182,9 +182,22 @@ class Client:
         return Session.of(self._call(self._stub.GetSession,
                                      pb.GetSessionRequest(session_id=session_id), session_id))
 
-    def list_sessions(self) -> List[Session]:
-        return [Session.of(s) for s in
-                self._call(self._stub.ListSessions, pb.ListSessionsRequest()).sessions]
+    def list_sessions(self, page_size: int = LIST_PAGE_SIZE) -> List[Session]:
+        """Every session of the caller, by id: the pages followed, `page_size` a call
+        (the server sends at most 1000 a page)."""
+        return list(self.iter_sessions(page_size))
+
+    def iter_sessions(self, page_size: int = LIST_PAGE_SIZE) -> Iterator[Session]:
+        """The caller's sessions by id, each page asked for when the last is used up."""
+        token = ""
+        while True:
+            page = self._call(self._stub.ListSessions,
+                              pb.ListSessionsRequest(page_size=page_size, page_token=token))
+            for s in page.sessions:
+                yield Session.of(s)
+            token = next_page_token(token, page.next_page_token)
+            if not token:
+                return
 
     def delete_session(self, session_id: str) -> None:
         self._call(self._stub.DeleteSession, pb.DeleteSessionRequest(session_id=session_id),
@@ -202,10 +215,26 @@ class Client:
             self._stub.GetRobot, pb.GetRobotRequest(session_id=session_id, robot_id=robot_id),
             session_id))
 
-    def list_robots(self, session_id: str) -> List[Robot]:
-        return [Robot.of(r) for r in self._call(
-            self._stub.ListRobots, pb.ListRobotsRequest(session_id=session_id),
-            session_id).robots]
+    def list_robots(self, session_id: str, page_size: int = LIST_PAGE_SIZE) -> List[Robot]:
+        """Every robot of the session, by id, the pages followed as list_sessions."""
+        return list(self.iter_robots(session_id, page_size))
+
+    def iter_robots(self, session_id: str,
+                    page_size: int = LIST_PAGE_SIZE) -> Iterator[Robot]:
+        """The session's robots by id, each page asked for when the last is used up:
+        robots that exist throughout come exactly once, whatever is added or deleted
+        meanwhile."""
+        token = ""
+        while True:
+            page = self._call(self._stub.ListRobots,
+                              pb.ListRobotsRequest(session_id=session_id,
+                                                   page_size=page_size, page_token=token),
+                              session_id)
+            for r in page.robots:
+                yield Robot.of(r)
+            token = next_page_token(token, page.next_page_token)
+            if not token:
+                return
 
     def delete_robot(self, session_id: str, robot_id: str) -> None:
         self._call(self._stub.DeleteRobot,

@@ -7,6 +7,8 @@ import dataclasses
 import re
 from typing import Dict, List, Optional, Sequence
 
+import grpc
+
 from opportune_client._generated.opportune.v1 import opportune_pb2 as pb
 from opportune_client.errors import OpportuneError
 
@@ -39,6 +41,19 @@ VERDICTS = {
     pb.VERDICT_INDIFFERENT: "indifferent",
     pb.VERDICT_INCOMPARABLE: "incomparable",
 }
+
+
+# The page size the list methods ask for by default: the server's maximum.
+LIST_PAGE_SIZE = 1000
+
+
+def next_page_token(sent: str, received: str) -> str:
+    """The token of the next page ("" after the last), checked to move on: a server
+    that answered a token with itself would make a list follow it forever."""
+    if received and received == sent:
+        raise OpportuneError(grpc.StatusCode.INTERNAL,
+                             "the server answered a page token with itself")
+    return received
 
 
 def call_metadata(token: Optional[str], session_id: str = "") -> List[tuple[str, str]]:

@@ -39,6 +39,27 @@ def test_async_methods_answer_as_the_blocking_client(server):
     assert stale.reason == "SKIPPED_SEQUENCE" and stale.metadata["expected_seq"] == "1"
 
 
+def test_async_lists_follow_the_pages(server):
+    async def main():
+        async with AsyncClient(server.target) as client:
+            session = await create(client)
+            ids = [f"a{i}" for i in range(9)]
+            for r in ids:
+                await client.create_robot(session.id, "x=2,y=1,battery=4", robot_id=r)
+            listed = [r.robot_id for r in await client.list_robots(session.id, page_size=2)]
+            robots = client.iter_robots(session.id, page_size=2)
+            first = [(await anext(robots)).robot_id for _ in range(2)]
+            await client.delete_robot(session.id, "a5")  # ahead of the cursor
+            rest = [r.robot_id async for r in robots]
+            other = await create(client)
+            sessions = [s.id async for s in client.iter_sessions(page_size=1)]
+            return ids, listed, first + rest, sorted([session.id, other.id]), sessions
+    ids, listed, iterated, made, sessions = asyncio.run(main())
+    assert listed == ids
+    assert iterated == [r for r in ids if r != "a5"]
+    assert sessions == made
+
+
 def test_async_sessions_compute_probabilities_and_robots_choose_the_mode(server):
     async def main():
         async with AsyncClient(server.target) as client:

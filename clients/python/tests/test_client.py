@@ -162,6 +162,34 @@ def test_uploads_are_chunked_and_deduplicated(server):
         assert session.model_states == 125
 
 
+def test_lists_follow_the_pages_and_see_robots_come_and_go(server):
+    with Client(server.target) as client:
+        session = running_example(client)
+        ids = [f"r{i:02d}" for i in range(0, 50, 2)]  # 25 robots
+        for r in ids:
+            client.create_robot(session.id, "x=2,y=1,battery=4", robot_id=r)
+        assert [r.robot_id for r in client.list_robots(session.id, page_size=4)] == ids
+        assert [r.robot_id for r in client.list_robots(session.id)] == ids
+        # Lazily: each page is asked for when the last is used up, so robots added or
+        # deleted ahead of the last page are seen as they are then.
+        robots = client.iter_robots(session.id, page_size=4)
+        first = [next(robots).robot_id for _ in range(4)]
+        assert first == ids[:4]
+        client.create_robot(session.id, "x=2,y=1,battery=4", robot_id="r01")  # behind
+        client.create_robot(session.id, "x=2,y=1,battery=4", robot_id="r99")  # ahead
+        client.delete_robot(session.id, "r20")
+        rest = [r.robot_id for r in robots]
+        assert first + rest == [r for r in ids if r != "r20"] + ["r99"]
+        others = [running_example(client).id for _ in range(2)]
+        assert ([s.id for s in client.list_sessions(page_size=1)] ==
+                sorted([session.id, *others]))
+        assert [s.id for s in client.iter_sessions(page_size=2)] == sorted([session.id, *others])
+        with pytest.raises(OpportuneError) as e:
+            client.list_robots(session.id, page_size=-1)
+        assert (e.value.code, e.value.reason, e.value.field) == (
+            grpc.StatusCode.INVALID_ARGUMENT, "BAD_PAGE_SIZE", "page_size")
+
+
 def test_tokens_and_tenants(secured_server):
     with Client(secured_server.target) as anonymous:
         with pytest.raises(OpportuneError) as e:
