@@ -31,6 +31,18 @@ export const SESSION_HEADER = "x-opportune-session";
 // A message is shown up to this many characters (a broken server may send megabytes).
 export const MAX_MESSAGE_CHARS = 4096;
 
+// The page size the list methods ask for by default: the server's maximum.
+export const LIST_PAGE_SIZE = 1000;
+
+// The token of the next page ("" after the last), checked to move on: a server that
+// answered a token with itself would make a list follow it forever.
+function nextPageToken(sent: string, received: string): string {
+  if (received && received === sent) {
+    throw new OpportuneError(grpc.status.INTERNAL, "the server answered a page token with itself");
+  }
+  return received;
+}
+
 // "max-probability": SASI, else the SPI action with the best probability of an
 // improvement (the session computes the probabilities it plays by).
 export type Mode = "almost-sure" | "positive" | "max-probability" | undefined;
@@ -418,8 +430,22 @@ export class Client {
     return session(await this.unary(this.stub.getSession, { sessionId }, sessionId));
   }
 
-  async listSessions(): Promise<Session[]> {
-    return (await this.unary(this.stub.listSessions, {})).sessions.map(session);
+  // Every session of the caller, by id: the pages followed, `pageSize` a call (the
+  // server sends at most 1000 a page).
+  async listSessions(opts: { pageSize?: number } = {}): Promise<Session[]> {
+    const all: Session[] = [];
+    for await (const s of this.iterSessions(opts)) all.push(s);
+    return all;
+  }
+
+  // The caller's sessions by id, each page asked for when the last is used up.
+  async *iterSessions(opts: { pageSize?: number } = {}): AsyncGenerator<Session> {
+    let pageToken = "";
+    do {
+      const page = await this.unary(this.stub.listSessions, { pageSize: opts.pageSize ?? LIST_PAGE_SIZE, pageToken });
+      for (const s of page.sessions) yield session(s);
+      pageToken = nextPageToken(pageToken, page.nextPageToken);
+    } while (pageToken);
   }
 
   async deleteSession(sessionId: string): Promise<void> {
@@ -441,8 +467,23 @@ export class Client {
     return robot(await this.unary(this.stub.getRobot, { sessionId, robotId }, sessionId));
   }
 
-  async listRobots(sessionId: string): Promise<Robot[]> {
-    return (await this.unary(this.stub.listRobots, { sessionId }, sessionId)).robots.map(robot);
+  // Every robot of the session, by id, the pages followed as listSessions.
+  async listRobots(sessionId: string, opts: { pageSize?: number } = {}): Promise<Robot[]> {
+    const all: Robot[] = [];
+    for await (const r of this.iterRobots(sessionId, opts)) all.push(r);
+    return all;
+  }
+
+  // The session's robots by id, each page asked for when the last is used up: robots
+  // that exist throughout come exactly once, whatever is added or deleted meanwhile.
+  async *iterRobots(sessionId: string, opts: { pageSize?: number } = {}): AsyncGenerator<Robot> {
+    let pageToken = "";
+    do {
+      const request = { sessionId, pageSize: opts.pageSize ?? LIST_PAGE_SIZE, pageToken };
+      const page = await this.unary(this.stub.listRobots, request, sessionId);
+      for (const r of page.robots) yield robot(r);
+      pageToken = nextPageToken(pageToken, page.nextPageToken);
+    } while (pageToken);
   }
 
   async deleteRobot(sessionId: string, robotId: string): Promise<void> {

@@ -122,6 +122,41 @@ test("robot updates, replays and error details", () =>
     client.close();
   }));
 
+test("lists follow the pages and see robots come and go", () =>
+  withServer(["--store=memory"], async (server) => {
+    const client = new Client(server.target);
+    const session = await createRunningExample(client);
+    const ids = Array.from({ length: 13 }, (_, i) => `t${String(2 * i).padStart(2, "0")}`);
+    for (const id of ids) await client.createRobot(session.id, "x=2,y=1,battery=4", id);
+    assert.deepEqual((await client.listRobots(session.id, { pageSize: 3 })).map((r) => r.robotId), ids);
+    assert.deepEqual((await client.listRobots(session.id)).map((r) => r.robotId), ids);
+    // Lazily: each page is asked for when the last is used up.
+    const robots = client.iterRobots(session.id, { pageSize: 3 });
+    const seen: string[] = [];
+    for await (const r of robots) {
+      seen.push(r.robotId);
+      if (seen.length === 3) {
+        await client.createRobot(session.id, "x=2,y=1,battery=4", "t01"); // behind
+        await client.createRobot(session.id, "x=2,y=1,battery=4", "t99"); // ahead
+        await client.deleteRobot(session.id, "t10");
+      }
+    }
+    assert.deepEqual(seen, [...ids.filter((id) => id !== "t10"), "t99"]);
+    const other = await createRunningExample(client);
+    const sessions = (await client.listSessions({ pageSize: 1 })).map((s) => s.id);
+    assert.deepEqual(sessions, [session.id, other.id].sort());
+    const iterated: string[] = [];
+    for await (const s of client.iterSessions({ pageSize: 1 })) iterated.push(s.id);
+    assert.deepEqual(iterated, sessions);
+    await assert.rejects(client.listRobots(session.id, { pageSize: -1 }), (e: OpportuneError) => {
+      assert.equal(e.code, grpc.status.INVALID_ARGUMENT);
+      assert.equal(e.reason, "BAD_PAGE_SIZE");
+      assert.equal(e.field, "page_size");
+      return true;
+    });
+    client.close();
+  }));
+
 test("max-probability sessions carry certified probabilities", () =>
   withServer(["--store=memory"], async (server) => {
     const client = new Client(server.target);
