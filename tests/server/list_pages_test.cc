@@ -209,5 +209,58 @@ TEST(ListPagesTest, APageOfRobotsOnASharedStoreLoadsThePageNotTheSession) {
     EXPECT_EQ(listed[size_t(i)], absl::StrCat("r-", 1000 + i));
 }
 
+// With a small message limit: pages stop where the next robot would not fit, and a
+// robot that alone does not fit is refused rather than sent over the limit.
+TEST(ListPagesTest, PagesStopAtTheMessageLimitAndAnItemAboveItIsRefused) {
+  v1::Robot probe;  // a robot's size as listed: measured on the first page below
+  for (const bool tight : {false, true}) {
+    ServerLimits limits;
+    limits.max_message_bytes =
+        tight ? kPageTokenReserveBytes + 100 : kPageTokenReserveBytes + 3 * 400;
+    Metrics metrics;
+    auto manager =
+        SessionManager::Create(NewMemorySessionStore(), limits, &metrics).value();
+    const v1::Session session =
+        manager->CreateSession("t", testing::RunningExampleRequest(), nullptr, NeverStop)
+            .value();
+    for (int i = 0; i < 7; ++i) {
+      v1::CreateRobotRequest create;
+      create.set_session_id(session.id());
+      create.set_robot_id(absl::StrCat("robot-", i));
+      create.set_state("x=2,y=1,battery=4");
+      ASSERT_TRUE(manager->CreateRobot("t", create, NeverStop).ok());
+    }
+    v1::ListRobotsRequest request;
+    request.set_session_id(session.id());
+    request.set_page_size(10);
+    absl::StatusOr<v1::ListRobotsResponse> page = manager->ListRobots("t", request);
+    if (tight) {
+      ASSERT_GT(probe.ByteSizeLong(), 100u);
+      EXPECT_EQ(page.status().code(), absl::StatusCode::kResourceExhausted);
+      EXPECT_EQ(rpc::ReasonOf(page.status()), "RESPONSE_TOO_LARGE") << page.status();
+      continue;
+    }
+    ASSERT_TRUE(page.ok()) << page.status();
+    ASSERT_GT(page->robots_size(), 0);
+    probe = page->robots(0);
+    // Each robot takes its bytes and 2 more (tag, length): 3 fit in 3 * 400.
+    ASSERT_LE(probe.ByteSizeLong() + 2, 400u);
+    const int fit = static_cast<int>(3 * 400 / (probe.ByteSizeLong() + 2));
+    std::vector<std::string> listed;
+    for (;;) {
+      EXPECT_LE(page->ByteSizeLong(), limits.max_message_bytes);
+      EXPECT_LE(page->robots_size(), fit);
+      for (const v1::Robot& r : page->robots()) listed.push_back(r.robot_id());
+      if (page->next_page_token().empty()) break;
+      EXPECT_EQ(page->robots_size(), std::min(fit, 10));
+      request.set_page_token(page->next_page_token());
+      page = manager->ListRobots("t", request);
+      ASSERT_TRUE(page.ok()) << page.status();
+    }
+    EXPECT_EQ(listed.size(), 7u);
+    EXPECT_TRUE(std::is_sorted(listed.begin(), listed.end()));
+  }
+}
+
 }  // namespace
 }  // namespace opportune::server
