@@ -148,14 +148,15 @@ opportune_test(server_test LABEL integration
           server/concurrency_test.cc server/tls_test.cc server/long_solve_test.cc
           server/hostile_request_test.cc server/probabilities_service_test.cc
           server/redis_test.cc server/failover_test.cc server/cli_remote_test.cc
-          server/configuration_test.cc)
+          server/configuration_test.cc server/pagination_test.cc)
 target_compile_definitions(server_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 add_dependencies(server_test opportune)
 opportune_test(server_parts_test LABEL unit
   LIBRARIES opportune_server opportune_server_test_support
   SOURCES server/store_test.cc server/single_flight_test.cc server/batch_commit_test.cc
           server/session_parts_test.cc server/robot_updates_test.cc
-          server/proto_compatibility_test.cc server/store_faults_test.cc)
+          server/proto_compatibility_test.cc server/store_faults_test.cc
+          server/list_pages_test.cc)
 
 # Test-only stubs of gRPC's reflection protocol (the server links gRPC's own copy).
 set(reflection_proto grpc/reflection/v1alpha/reflection)

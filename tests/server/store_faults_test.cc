@@ -500,7 +500,9 @@ TEST(StoreFaultsTest, ACreationRetriedWithItsRequestIdFindsItsRobot) {
   absl::StatusOr<v1::Robot> second = m.manager->CreateRobot("t", unnamed, NeverStop);
   ASSERT_TRUE(first.ok() && second.ok());
   EXPECT_EQ(first->robot_id(), second->robot_id());
-  EXPECT_EQ(m.manager->ListRobots("t", session)->size(), 2u);
+  v1::ListRobotsRequest list;
+  list.set_session_id(session);
+  EXPECT_EQ(m.manager->ListRobots("t", list)->robots_size(), 2);
   unnamed.set_request_id("bad id!");
   EXPECT_EQ(rpc::ReasonOf(m.manager->CreateRobot("t", unnamed, NeverStop).status()),
             "BAD_REQUEST_ID");
@@ -528,7 +530,7 @@ TEST(StoreFaultsTest, ConcurrentCreationsDoNotPassTheSessionLimit) {
   EXPECT_EQ(m.manager->num_sessions(), 2u);
   // A failed creation gives its place back.
   ASSERT_TRUE(
-      m.manager->DeleteSession("t", m.manager->ListSessions("t")->at(0).id()).ok());
+      m.manager->DeleteSession("t", m.manager->ListSessions("t", {})->sessions(0).id()).ok());
   v1::CreateSessionRequest bad = testing::RunningExampleRequest();
   bad.mutable_specification()->set_text("garbage ((");
   EXPECT_FALSE(m.manager->CreateSession("t", bad, nullptr, NeverStop).ok());
