@@ -126,7 +126,7 @@ target_compile_definitions(layout_search PRIVATE OPPORTUNE_SOURCE_DIR="${PROJECT
 
 # The service, through the real server binary on loopback ports.
 add_library(opportune_server_test_support server/server_process.cc server/local_cluster.cc
-  server/fleet_driver.cc)
+  server/fleet_driver.cc server/fault_fleet.cc server/durable_redis.cc)
 target_link_libraries(opportune_server_test_support PUBLIC opportune_server opportune_client opportune_test_support
                       GTest::gtest)
 target_compile_definitions(opportune_server_test_support PUBLIC
@@ -148,7 +148,7 @@ opportune_test(server_test LABEL integration
           server/concurrency_test.cc server/tls_test.cc server/long_solve_test.cc
           server/hostile_request_test.cc server/probabilities_service_test.cc
           server/redis_test.cc server/failover_test.cc server/cli_remote_test.cc
-          server/configuration_test.cc)
+          server/configuration_test.cc server/redis_fault_test.cc)
 target_compile_definitions(server_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 add_dependencies(server_test opportune)
 opportune_test(server_parts_test LABEL unit

@@ -1,9 +1,13 @@
 // kill -9 during a stream: after a restart on the same store every session and robot
 // is back, no acknowledged update is lost, and each robot continues exactly as an
 // uninterrupted run would (the executor is restored, not re-planned from scratch).
+// Then twenty kill -9 in a row during a fleet that goes on through them (batches,
+// unary updates and a stream, every update resent until answered OK), on SQLite and
+// on a durable Redis: afterwards every acknowledged update is there, once.
 #include <signal.h>
 
 #include <atomic>
+#include <iostream>
 #include <map>
 #include <random>
 #include <thread>
@@ -14,6 +18,8 @@
 #include "core/planning/executor.h"
 #include "gtest/gtest.h"
 #include "server/decision_proto.h"
+#include "tests/server/durable_redis.h"
+#include "tests/server/fault_fleet.h"
 #include "tests/server/server_process.h"
 #include "tests/support/running_example.h"
 
@@ -195,6 +201,78 @@ TEST_P(CrashTest, KillDuringAStreamLosesNoAcknowledgedUpdate) {
 INSTANTIATE_TEST_SUITE_P(Streams, CrashTest, ::testing::Bool(),
                          [](const ::testing::TestParamInfo<bool>& info) {
                            return info.param ? "Batched" : "OneUpdatePerMessage";
+                         });
+
+// The store the server keeps its robots in: "Sqlite" (a file) or "Redis" (a private
+// redis-server, appendonly yes and appendfsync always, which the kills do not touch).
+class RepeatedCrashTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RepeatedCrashTest, TwentyKillsDuringAFleetLoseNoAcknowledgedUpdate) {
+  const std::string dir = MakeTempDir("crashes");
+  std::unique_ptr<DurableRedis> redis;
+  std::string store = "sqlite:" + dir + "/store.db";
+  if (GetParam() == "Redis") {
+    absl::StatusOr<std::unique_ptr<DurableRedis>> r = DurableRedis::Start(dir + "/redis");
+    ASSERT_TRUE(r.ok()) << r.status();
+    redis = *std::move(r);
+    store = redis->url();
+  }
+  const std::vector<std::string> args = {"--store=" + store, "--log-level=info"};
+  absl::StatusOr<std::unique_ptr<ServerProcess>> server = ServerProcess::Start(dir, args);
+  ASSERT_TRUE(server.ok()) << server.status();
+  const int port = (*server)->port();  // every restart listens here again
+  client::ClientOptions options = (*server)->ClientOptionsFor();
+  options.deadline = std::chrono::milliseconds(10000);
+  options.session_deadline = std::chrono::milliseconds(20000);  // a stream's life
+  auto client = client::Client::Connect(options).value();
+  v1::CreateSessionRequest request = RunningExampleRequest("po2.pref");
+  request.mutable_options()->set_mode(v1::MODE_ALLOW_POSITIVE);
+  absl::StatusOr<v1::Session> session = client->CreateSession(request);
+  ASSERT_TRUE(session.ok()) << session.status();
+  const std::vector<FaultRobot> robots =
+      PlanFaultRobots(RunningExamplePlan("po2.pref"), planning::Mode::kAllowPositive,
+                      session->id(), 8, 2000, /*seed=*/7);
+  ASSERT_TRUE(CreateFaultRobots(*client, session->id(), robots).ok());
+  std::vector<UpdatePath> paths(4, UpdatePath::kBatches);
+  paths.insert(paths.end(), 2, UpdatePath::kUnary);
+  paths.insert(paths.end(), 2, UpdatePath::kStream);
+
+  FaultFleet fleet(options, session->id(), robots, paths, std::chrono::milliseconds(20),
+                   std::chrono::seconds(90));
+  fleet.Start();
+  EXPECT_TRUE(fleet.WaitForProgress(3, std::chrono::seconds(10)))
+      << "the fleet did not start";
+  // Kills at seeded random moments of a running fleet, from this (the main) thread:
+  // the servers it starts die with the thread that forked them.
+  std::mt19937_64 rng(2027);
+  for (int kill = 1; kill <= 20; ++kill) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(30 + rng() % 300));
+    fleet.Note("server SIGKILL #" + std::to_string(kill));
+    (*server)->Signal(SIGKILL);
+    absl::StatusOr<int> died = (*server)->Wait();
+    ASSERT_TRUE(died.ok()) << "kill #" << kill << ": " << died.status();
+    EXPECT_EQ(*died, -SIGKILL) << "kill #" << kill;
+    server = ServerProcess::Start(dir, args, port);
+    for (int attempt = 0; attempt < 20 && !server.ok(); ++attempt) {  // the port, briefly
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      server = ServerProcess::Start(dir, args, port);
+    }
+    ASSERT_TRUE(server.ok()) << "restart #" << kill << ": " << server.status();
+    fleet.Note("server restart #" + std::to_string(kill));
+    // Every path goes on before the next kill: each kill meets a moving fleet.
+    EXPECT_TRUE(fleet.WaitForProgress(1, std::chrono::seconds(15)))
+        << "the fleet did not go on after restart #" << kill;
+  }
+  EXPECT_TRUE(fleet.WaitForProgress(3, std::chrono::seconds(15)));
+  fleet.Stop();
+  std::cout << GetParam() << " store, 20 server kills, what the clients saw:\n"
+            << fleet.Summary();
+  fleet.ExpectEveryAcknowledgedUpdateStored(*client);
+}
+
+INSTANTIATE_TEST_SUITE_P(Stores, RepeatedCrashTest, ::testing::Values("Sqlite", "Redis"),
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.param;
                          });
 
 }  // namespace
