@@ -6,6 +6,7 @@
 #include <sys/types.h>
 #include <unistd.h>
 
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <random>
@@ -56,6 +57,23 @@ inline double CpuSeconds(pid_t pid) {
   // After the name: state is field 3 of the file, utime 14 and stime 15.
   const auto ticks = static_cast<double>(sysconf(_SC_CLK_TCK));
   return (std::stod(fields[11]) + std::stod(fields[12])) / ticks;
+}
+
+// Context switches (voluntary and not) of all of a process's threads so far, from
+// /proc/PID/task/*/status: a thread handing work to another costs one at least.
+inline double ContextSwitches(pid_t pid) {
+  double total = 0;
+  std::error_code error;
+  for (const auto& task :
+       std::filesystem::directory_iterator(absl::StrCat("/proc/", pid, "/task"), error)) {
+    std::ifstream in(task.path() / "status");
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.find("ctxt_switches:") == std::string::npos) continue;
+      total += std::stod(line.substr(line.find(':') + 1));
+    }
+  }
+  return total;
 }
 
 }  // namespace opportune::bench

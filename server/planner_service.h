@@ -1,15 +1,27 @@
 // The gRPC face of the SessionManager: authentication (bearer token -> tenant),
 // draining, deadlines and cancellation polled inside long calls, request metrics and
 // logs, and the mapping of errors to gRPC codes with details (proto/status_details.h).
+//
+// Unary calls (and the short streams UploadBlob and CreateSession) run on gRPC's
+// synchronous thread pool, which server_main bounds. The two action streams use the
+// callback API instead: an open stream holds no thread. Each keeps one read
+// outstanding; the work of its messages (SessionManager::Act / ActBatch, which may
+// wait on the store or rebuild a session's plan) runs on the gRPC callback thread
+// that received them while all but one of those threads are free, else on a small
+// pool of stream workers: a slow update holds up its own stream, never the others'
+// reads and writes.
 #ifndef OPPORTUNE_SERVER_PLANNER_SERVICE_H_
 #define OPPORTUNE_SERVER_PLANNER_SERVICE_H_
 
 #include <atomic>
+#include <cstdint>
+#include <memory>
 #include <string>
 
 #include "absl/status/statusor.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "absl/types/span.h"
 #include "opportune/v1/opportune.grpc.pb.h"
 #include "server/metrics.h"
 #include "server/session_manager.h"
@@ -17,16 +29,44 @@
 
 namespace opportune::server {
 
-class PlannerService final : public v1::Planner::Service {
- public:
-  PlannerService(SessionManager* manager, const Tenants* tenants, Metrics* metrics);
+// How the action streams are served (server_main's --max-streams, ...).
+struct StreamOptions {
+  // Streams open at once, in all and per tenant (0: max_streams); a stream beyond
+  // either is RESOURCE_EXHAUSTED / TOO_MANY_STREAMS.
+  uint64_t max_streams = 50000;
+  uint64_t max_streams_per_tenant = 0;
+  // A stream that sends no message for this long is ended with UNAVAILABLE /
+  // STREAM_IDLE (0: never).
+  double idle_seconds = 600;
+  // Threads that run the streams' updates, shared by all streams.
+  int workers = 4;
+  // Updates of one StreamActions stream that arrived while its earlier ones were
+  // being decided are decided together and stored in one commit, up to this many
+  // (1: each update its own commit).
+  int group_updates = 32;
+};
 
-  // From now on every new call is UNAVAILABLE and long calls stop.
-  void StartDraining() { draining_ = true; }
+// The two action streams served with the callback API.
+using PlannerServiceBase = v1::Planner::WithCallbackMethod_StreamActions<
+    v1::Planner::WithCallbackMethod_StreamActionBatches<v1::Planner::Service>>;
+
+class PlannerService final : public PlannerServiceBase {
+ public:
+  PlannerService(SessionManager* manager, const Tenants* tenants, Metrics* metrics,
+                 const StreamOptions& streams = {});
+  ~PlannerService() override;
+  PlannerService(const PlannerService&) = delete;
+  PlannerService& operator=(const PlannerService&) = delete;
+
+  // From now on every new call is UNAVAILABLE and long calls stop; open streams end
+  // with UNAVAILABLE / DRAINING at once, or once their current update is answered.
+  void StartDraining();
   bool draining() const { return draining_; }
   // Calls whose handler is running (streams until they end): the drain waits for
   // these to finish, within its window.
   int calls_in_flight() const { return in_flight_.load(); }
+  // Action streams open now (ServerStatus.open_streams).
+  uint64_t open_streams() const { return open_streams_.load(); }
   // Bounds the work of one call whatever its deadline (0: only the deadline does).
   void set_max_work_seconds(double seconds) { max_work_seconds_ = seconds; }
 
@@ -62,12 +102,10 @@ class PlannerService final : public v1::Planner::Service {
   grpc::Status GetAction(grpc::ServerContext* context,
                          const v1::GetActionRequest* request,
                          v1::ActionResponse* response) override;
-  grpc::Status StreamActions(grpc::ServerContext* context,
-                             grpc::ServerReaderWriter<v1::StreamActionsResponse,
-                                                      v1::RobotUpdate>* stream) override;
-  grpc::Status StreamActionBatches(
-      grpc::ServerContext* context,
-      grpc::ServerReaderWriter<v1::ActionBatch, v1::RobotUpdateBatch>* stream) override;
+  grpc::ServerBidiReactor<v1::RobotUpdate, v1::StreamActionsResponse>* StreamActions(
+      grpc::CallbackServerContext* context) override;
+  grpc::ServerBidiReactor<v1::RobotUpdateBatch, v1::ActionBatch>* StreamActionBatches(
+      grpc::CallbackServerContext* context) override;
   grpc::Status ExportAutomaton(grpc::ServerContext* context,
                                const v1::ExportAutomatonRequest* request,
                                v1::ExportAutomatonResponse* response) override;
@@ -96,16 +134,30 @@ class PlannerService final : public v1::Planner::Service {
     absl::Time start_;
   };
 
+  // One open action stream, as the registry, the workers and the idle sweep see it
+  // (planner_service.cc); Streams holds them.
+  class Stream;
+  class Streams;
+  template <typename Request, typename Response>
+  friend class StreamReactor;
+
   // Draining and authentication; the caller's tenant.
-  absl::StatusOr<std::string> Admit(grpc::ServerContext* context) const;
+  absl::StatusOr<std::string> Admit(grpc::ServerContextBase* context) const;
   // CANCELLED, DEADLINE_EXCEEDED or UNAVAILABLE (draining) once the call must stop.
-  StopFn StopFor(grpc::ServerContext* context) const;
+  StopFn StopFor(grpc::ServerContextBase* context) const;
   // StopFor, and DEADLINE_EXCEEDED / SOLVE_TOO_LONG once the call's work (a solve, a
   // translation) has run for --max-solve-seconds.
-  StopFn StopWorkFor(grpc::ServerContext* context) const;
+  StopFn StopWorkFor(grpc::ServerContextBase* context) const;
   // One streamed update's result (action or error) into `out`, counted and logged.
   void Report(const v1::RobotUpdate& update, absl::StatusOr<v1::ActionResponse> result,
               v1::StreamActionsResponse& out) const;
+  // The answers to messages of StreamActions / StreamActionBatches, in order (run on
+  // a stream worker, or inline on a callback thread).
+  void AnswerUpdates(const std::string& tenant, absl::Span<const v1::RobotUpdate> updates,
+                     const StopFn& stop, absl::Span<v1::StreamActionsResponse> out) const;
+  void AnswerBatches(const std::string& tenant,
+                     absl::Span<const v1::RobotUpdateBatch> batches, const StopFn& stop,
+                     absl::Span<v1::ActionBatch> out) const;
   // Counts, logs and maps the result of a call.
   grpc::Status Finish(const char* method, absl::Time start, const absl::Status& status,
                       const std::string& session = "",
@@ -118,6 +170,8 @@ class PlannerService final : public v1::Planner::Service {
   mutable std::atomic<int> in_flight_{0};
   std::atomic<uint64_t> open_streams_{0};  // ServerStatus.open_streams
   double max_work_seconds_ = 0;
+  const StreamOptions stream_options_;
+  std::unique_ptr<Streams> streams_;
 };
 
 }  // namespace opportune::server

@@ -2,6 +2,11 @@
 //
 // Every flag has an environment override (OPPORTUNE_<FLAG>, e.g. OPPORTUNE_LISTEN);
 // a flag given on the command line wins. SIGTERM and SIGINT drain (DrainThenStop).
+#include <sched.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <array>
 #include <csignal>
 #include <cstdio>
@@ -19,6 +24,7 @@
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
+#include "grpcpp/resource_quota.h"
 #include "server/metrics_http.h"
 #include "server/planner_service.h"
 #include "server/session_manager.h"
@@ -63,6 +69,12 @@ struct Flags {
   double drain_linger_seconds = 1;
   double max_solve_seconds = 0;
   int solver_threads = 0;
+  uint64_t max_streams = 50000;
+  uint64_t max_streams_per_tenant = 0;
+  double stream_idle_seconds = 600;
+  int stream_workers = 0;
+  int stream_group_updates = 32;
+  int max_call_threads = 0;
   std::string log_level = "info";
   bool log_json = false;
 };
@@ -194,6 +206,42 @@ void AddFlags(CLI::App& app, Flags& f) {
           ->capture_default_str()
           ->check(CLI::Range(0, 256)),
       "OPPORTUNE_SOLVER_THREADS");
+  env(app.add_option("--max-streams", f.max_streams,
+                     "Action streams open at once; beyond: RESOURCE_EXHAUSTED / "
+                     "TOO_MANY_STREAMS")
+          ->capture_default_str()
+          ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 32)),
+      "OPPORTUNE_MAX_STREAMS");
+  env(app.add_option("--max-streams-per-tenant", f.max_streams_per_tenant,
+                     "Action streams one tenant may hold open (0: --max-streams)")
+          ->capture_default_str(),
+      "OPPORTUNE_MAX_STREAMS_PER_TENANT");
+  env(app.add_option("--stream-idle-seconds", f.stream_idle_seconds,
+                     "End an action stream that sends no message for this long "
+                     "(UNAVAILABLE / STREAM_IDLE); 0: never")
+          ->capture_default_str()
+          ->check(CLI::NonNegativeNumber),
+      "OPPORTUNE_STREAM_IDLE_SECONDS");
+  env(app.add_option("--stream-workers", f.stream_workers,
+                     "Threads running the action streams' updates, shared by every "
+                     "stream (0: two per core, 4 to 32)")
+          ->capture_default_str()
+          ->check(CLI::Range(0, 1024)),
+      "OPPORTUNE_STREAM_WORKERS");
+  env(app.add_option("--stream-group-updates", f.stream_group_updates,
+                     "Updates of one StreamActions stream, arrived while its earlier "
+                     "ones were decided, stored in one commit at most (1: one each)")
+          ->capture_default_str()
+          ->check(CLI::Range(1, 1024)),
+      "OPPORTUNE_STREAM_GROUP_UPDATES");
+  env(app.add_option(
+             "--max-call-threads", f.max_call_threads,
+             "Threads serving the other calls at most; beyond: RESOURCE_EXHAUSTED "
+             "(0: eight per core, 16 to 256, within a quarter of the thread "
+             "limit)")
+          ->capture_default_str()
+          ->check(CLI::Range(0, 65536)),
+      "OPPORTUNE_MAX_CALL_THREADS");
   env(app.add_option("--max-message-mb", f.max_message_mb,
                      "Largest gRPC message (larger models: UploadBlob in chunks)")
           ->capture_default_str()
@@ -228,6 +276,68 @@ void AddFlags(CLI::App& app, Flags& f) {
           ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"})),
       "OPPORTUNE_LOG_LEVEL");
   env(app.add_flag("--log-json", f.log_json, "Logs as JSON lines"), "OPPORTUNE_LOG_JSON");
+}
+
+// Cores this process may run on (its CPU affinity: a container's cpuset).
+int Cores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof(set), &set) == 0) return std::max(1, CPU_COUNT(&set));
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+// The most threads this process can have (0: no limit found): the pids limit of its
+// cgroup and the cgroups above it (a container's --pids-limit), and its user's
+// RLIMIT_NPROC unless it is root (the kernel does not hold root to it). Both count
+// more than this process's threads, so this is an upper bound.
+uint64_t ThreadLimit() {
+  uint64_t limit = 0;
+  auto lower = [&](uint64_t n) {
+    if (n > 0 && (limit == 0 || n < limit)) limit = n;
+  };
+  rlimit nproc{};
+  if (geteuid() != 0 && getrlimit(RLIMIT_NPROC, &nproc) == 0 &&
+      nproc.rlim_cur != RLIM_INFINITY) {
+    lower(uint64_t(nproc.rlim_cur));
+  }
+  std::ifstream cgroups("/proc/self/cgroup");
+  std::string line;
+  while (std::getline(cgroups, line)) {
+    // cgroup v2 ("0::/PATH") or v1's pids controller ("N:pids:/PATH").
+    std::string root;
+    std::string path;
+    if (line.rfind("0::", 0) == 0) {
+      root = "/sys/fs/cgroup";
+      path = line.substr(3);
+    } else if (const size_t at = line.find(":pids:"); at != std::string::npos) {
+      root = "/sys/fs/cgroup/pids";
+      path = line.substr(at + 6);
+    } else {
+      continue;
+    }
+    for (;;) {
+      std::ifstream max(root + path + "/pids.max");
+      uint64_t n = 0;
+      if (max >> n) lower(n);  // "max" reads as no number: no limit there
+      if (path.empty() || path == "/") break;
+      const size_t slash = path.rfind('/');
+      path = slash == std::string::npos ? "" : path.substr(0, slash);
+    }
+  }
+  return limit;
+}
+
+// Raises the soft limit of open files to the hard one: each client connection is a
+// file descriptor, and a fleet connects robot by robot.
+uint64_t RaiseOpenFileLimit() {
+  rlimit files{};
+  if (getrlimit(RLIMIT_NOFILE, &files) != 0) return 0;
+  if (files.rlim_cur < files.rlim_max) {
+    rlimit raised = files;
+    raised.rlim_cur = files.rlim_max;
+    if (setrlimit(RLIMIT_NOFILE, &raised) == 0) files = raised;
+  }
+  return uint64_t(files.rlim_cur);
 }
 
 // The drain: the listener stays open for the window, so that health probes see
@@ -341,7 +451,37 @@ int Main(int argc, char** argv) {
   absl::StatusOr<std::unique_ptr<SessionManager>> manager =
       SessionManager::Create(*std::move(store), limits, &metrics);
   if (!manager.ok()) return Fail(std::string(manager.status().message()));
-  PlannerService service(manager->get(), &tenants, &metrics);
+  // Threads: gRPC's synchronous pool serves the calls other than the action streams,
+  // which hold no thread (the callback API) and share a few workers. Both are bounded
+  // so that the process refuses calls (RESOURCE_EXHAUSTED) instead of failing to
+  // start threads it needs under a container's pids limit: by default a quarter of
+  // that limit for calls and an eighth for stream workers, the rest left to solves
+  // and gRPC's own threads.
+  const int cores = Cores();
+  const uint64_t thread_limit = ThreadLimit();
+  int call_threads = flags.max_call_threads;
+  if (call_threads == 0) {
+    call_threads = std::clamp(8 * cores, 16, 256);
+    if (thread_limit > 0) {
+      call_threads =
+          int(std::max<uint64_t>(4, std::min<uint64_t>(call_threads, thread_limit / 4)));
+    }
+  }
+  opportune::server::StreamOptions streams;
+  streams.max_streams = flags.max_streams;
+  streams.max_streams_per_tenant = flags.max_streams_per_tenant;
+  streams.idle_seconds = flags.stream_idle_seconds;
+  streams.workers = flags.stream_workers;
+  streams.group_updates = flags.stream_group_updates;
+  if (streams.workers == 0) {
+    streams.workers = std::clamp(2 * cores, 4, 32);
+    if (thread_limit > 0) {
+      streams.workers = int(
+          std::max<uint64_t>(2, std::min<uint64_t>(streams.workers, thread_limit / 8)));
+    }
+  }
+  const uint64_t open_files = RaiseOpenFileLimit();
+  PlannerService service(manager->get(), &tenants, &metrics, streams);
   service.set_max_work_seconds(flags.max_solve_seconds);
 
   grpc::EnableDefaultHealthCheckService(true);
@@ -350,6 +490,12 @@ int Main(int argc, char** argv) {
   int grpc_port = 0;
   builder.AddListeningPort(flags.listen, credentials, &grpc_port);
   builder.RegisterService(&service);
+  grpc::ResourceQuota quota("opportune-server");
+  quota.SetMaxThreads(call_threads);
+  builder.SetResourceQuota(quota);
+  builder.SetSyncServerOption(grpc::ServerBuilder::NUM_CQS, 1);
+  builder.SetSyncServerOption(grpc::ServerBuilder::MIN_POLLERS, 1);
+  builder.SetSyncServerOption(grpc::ServerBuilder::MAX_POLLERS, 2);
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
       interceptors;
   interceptors.push_back(opportune::server::UndecodableRequestInterceptorFactory());
@@ -374,6 +520,7 @@ int Main(int argc, char** argv) {
           {"opportune_sessions", double(s.sessions())},
           {"opportune_robots", double(s.robots())},
           {"opportune_serving", service.draining() ? 0.0 : 1.0},
+          {"opportune_open_streams", double(service.open_streams())},
           {"opportune_automaton_cache_entries", double(s.automaton_cache().entries())},
           {"opportune_automaton_cache_hits", double(s.automaton_cache().hits())},
           {"opportune_automaton_cache_misses", double(s.automaton_cache().misses())},
@@ -408,6 +555,17 @@ int Main(int argc, char** argv) {
       OPPORTUNE_VERSION, grpc_port, flags.tls_cert.empty() ? "plaintext" : "TLS",
       flags.tls_client_ca.empty() ? "" : ", client certificates required", metrics_port,
       flags.store, (*manager)->num_sessions());
+  spdlog::info(
+      "{} cores{}: at most {} threads for calls, {} stream workers; at most {} action "
+      "streams ({} per tenant), {}; {} open files",
+      cores, thread_limit > 0 ? absl::StrCat(", thread limit ", thread_limit) : "",
+      call_threads, streams.workers, streams.max_streams,
+      streams.max_streams_per_tenant > 0 ? streams.max_streams_per_tenant
+                                         : streams.max_streams,
+      streams.idle_seconds > 0
+          ? absl::StrCat("idle ones ended after ", streams.idle_seconds, " s")
+          : std::string("idle ones kept"),
+      open_files);
 
   // Probes (Kubernetes' gRPC probe among them) ask for the service by name.
   server->GetHealthCheckService()->SetServingStatus(

@@ -2,9 +2,12 @@
 
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <grp.h>
 #include <netinet/in.h>
+#include <pwd.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -12,6 +15,7 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <thread>
@@ -83,8 +87,40 @@ ChildProcess::~ChildProcess() {
   waitpid(pid_, &status, 0);
 }
 
+namespace {
+
+// Threads of every process of user `uid` now (from /proc).
+int ThreadsOfUser(uid_t uid) {
+  int threads = 0;
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc", error)) {
+    std::ifstream in(entry.path() / "status");
+    std::string line;
+    bool mine = false;
+    while (std::getline(in, line)) {
+      if (line.rfind("Uid:", 0) == 0) {
+        std::istringstream fields(line.substr(4));
+        unsigned long real = 0;
+        fields >> real;
+        mine = real == uid;
+      } else if (mine && line.rfind("Threads:", 0) == 0) {
+        threads += std::atoi(line.c_str() + 8);
+      }
+    }
+  }
+  return threads;
+}
+
+}  // namespace
+
 absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
     const std::string& dir, const std::vector<std::string>& args, int port) {
+  return Start(dir, args, LaunchOptions{}, port);
+}
+
+absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
+    const std::string& dir, const std::vector<std::string>& args,
+    const LaunchOptions& launch, int port) {
   std::unique_ptr<ServerProcess> p(new ServerProcess());
   const std::string port_file = dir + "/ports";
   std::remove(port_file.c_str());
@@ -105,14 +141,43 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
   std::vector<char*> c_argv;
   for (std::string& a : argv) c_argv.push_back(a.data());
   c_argv.push_back(nullptr);
+  std::vector<std::string> env;
+  for (char** e = environ; *e != nullptr; ++e) env.emplace_back(*e);
+  env.insert(env.end(), launch.env.begin(), launch.env.end());
+  std::vector<char*> c_env;
+  for (std::string& e : env) c_env.push_back(e.data());
+  c_env.push_back(nullptr);
+  // The user the server runs as, and its process limit.
+  uid_t uid = getuid();
+  gid_t gid = getgid();
+  rlimit nproc{};
+  if (launch.max_user_threads > 0) {
+    if (geteuid() == 0) {
+      const passwd* nobody = getpwnam("nobody");
+      if (nobody == nullptr) return absl::FailedPreconditionError("no user `nobody`");
+      uid = nobody->pw_uid;
+      gid = nobody->pw_gid;
+      if (chown(dir.c_str(), uid, gid) != 0) {
+        return absl::InternalError(absl::StrCat("cannot hand ", dir, " to nobody"));
+      }
+    }
+    nproc.rlim_cur = nproc.rlim_max =
+        rlim_t(ThreadsOfUser(uid) + launch.max_user_threads);
+  }
+  const bool switch_user = uid != getuid();
   const int log_fd =
       open(p->log_.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0600);
   p->pid_ = fork();
   if (p->pid_ < 0) return absl::InternalError("fork failed");
-  if (p->pid_ == 0) {                  // only async-signal-safe calls until exec
-    prctl(PR_SET_PDEATHSIG, SIGKILL);  // a crashed test leaves no server behind
+  if (p->pid_ == 0) {  // only async-signal-safe calls until exec
     dup2(log_fd, STDERR_FILENO);
-    execv(c_argv[0], c_argv.data());
+    if (launch.max_user_threads > 0 && setrlimit(RLIMIT_NPROC, &nproc) != 0) _exit(126);
+    if (switch_user &&
+        (setgroups(0, nullptr) != 0 || setgid(gid) != 0 || setuid(uid) != 0)) {
+      _exit(126);
+    }
+    prctl(PR_SET_PDEATHSIG, SIGKILL);  // a crashed test leaves no server behind
+    execve(c_argv[0], c_argv.data(), c_env.data());
     _exit(127);
   }
   close(log_fd);

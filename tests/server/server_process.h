@@ -37,11 +37,25 @@ class ChildProcess {
   pid_t pid_ = -1;
 };
 
+// How a server is started besides its flags.
+struct LaunchOptions {
+  // NAME=VALUE entries added to the server's environment (OPPORTUNE_<FLAG> overrides).
+  std::vector<std::string> env;
+  // At most this many more threads and processes for the server's user than it has
+  // now (RLIMIT_NPROC, as a container's pids limit bounds a server; 0: no limit). The
+  // kernel does not hold root to RLIMIT_NPROC, so a test running as root starts the
+  // server as `nobody` (its directory is handed to that user).
+  int max_user_threads = 0;
+};
+
 class ServerProcess {
  public:
   // `args` come after the test's own --listen, --port-file and --metrics-listen.
   static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
       const std::string& dir, const std::vector<std::string>& args, int port = 0);
+  static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
+      const std::string& dir, const std::vector<std::string>& args,
+      const LaunchOptions& launch, int port = 0);
   ~ServerProcess();
 
   int port() const { return port_; }
