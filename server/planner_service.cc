@@ -543,23 +543,20 @@ class PlannerService::Streams {
   }
 
   // On a gRPC callback thread, for a stream whose messages wait: works on them right
-  // there if fewer than max_inline_ callback threads are doing so, else queues them
-  // for a worker. Work here saves two thread switches per message, which on small
-  // updates cost more than the update; keeping at least one callback thread free of
-  // it keeps every other stream's reads and writes going while an update waits on
-  // the store or rebuilds a plan (its stream is then the only one held up).
+  // there, for as long as the stream has messages ready, if fewer than max_inline_
+  // callback threads are doing so; else queues them for a worker. Work here saves
+  // two thread switches per message, which on small updates cost more than the
+  // update; keeping at least one callback thread free of it keeps every other
+  // stream's reads and writes going while an update waits on the store or rebuilds a
+  // plan (its own stream is then the only one held up).
   void Run(Stream* stream) {
     int busy = inline_.load(std::memory_order_relaxed);
     do {
       if (busy >= max_inline_) return Schedule(stream);
     } while (!inline_.compare_exchange_weak(busy, busy + 1));
-    bool more = false;
-    for (int turn = 0; turn < kInlineTurns; ++turn) {
-      more = stream->Work();
-      if (!more) break;
+    while (stream->Work()) {
     }
     --inline_;
-    if (more) Schedule(stream);  // a busy stream does not keep the thread
   }
 
   void StopAll(const absl::Status& status) {
@@ -635,7 +632,6 @@ class PlannerService::Streams {
   // also poll the connections); work may occupy all of them but one.
   const int max_inline_ =
       std::max(1, std::clamp(int(std::thread::hardware_concurrency()) / 2, 2, 16) - 1);
-  static constexpr int kInlineTurns = 16;  // groups of one stream in a row, inline
   std::atomic<int> inline_{0};
   absl::Mutex queue_mu_;
   std::deque<Stream*> queue_ ABSL_GUARDED_BY(queue_mu_);
