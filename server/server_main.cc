@@ -412,6 +412,19 @@ int Main(int argc, char** argv) {
   // Probes (Kubernetes' gRPC probe among them) ask for the service by name.
   server->GetHealthCheckService()->SetServingStatus(
       opportune::v1::Planner::service_full_name(), true);
+  // A store that is no longer the one opened (a SQLite file deleted or replaced under
+  // the server) refuses every write: health says so, and stays so until a restart.
+  absl::Notification stopping;
+  std::thread store_watch([&] {
+    while (!stopping.WaitForNotificationWithTimeout(absl::Seconds(1))) {
+      if (absl::Status s = (*manager)->CheckStore(); !s.ok()) {
+        spdlog::error("store check failed, NOT_SERVING until restarted: {}",
+                      std::string(s.message()));
+        server->GetHealthCheckService()->SetServingStatus(false);
+        return;
+      }
+    }
+  });
 
   std::thread drainer([&] {
     int signal = 0;
@@ -420,6 +433,8 @@ int Main(int argc, char** argv) {
     DrainThenStop(service, *server, flags.drain_seconds, flags.drain_linger_seconds);
   });
   server->Wait();
+  stopping.Notify();
+  store_watch.join();
   drainer.join();
   if (metrics_http != nullptr) metrics_http->Stop();
   spdlog::info("stopped");

@@ -93,6 +93,8 @@ class SessionManager {
       const std::string& tenant, const v1::CompareOutcomesRequest& request);
 
   v1::ServerStatus Status();
+  // OK while the store is the one opened and writable (SessionStore::Check).
+  absl::Status CheckStore() { return store_->Check(); }
   uint64_t num_sessions() const;
   uint64_t num_robots() const { return registry_.num_robots(); }
 

@@ -90,7 +90,8 @@ class Statement {
                            : std::string(static_cast<const char*>(data), size_t(n));
   }
   absl::Status Error(absl::string_view what) const {
-    return StoreError(SqliteFault(status_ != SQLITE_OK ? status_ : sqlite3_errcode(db_)),
+    return StoreError(SqliteFault(status_ != SQLITE_OK ? status_ : sqlite3_errcode(db_),
+                                  sqlite3_system_errno(db_)),
                       "sqlite", what, sqlite3_errmsg(db_));
   }
 
@@ -412,8 +413,9 @@ class SqliteSessionStore : public SessionStore {
     if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) == SQLITE_OK) {
       return absl::OkStatus();
     }
-    absl::Status s = StoreError(SqliteFault(sqlite3_errcode(db_)), "sqlite", sql,
-                                message != nullptr ? message : "unknown error");
+    absl::Status s =
+        StoreError(SqliteFault(sqlite3_errcode(db_), sqlite3_system_errno(db_)), "sqlite",
+                   sql, message != nullptr ? message : "unknown error");
     sqlite3_free(message);
     return s;
   }

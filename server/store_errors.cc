@@ -2,6 +2,8 @@
 
 #include <sqlite3.h>
 
+#include <cerrno>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "core/util/bounded_text.h"
@@ -41,7 +43,10 @@ StoreFault RedisFault(absl::string_view error_reply) {
   return StoreFault::kOther;
 }
 
-StoreFault SqliteFault(int result_code) {
+StoreFault SqliteFault(int result_code, int system_errno) {
+  if (system_errno == ENOSPC || system_errno == EDQUOT || system_errno == EFBIG) {
+    return StoreFault::kFull;
+  }
   switch (result_code & 0xff) {  // the primary code of an extended one
     case SQLITE_FULL:
     case SQLITE_NOMEM:

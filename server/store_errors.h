@@ -26,8 +26,10 @@ absl::Status StoreError(StoreFault fault, absl::string_view store, absl::string_
 // How a Redis error reply reads: its first word is the error's kind (LOADING, BUSY,
 // OOM, READONLY, MASTERDOWN, ...).
 StoreFault RedisFault(absl::string_view error_reply);
-// How a SQLite result code reads (SQLITE_FULL, SQLITE_BUSY, SQLITE_IOERR, ...).
-StoreFault SqliteFault(int result_code);
+// How a SQLite result code reads (SQLITE_FULL, SQLITE_BUSY, SQLITE_IOERR, ...), with
+// the operating system's errno of the failure (sqlite3_system_errno): an I/O error
+// that is ENOSPC, EDQUOT or EFBIG (a file size limit) is a full store.
+StoreFault SqliteFault(int result_code, int system_errno = 0);
 
 }  // namespace opportune::server
 

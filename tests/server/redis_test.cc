@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdlib>
 #include <random>
 #include <thread>
 
@@ -38,6 +39,7 @@ class RedisProcess {
   }
   bool ready() const { return server::OpenRedisSessionStore(url()).ok(); }
   std::string url() const { return absl::StrCat("redis://127.0.0.1:", port_); }
+  int port() const { return port_; }
 
  private:
   int port_;
@@ -82,6 +84,24 @@ TEST(RedisStoreTest, KeepsTheRobotWriteContract) {
   ASSERT_TRUE(redis.ready());
   auto store = server::OpenSessionStore(redis.url()).value();
   CheckRobotWriteContract(*store);
+}
+
+TEST(RedisStoreTest, ErrorRepliesKeepTheirWordsAndMapToCodes) {
+  RedisProcess redis;
+  ASSERT_TRUE(redis.ready());
+  auto store = server::OpenSessionStore(redis.url()).value();
+  ASSERT_TRUE(store->PutSession({"s1", "alpha", 1, "a"}).ok());
+  // Redis out of memory (maxmemory below what it uses, nothing to evict): every write
+  // is refused with OOM, which is the client's RESOURCE_EXHAUSTED, not INTERNAL.
+  ASSERT_EQ(std::system(absl::StrCat("redis-cli -p ", redis.port(),
+                                     " config set maxmemory 1 >/dev/null")
+                            .c_str()),
+            0);
+  const absl::Status s = store->PutSession({"s2", "alpha", 2, "b"});
+  EXPECT_EQ(s.code(), absl::StatusCode::kResourceExhausted) << s;
+  EXPECT_EQ(rpc::ReasonOf(s), "STORE_FULL");
+  EXPECT_NE(s.message().find("OOM"), absl::string_view::npos) << s;
+  EXPECT_TRUE(store->LoadSession("s1").ok());  // reads go on
 }
 
 TEST(RedisStoreTest, KeepsTheStoreContract) {

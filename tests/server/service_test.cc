@@ -2,6 +2,7 @@
 // answers as planning offline on the running example, the caches, resuming a dropped
 // stream, tenants, uploads, health and draining.
 #include <signal.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <fstream>
@@ -627,6 +628,49 @@ TEST(ServiceDrainTest, SigtermTurnsHealthNotServingAndStopsTheStreams) {
   EXPECT_EQ(*exit, 0);
   // New calls after the drain are refused.
   EXPECT_EQ((*c)->GetServerStatus().status().code(), absl::StatusCode::kUnavailable);
+}
+
+TEST(ServiceStoreTest, AStoreFileDeletedUnderTheServerRefusesWritesAndHealthSaysSo) {
+  const std::string dir = MakeTempDir("deleted-store");
+  absl::StatusOr<std::unique_ptr<ServerProcess>> server =
+      ServerProcess::Start(dir, {"--store=sqlite:" + dir + "/store.db"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  absl::StatusOr<std::unique_ptr<client::Client>> c = (*server)->Connect();
+  ASSERT_TRUE(c.ok());
+  absl::StatusOr<v1::Session> session = (*c)->CreateSession(RunningExampleRequest());
+  ASSERT_TRUE(session.ok()) << session.status();
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_robot_id("r");
+  create.set_state("x=2,y=1,battery=4");
+  ASSERT_TRUE((*c)->CreateRobot(create).ok());
+  ASSERT_EQ(unlink((dir + "/store.db").c_str()), 0);
+  // Every write is refused as a retry-later, never acknowledged into a deleted file.
+  v1::GetActionRequest update;
+  update.set_session_id(session->id());
+  update.set_robot_id("r");
+  update.set_seq(1);
+  update.set_state("x=1,y=1,battery=3");
+  for (const absl::Status& s : {(*c)->GetAction(update).status(),
+                                (*c)->CreateSession(RunningExampleRequest()).status()}) {
+    EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable) << s;
+    EXPECT_EQ(rpc::ReasonOf(s), "STORE_UNAVAILABLE") << s;
+  }
+  create.set_robot_id("q");
+  EXPECT_EQ((*c)->CreateRobot(create).status().code(), absl::StatusCode::kUnavailable);
+  // And health turns NOT_SERVING (the store is checked every second).
+  auto health = grpc::health::v1::Health::NewStub((*c)->channel());
+  grpc::health::v1::HealthCheckResponse::ServingStatus seen =
+      grpc::health::v1::HealthCheckResponse::SERVING;
+  for (int i = 0; i < 100 && seen == grpc::health::v1::HealthCheckResponse::SERVING;
+       ++i) {
+    grpc::ClientContext context;
+    grpc::health::v1::HealthCheckRequest request;
+    grpc::health::v1::HealthCheckResponse response;
+    if (health->Check(&context, request, &response).ok()) seen = response.status();
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  EXPECT_EQ(seen, grpc::health::v1::HealthCheckResponse::NOT_SERVING);
 }
 
 }  // namespace

@@ -530,7 +530,8 @@ TEST(StoreFaultsTest, ConcurrentCreationsDoNotPassTheSessionLimit) {
   EXPECT_EQ(m.manager->num_sessions(), 2u);
   // A failed creation gives its place back.
   ASSERT_TRUE(
-      m.manager->DeleteSession("t", m.manager->ListSessions("t", {})->sessions(0).id()).ok());
+      m.manager->DeleteSession("t", m.manager->ListSessions("t", {})->sessions(0).id())
+          .ok());
   v1::CreateSessionRequest bad = testing::RunningExampleRequest();
   bad.mutable_specification()->set_text("garbage ((");
   EXPECT_FALSE(m.manager->CreateSession("t", bad, nullptr, NeverStop).ok());

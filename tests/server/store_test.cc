@@ -1,8 +1,17 @@
 // The session stores (SQLite and memory) against one contract, the caches, the token
 // file and the error-detail mapping: in-process unit tests of the server's parts.
+#include <sched.h>
+#include <sqlite3.h>
+#include <sys/mount.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstdio>
+
 #include "absl/strings/str_cat.h"
+#include "core/util/bounded_text.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
@@ -10,6 +19,7 @@
 #include "server/lru_cache.h"
 #include "server/metrics.h"
 #include "server/session_store.h"
+#include "server/store_errors.h"
 #include "server/tenants.h"
 #include "tests/server/server_process.h"
 #include "tests/server/store_contract.h"
@@ -133,6 +143,72 @@ TEST_P(StoreTest, SqliteRefusesASecondOpenerOfTheSameFile) {
   store_ = Open();
   ASSERT_NE(store_, nullptr);
   EXPECT_EQ(store_->LoadSessions().value().size(), 2u);
+}
+
+TEST_P(StoreTest, SqliteRefusesWritesOnceItsFileIsDeletedOrReplaced) {
+  if (GetParam() != "sqlite") GTEST_SKIP() << "the memory store has no file";
+  ASSERT_TRUE(store_->PutSession({"s1", "alpha", 1, "a"}).ok());
+  ASSERT_TRUE(store_->CreateRobot(Robot("s1", "r", 0)).ok());
+  EXPECT_TRUE(store_->Check().ok());
+  // Deleted: its writes would go to an unlinked file and vanish at the next start.
+  ASSERT_EQ(unlink((dir_ + "/s.db").c_str()), 0);
+  for (const absl::Status& s :
+       {store_->Check(), store_->PutSession({"s2", "alpha", 2, "b"}),
+        store_->UpdateRobot(Robot("s1", "r", 1), 0),
+        store_->UpdateRobots({RobotWrite{Robot("s1", "r", 1), 0}}),
+        store_->CreateRobot(Robot("s1", "q", 0)), store_->PutBlob("ab", "x"),
+        store_->DeleteRobot("s1", "r"), store_->DeleteSession("s1")}) {
+    EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable) << s;
+    EXPECT_EQ(rpc::ReasonOf(s), "STORE_UNAVAILABLE") << s;
+    EXPECT_THAT(std::string(s.message()), HasSubstr("was deleted under the server"));
+  }
+  // Replaced by another file under the same name: not the file opened either.
+  store_.reset();
+  store_ = Open();
+  ASSERT_TRUE(store_->PutSession({"s3", "alpha", 3, "c"}).ok());
+  const std::string other = dir_ + "/other.db";
+  ASSERT_TRUE(OpenSessionStore("sqlite:" + other).ok());
+  ASSERT_EQ(rename(other.c_str(), (dir_ + "/s.db").c_str()), 0);
+  const absl::Status replaced = store_->PutSession({"s4", "alpha", 4, "d"});
+  EXPECT_EQ(replaced.code(), absl::StatusCode::kUnavailable) << replaced;
+  EXPECT_THAT(std::string(replaced.message()), HasSubstr("was replaced"));
+}
+
+TEST_P(StoreTest, SqliteOnAFullDiskIsResourceExhausted) {
+  if (GetParam() != "sqlite") GTEST_SKIP() << "the memory store has no file";
+  store_.reset();
+  // A child with a disk of its own, full at 1 MiB: a tmpfs mounted in a private mount
+  // namespace (needs CAP_SYS_ADMIN, as root has). It writes blobs until the store
+  // refuses and exits with what the refusal said.
+  const std::string disk = dir_ + "/disk";
+  ASSERT_EQ(mkdir(disk.c_str(), 0700), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    if (unshare(CLONE_NEWNS) != 0 ||
+        mount("none", "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0 ||
+        mount("none", disk.c_str(), "tmpfs", 0, "size=1m") != 0) {
+      _exit(20);
+    }
+    absl::StatusOr<std::unique_ptr<SessionStore>> store =
+        OpenSessionStore("sqlite:" + disk + "/full.db");
+    if (!store.ok()) _exit(10);
+    const std::string blob(64 << 10, 'b');
+    for (int i = 0; i < 64; ++i) {
+      const absl::Status s = (*store)->PutBlob(absl::StrCat(i), blob);
+      if (s.ok()) continue;
+      const bool full = s.code() == absl::StatusCode::kResourceExhausted &&
+                        rpc::ReasonOf(s) == "STORE_FULL";
+      std::fprintf(stderr, "refused: %s\n", s.ToString().c_str());
+      _exit(full ? 0 : 11);
+    }
+    _exit(12);  // never refused
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  if (WEXITSTATUS(status) == 20) GTEST_SKIP() << "no private tmpfs here (not root?)";
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "10: not opened, 11: another error, 12: no error";
 }
 
 INSTANTIATE_TEST_SUITE_P(Stores, StoreTest, ::testing::Values("sqlite", "memory"));
@@ -260,6 +336,37 @@ TEST(MetricsTest, RendersPrometheusTextWithCumulativeBuckets) {
   EXPECT_THAT(text, HasSubstr("opportune_solve_seconds_count 1\n"));
   EXPECT_THAT(text, HasSubstr("opportune_solves_from_cache_total 1\n"));
   EXPECT_THAT(text, HasSubstr("# TYPE opportune_sessions gauge\nopportune_sessions 3\n"));
+}
+
+TEST(StoreErrorsTest, FaultsMapToCodesAClientCanActOn) {
+  EXPECT_EQ(RedisFault("LOADING Redis is loading the dataset in memory"),
+            StoreFault::kUnavailable);
+  EXPECT_EQ(RedisFault("BUSY Redis is busy running a script"), StoreFault::kUnavailable);
+  EXPECT_EQ(RedisFault("READONLY You can't write against a read only replica."),
+            StoreFault::kUnavailable);
+  EXPECT_EQ(RedisFault("OOM command not allowed when used memory > 'maxmemory'."),
+            StoreFault::kFull);
+  EXPECT_EQ(RedisFault("ERR unknown command"), StoreFault::kOther);
+  EXPECT_EQ(RedisFault(""), StoreFault::kOther);
+  EXPECT_EQ(SqliteFault(SQLITE_FULL), StoreFault::kFull);
+  EXPECT_EQ(SqliteFault(SQLITE_IOERR_WRITE), StoreFault::kUnavailable);
+  EXPECT_EQ(SqliteFault(SQLITE_IOERR_WRITE, ENOSPC), StoreFault::kFull);
+  EXPECT_EQ(SqliteFault(SQLITE_IOERR_WRITE, EDQUOT), StoreFault::kFull);
+  EXPECT_EQ(SqliteFault(SQLITE_BUSY), StoreFault::kUnavailable);
+  EXPECT_EQ(SqliteFault(SQLITE_CORRUPT), StoreFault::kCorrupt);
+  EXPECT_EQ(SqliteFault(SQLITE_CONSTRAINT), StoreFault::kOther);
+  const absl::Status full = StoreError(StoreFault::kFull, "sqlite", "storing", "disk");
+  EXPECT_EQ(full.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(rpc::ReasonOf(full), "STORE_FULL");
+  EXPECT_EQ(rpc::ReasonOf(StoreError(StoreFault::kCorrupt, "s", "w", "x")),
+            "STORE_CORRUPT");
+  EXPECT_EQ(StoreError(StoreFault::kOther, "s", "w", "x").code(),
+            absl::StatusCode::kInternal);
+  // The store's words are quoted bounded and as valid UTF-8, whatever they hold.
+  const absl::Status hostile =
+      StoreError(StoreFault::kUnavailable, "redis", "EVAL", std::string(100000, '\xff'));
+  EXPECT_LT(hostile.message().size(), 600u);
+  EXPECT_EQ(opportune::EscapeToUtf8(hostile.message()), hostile.message());
 }
 
 }  // namespace
