@@ -8,6 +8,7 @@ add_library(opportune_server
   session_store.cc
   call_context.cc
   store_errors.cc
+  memory_budget.cc
   memory_session_store.cc
   sqlite_session_store.cc
   redis_session_store.cc

@@ -18,6 +18,9 @@ struct ServerLimits {
   // One solve's memory at its peak (planning::PeakSolveBytes), checked once its
   // product is built.
   uint64_t max_solve_memory_bytes = uint64_t{12} << 30;
+  // The whole process's memory for solves and the plans they keep (MemoryBudget);
+  // 0: derived from the machine (DefaultMemoryBudgetBytes).
+  uint64_t memory_budget_bytes = 0;
   uint64_t max_sessions = 1000;
   uint64_t max_robots_per_session = 100000;
   uint64_t max_batch_updates = 1024;  // per StreamActionBatches message

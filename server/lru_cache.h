@@ -65,6 +65,23 @@ class LruCache {
     }
   }
 
+  // Evicts least recently used entries that nobody else holds until at least `bytes`
+  // are freed (or none is left); returns the bytes freed.
+  uint64_t EvictUnshared(uint64_t bytes) {
+    absl::MutexLock lock(&mu_);
+    uint64_t freed = 0;
+    for (auto it = order_.end(); it != order_.begin() && freed < bytes;) {
+      --it;
+      if (it->value.use_count() != 1) continue;
+      freed += it->bytes;
+      bytes_ -= it->bytes;
+      index_.erase(it->key);
+      it = order_.erase(it);
+      ++evictions_;
+    }
+    return freed;
+  }
+
   CacheCounts Counts() const {
     absl::MutexLock lock(&mu_);
     return {index_.size(), hits_, misses_, evictions_, bytes_, capacity_};

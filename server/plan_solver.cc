@@ -1,5 +1,7 @@
 #include "server/plan_solver.h"
 
+#include <algorithm>
+#include <new>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -103,8 +105,18 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
   absl::StatusOr<std::shared_ptr<const Plan>> plan = solving_.Do(
       key,
       [&] {
-        absl::StatusOr<std::shared_ptr<const Plan>> solved = SolveUncached(
-            *std::move(resolved), *compiled, options, max_states, report, stop);
+        absl::StatusOr<std::shared_ptr<const Plan>> solved;
+        try {
+          solved = SolveUncached(*std::move(resolved), *compiled, options, max_states,
+                                 report, stop);
+        } catch (const std::bad_alloc&) {
+          // What the budget does not count ran out: refused, and everything the solve
+          // held is freed on the way out.
+          solved = rpc::WithReason(absl::ResourceExhaustedError(
+                                       "the server ran out of memory while solving this "
+                                       "session; retry later or ask for less"),
+                                   "OUT_OF_MEMORY");
+        }
         // Cached before the flight ends: a request arriving between the two would find
         // neither and solve again.
         if (solved.ok())
@@ -134,9 +146,11 @@ absl::StatusOr<SolvedPlan> PlanSolver::Solve(const v1::CreateSessionRequest& req
 absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
     ResolvedModel resolved, const SpecificationCompiler::Compiled& compiled,
     const v1::SessionOptions& options, uint64_t max_states, const ReportFn& report,
-    const StopFn& stop) const {
-  absl::StatusOr<mdp::Mdp> parsed =
-      ParseModel(resolved, stop, limits_.max_model_memory_bytes);
+    const StopFn& stop) {
+  // The parsed model is charged with the solve, once its size is known (below); one
+  // larger than the whole budget could never be.
+  absl::StatusOr<mdp::Mdp> parsed = ParseModel(
+      resolved, stop, std::min(limits_.max_model_memory_bytes, memory_.total()));
   if (!parsed.ok()) return parsed.status();
   auto model = std::make_shared<const mdp::Mdp>(*std::move(parsed));
   resolved = ResolvedModel();  // the text is parsed: free it before the product grows
@@ -175,6 +189,22 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
   solve.node_probabilities = options.node_probabilities();
   solve.probability_epsilon = ProbabilityEpsilon(options);
   solve.max_solve_bytes = limits_.max_solve_memory_bytes;
+  // The solve's peak is reserved from the process's budget before anything per node
+  // is allocated; cached plans no session holds make room if needed. What the plan
+  // keeps stays reserved for as long as the plan lives.
+  MemoryLease lease;
+  uint64_t held = 0;
+  solve.admit_memory = [&](const planning::SolutionShape& shape) -> absl::Status {
+    const uint64_t peak = planning::PeakSolveBytes(shape);
+    absl::StatusOr<MemoryLease> l = memory_.Reserve(peak, "this solve");
+    if (!l.ok() && plans_.EvictUnshared(peak) > 0) {
+      l = memory_.Reserve(peak, "this solve");
+    }
+    if (!l.ok()) return l.status();
+    lease = *std::move(l);
+    held = planning::HeldBytes(shape);
+    return absl::OkStatus();
+  };
   absl::Status stopped;
   solve.should_stop = [&] {
     stopped = stop();
@@ -186,6 +216,20 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
   absl::StatusOr<std::shared_ptr<const Plan>> plan =
       Plan::Solve(model, compiled.automaton, solve);
   if (!stopped.ok()) return stopped;
+  if (!plan.ok() && rpc::ReasonOf(plan.status()) == "MEMORY_BUDGET") {
+    return plan.status();
+  }
+  if (plan.ok()) {
+    lease.ShrinkTo(held);
+    // The plan carries its lease: the last session or cache entry to drop it gives
+    // its memory back to the budget.
+    struct Held {
+      std::shared_ptr<const Plan> plan;
+      MemoryLease lease;
+    };
+    auto holder = std::make_shared<Held>(Held{*std::move(plan), std::move(lease)});
+    return std::shared_ptr<const Plan>(holder, holder->plan.get());
+  }
   if (!plan.ok() && plan.status().GetPayload(planning::kSolveMemoryPayload)) {
     return SolveTooLarge(plan.status());
   }

@@ -15,6 +15,7 @@
 #include "opportune/v1/opportune.pb.h"
 #include "server/call_context.h"
 #include "server/lru_cache.h"
+#include "server/memory_budget.h"
 #include "server/metrics.h"
 #include "server/model_source.h"
 #include "server/session_store.h"
@@ -39,12 +40,15 @@ struct SolvedPlan {
 
 class PlanSolver {
  public:
-  // `blobs` resolves uploaded model files; `metrics` may be null.
+  // `blobs` resolves uploaded model files; `memory` is the process's budget, which
+  // every solve and every plan (in a session or the cache) is charged to; `metrics`
+  // may be null.
   PlanSolver(SessionStore& blobs, SpecificationCompiler& compiler,
-             const ServerLimits& limits, Metrics* metrics)
+             const ServerLimits& limits, MemoryBudget& memory, Metrics* metrics)
       : blobs_(blobs),
         compiler_(compiler),
         limits_(limits),
+        memory_(memory),
         metrics_(metrics),
         plans_(limits.plan_cache_bytes) {}
 
@@ -61,11 +65,12 @@ class PlanSolver {
   absl::StatusOr<std::shared_ptr<const planning::Plan>> SolveUncached(
       ResolvedModel resolved, const SpecificationCompiler::Compiled& compiled,
       const v1::SessionOptions& options, uint64_t max_states, const ReportFn& report,
-      const StopFn& stop) const;
+      const StopFn& stop);
 
   SessionStore& blobs_;
   SpecificationCompiler& compiler_;
   const ServerLimits limits_;
+  MemoryBudget& memory_;
   Metrics* metrics_;
   LruCache<planning::Plan> plans_;
   SingleFlight<std::shared_ptr<const planning::Plan>> solving_;  // by plan key

@@ -71,8 +71,10 @@ SessionManager::SessionManager(std::unique_ptr<SessionStore> store, ServerLimits
                                Metrics* metrics)
     : store_(std::move(store)),
       limits_(limits),
+      memory_(limits.memory_budget_bytes != 0 ? limits.memory_budget_bytes
+                                              : DefaultMemoryBudgetBytes()),
       compiler_(limits.automaton_cache_bytes),
-      solver_(*store_, compiler_, limits, metrics),
+      solver_(*store_, compiler_, limits, memory_, metrics),
       registry_(*store_),
       robots_(*store_, registry_, [this](SessionState& session, const StopFn& stop) {
         return EnsurePlan(session, stop);
@@ -476,6 +478,8 @@ v1::ServerStatus SessionManager::Status() {
   fill(compiler_.Counts(), out.mutable_automaton_cache());
   fill(solver_.Counts(), out.mutable_plan_cache());
   out.set_blobs(store_->CountBlobs().value_or(0));
+  out.set_memory_budget_bytes(memory_.total());
+  out.set_memory_used_bytes(memory_.used());
   return out;
 }
 

@@ -22,6 +22,7 @@
 #include "core/preferences/preference_automaton.h"
 #include "opportune/v1/opportune.pb.h"
 #include "server/call_context.h"
+#include "server/memory_budget.h"
 #include "server/metrics.h"
 #include "server/plan_solver.h"
 #include "server/robot_updates.h"
@@ -111,6 +112,7 @@ class SessionManager {
 
   std::unique_ptr<SessionStore> store_;
   const ServerLimits limits_;
+  MemoryBudget memory_;             // the process's: solves, plans, caches
   SpecificationCompiler compiler_;  // specifications and the automaton cache
   PlanSolver solver_;               // limits, single flight, the plan cache
 

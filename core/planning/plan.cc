@@ -67,6 +67,9 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   if (absl::Status s = CheckSolveMemory(shape, options.max_solve_bytes); !s.ok()) {
     return s;
   }
+  if (options.admit_memory != nullptr) {
+    if (absl::Status s = options.admit_memory(shape); !s.ok()) return s;
+  }
 
   phase("predecessors", 0.2);
   const Predecessors pred(p.graph(), ResolveThreads(options.threads));

@@ -47,6 +47,10 @@ struct SolveOptions {
   // is built and its nodes are known, before anything per node is allocated; 0: no
   // budget. Over it: RESOURCE_EXHAUSTED with the payload kSolveMemoryPayload.
   uint64_t max_solve_bytes = 0;
+  // Called at the same point, once the solve is within max_solve_bytes, with what it
+  // will hold: a non-OK answer (a process-wide memory budget that cannot take it)
+  // ends the solve with that status before anything per node is allocated.
+  std::function<absl::Status(const SolutionShape& shape)> admit_memory;
 };
 
 struct PhaseTime {

@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cstddef>
+#include <exception>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -33,14 +35,26 @@ void ParallelFor(size_t count, int threads, Body body) {
     return;
   }
   std::atomic<size_t> next{0};
+  // An exception (std::bad_alloc: the only one our code can meet) ends the loop on
+  // every thread and is rethrown on the caller's, where the service turns it into a
+  // refusal; escaping a helper thread it would terminate the process.
+  std::mutex failed_mu;
+  std::exception_ptr failed;
   auto work = [&] {
-    for (size_t i = next.fetch_add(1); i < count; i = next.fetch_add(1)) body(i);
+    try {
+      for (size_t i = next.fetch_add(1); i < count; i = next.fetch_add(1)) body(i);
+    } catch (...) {
+      next = count;
+      std::lock_guard<std::mutex> lock(failed_mu);
+      if (failed == nullptr) failed = std::current_exception();
+    }
   };
   std::vector<std::thread> helpers;
   helpers.reserve(workers - 1);
   for (size_t t = 1; t < workers; ++t) helpers.emplace_back(work);
   work();
   for (std::thread& h : helpers) h.join();
+  if (failed != nullptr) std::rethrow_exception(failed);
 }
 
 // Calls body(i) for every i in [0, threads) at the same time, each on its own thread

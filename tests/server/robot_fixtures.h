@@ -29,7 +29,8 @@ inline constexpr char kStart[] = "x=2,y=1,battery=4";
 inline std::shared_ptr<const planning::Plan> SolvedPlan(SessionStore& store) {
   ServerLimits limits;
   SpecificationCompiler compiler(limits.automaton_cache_bytes);
-  PlanSolver solver(store, compiler, limits, nullptr);
+  MemoryBudget memory(uint64_t{1} << 32);
+  PlanSolver solver(store, compiler, limits, memory, nullptr);
   return solver.Solve(testing::RunningExampleRequest(), nullptr, testing::NeverStop)
       .value()
       .plan;

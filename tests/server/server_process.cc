@@ -5,6 +5,7 @@
 #include <netinet/in.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -84,7 +85,8 @@ ChildProcess::~ChildProcess() {
 }
 
 absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
-    const std::string& dir, const std::vector<std::string>& args, int port) {
+    const std::string& dir, const std::vector<std::string>& args, int port,
+    uint64_t address_space_bytes) {
   std::unique_ptr<ServerProcess> p(new ServerProcess());
   const std::string port_file = dir + "/ports";
   std::remove(port_file.c_str());
@@ -112,6 +114,10 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
   if (p->pid_ == 0) {                  // only async-signal-safe calls until exec
     prctl(PR_SET_PDEATHSIG, SIGKILL);  // a crashed test leaves no server behind
     dup2(log_fd, STDERR_FILENO);
+    if (address_space_bytes > 0) {
+      const rlimit limit{address_space_bytes, address_space_bytes};
+      setrlimit(RLIMIT_AS, &limit);
+    }
     execv(c_argv[0], c_argv.data());
     _exit(127);
   }

@@ -40,8 +40,10 @@ class ChildProcess {
 class ServerProcess {
  public:
   // `args` come after the test's own --listen, --port-file and --metrics-listen.
+  // `address_space_bytes` > 0 runs the server under that limit (ulimit -v).
   static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
-      const std::string& dir, const std::vector<std::string>& args, int port = 0);
+      const std::string& dir, const std::vector<std::string>& args, int port = 0,
+      uint64_t address_space_bytes = 0);
   ~ServerProcess();
 
   int port() const { return port_; }

@@ -1,10 +1,15 @@
 // The parts of SessionManager, alone: the specification compiler with its cache, and
 // the plan solver with its limits and cache, without gRPC or a server process.
+#include <atomic>
 #include <memory>
 #include <string>
+#include <thread>
+#include <vector>
 
+#include "core/planning/solve_memory.h"
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
+#include "server/memory_budget.h"
 #include "server/plan_solver.h"
 #include "server/session_store.h"
 #include "server/specification_compiler.h"
@@ -84,7 +89,8 @@ TEST(PlanSolverTest, OptionsAreCheckedAgainstTheLimitsAndPlansAreCached) {
   ServerLimits limits;
   limits.max_product_states = 100000;
   SpecificationCompiler compiler(limits.automaton_cache_bytes);
-  PlanSolver solver(*store, compiler, limits, nullptr);
+  MemoryBudget memory(uint64_t{1} << 32);
+  PlanSolver solver(*store, compiler, limits, memory, nullptr);
 
   v1::CreateSessionRequest request = testing::RunningExampleRequest("po1.pref");
   v1::CreateSessionRequest bad = request;
@@ -147,6 +153,108 @@ TEST(UpdateSequenceTest, ApplyReplayOrRefuseWithWhereToResume) {
   const auto last = CheckSequence("r", UINT64_MAX, 0, "", "fp");
   EXPECT_EQ(rpc::ReasonOf(last.status()), "STALE_SEQUENCE");
   EXPECT_EQ(rpc::MetadataOf(last.status(), "expected_seq"), "none");
+}
+
+TEST(MemoryBudgetTest, ReservesRefusesAndGivesBack) {
+  MemoryBudget budget(1000);
+  absl::StatusOr<MemoryLease> a = budget.Reserve(600, "a");
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ(budget.used(), 600u);
+  absl::StatusOr<MemoryLease> b = budget.Reserve(401, "this solve");
+  ASSERT_FALSE(b.ok());
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(rpc::ReasonOf(b.status()), "MEMORY_BUDGET");
+  EXPECT_EQ(rpc::MetadataOf(b.status(), "available_bytes"), "400");
+  EXPECT_EQ(rpc::MetadataOf(b.status(), "needed_bytes"), "401");
+  EXPECT_NE(b.status().message().find("this solve would take"), absl::string_view::npos);
+  EXPECT_TRUE(budget.Reserve(400, "c").ok());  // and given back at once
+  a->ShrinkTo(100);
+  EXPECT_EQ(budget.used(), 100u);
+  MemoryLease moved = *std::move(a);
+  EXPECT_EQ(budget.used(), 100u);
+  moved.Release();
+  EXPECT_EQ(budget.used(), 0u);
+  EXPECT_FALSE(budget.Reserve(1001, "x").ok());
+  EXPECT_FALSE(budget.Reserve(~uint64_t{0}, "x").ok());  // no overflow
+  // A lease outliving its budget gives back harmlessly.
+  MemoryLease orphan;
+  {
+    MemoryBudget gone(10);
+    orphan = gone.Reserve(10, "x").value();
+  }
+  orphan.Release();
+  // Concurrent reservations never pass the total.
+  MemoryBudget shared(100);
+  std::atomic<uint64_t> peak{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&] {
+      for (int i = 0; i < 2000; ++i) {
+        absl::StatusOr<MemoryLease> l = shared.Reserve(30, "x");
+        uint64_t u = shared.used();
+        uint64_t p = peak.load();
+        while (u > p && !peak.compare_exchange_weak(p, u)) {
+        }
+      }
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  EXPECT_LE(peak.load(), 100u);
+  EXPECT_EQ(shared.used(), 0u);
+  EXPECT_GT(DefaultMemoryBudgetBytes(), 0u);
+}
+
+TEST(PlanSolverTest, ThePlansOfAProcessFitItsMemoryBudget) {
+  std::unique_ptr<SessionStore> store = NewMemorySessionStore();
+  ServerLimits limits;
+  SpecificationCompiler compiler(limits.automaton_cache_bytes);
+  // Distinct plans (by their starts) of the running example.
+  auto request = [](int i) {
+    v1::CreateSessionRequest r = testing::RunningExampleRequest("po2.pref");
+    r.mutable_options()->add_starts(
+        std::vector<std::string>{"x=2,y=1,battery=4", "x=0,y=0,battery=4",
+                                 "x=2,y=3,battery=3", "x=1,y=1,battery=2"}[size_t(i)]);
+    return r;
+  };
+  MemoryBudget probe(uint64_t{1} << 32);
+  uint64_t per_plan = 0;
+  {
+    PlanSolver solver(*store, compiler, limits, probe, nullptr);
+    std::shared_ptr<const planning::Plan> plan =
+        solver.Solve(request(0), nullptr, testing::NeverStop).value().plan;
+    per_plan = probe.used();
+    EXPECT_EQ(per_plan, planning::HeldBytes(plan->shape()));
+  }
+  EXPECT_EQ(probe.used(), 0u);  // solver, cache and plan gone: all given back
+  ASSERT_GT(per_plan, 0u);
+  // Room for a little over two plans (the plans differ by a few states only).
+  MemoryBudget budget(per_plan * 5 / 2);
+  PlanSolver solver(*store, compiler, limits, budget, nullptr);
+  std::vector<std::shared_ptr<const planning::Plan>> sessions;
+  for (int i = 0; i < 2; ++i) {
+    absl::StatusOr<SolvedPlan> s = solver.Solve(request(i), nullptr, testing::NeverStop);
+    ASSERT_TRUE(s.ok()) << s.status();
+    sessions.push_back(s->plan);
+  }
+  absl::StatusOr<SolvedPlan> refused =
+      solver.Solve(request(2), nullptr, testing::NeverStop);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(rpc::ReasonOf(refused.status()), "MEMORY_BUDGET") << refused.status();
+  // A session gone leaves its plan in the cache only: a new solve evicts it.
+  sessions.pop_back();
+  absl::StatusOr<SolvedPlan> fits = solver.Solve(request(2), nullptr, testing::NeverStop);
+  ASSERT_TRUE(fits.ok()) << fits.status();
+  EXPECT_FALSE(fits->plan_cache_hit);
+  sessions.push_back(fits->plan);
+  // The same session twice is one plan, charged once.
+  const uint64_t before = budget.used();
+  absl::StatusOr<SolvedPlan> again =
+      solver.Solve(request(2), nullptr, testing::NeverStop);
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->plan_cache_hit);
+  EXPECT_EQ(budget.used(), before);
+  EXPECT_LE(budget.used(), budget.total());
 }
 
 }  // namespace

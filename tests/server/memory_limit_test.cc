@@ -1,0 +1,72 @@
+// A memory-limited server (ulimit -v, as a container's limit would be) asked for more
+// sessions than fit: it must refuse with RESOURCE_EXHAUSTED (MEMORY_BUDGET) and go on
+// serving, never abort with std::bad_alloc or answer UNKNOWN. Its budget is derived
+// from the limit (no --memory-budget-mb given).
+#include <signal.h>
+
+#include <string>
+
+#include "absl/strings/str_cat.h"
+#include "gtest/gtest.h"
+#include "proto/status_details.h"
+#include "tests/server/server_process.h"
+
+namespace opportune::testing {
+namespace {
+
+// A gridworld with a battery, distinct per `i`, whose plan holds tens of MB.
+v1::CreateSessionRequest LargeSession(int i) {
+  std::string grid = absl::StrCat("size 40 40\nbattery ", 60 + i, "\ncost 1\n");
+  absl::StrAppend(&grid, "region a 39,0\nregion b 5,20\nregion c 5,39\n",
+                  "region d 30,39\nregion e 0,0\nregion f 39,30\nstart 20,5\n");
+  for (int y = 1; y < 39; y += 4) absl::StrAppend(&grid, "stochastic 10,", y, " N S\n");
+  v1::CreateSessionRequest r = RunningExampleRequest("po2.pref");
+  r.mutable_model()->mutable_gridworld()->set_inline_(grid);
+  return r;
+}
+
+TEST(MemoryLimitTest, ASessionThatDoesNotFitIsRefusedAndTheServerGoesOn) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer reserves terabytes of address space";
+#endif
+  const std::string dir = MakeTempDir("memory-limit");
+  const uint64_t limit = uint64_t{3} << 30;  // the server's budget: half of it
+  absl::StatusOr<std::unique_ptr<ServerProcess>> server =
+      ServerProcess::Start(dir, {"--store=memory", "--solver-threads=1"}, 0, limit);
+  ASSERT_TRUE(server.ok()) << server.status();
+  absl::StatusOr<std::unique_ptr<client::Client>> c = (*server)->Connect();
+  ASSERT_TRUE(c.ok());
+  absl::StatusOr<v1::ServerStatus> status = (*c)->GetServerStatus();
+  ASSERT_TRUE(status.ok()) << status.status();
+  EXPECT_EQ(status->memory_budget_bytes(), limit / 2);
+
+  std::vector<std::string> created;
+  int refused = 0;
+  for (int i = 0; i < 60 && refused == 0; ++i) {
+    absl::StatusOr<v1::Session> s = (*c)->CreateSession(LargeSession(i));
+    if (s.ok()) {
+      created.push_back(s->id());
+      continue;
+    }
+    ASSERT_EQ(s.status().code(), absl::StatusCode::kResourceExhausted)
+        << "session " << i << ": " << s.status();
+    EXPECT_EQ(rpc::ReasonOf(s.status()), "MEMORY_BUDGET") << s.status();
+    ++refused;
+  }
+  EXPECT_EQ(refused, 1) << created.size() << " sessions fitted in " << (limit >> 20)
+                        << " MiB of address space";
+  EXPECT_GE(created.size(), 2u);
+  // Still serving, within its budget; a deleted session makes room again.
+  status = (*c)->GetServerStatus();
+  ASSERT_TRUE(status.ok()) << status.status();
+  EXPECT_LE(status->memory_used_bytes(), status->memory_budget_bytes());
+  EXPECT_EQ(status->sessions(), created.size());
+  ASSERT_TRUE((*c)->DeleteSession(created.front()).ok());
+  ASSERT_TRUE((*c)->DeleteSession(created.back()).ok());
+  absl::StatusOr<v1::Session> again = (*c)->CreateSession(LargeSession(99));
+  EXPECT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(kill((*server)->pid(), 0), 0);  // alive
+}
+
+}  // namespace
+}  // namespace opportune::testing
