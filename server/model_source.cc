@@ -31,10 +31,12 @@ absl::Status Resolve(const v1::Content& content, const std::string& field, bool 
       }
       absl::StatusOr<std::string> blob = store.GetBlob(content.blob_sha256());
       if (!blob.ok()) {
-        return WithReason(WithField(blob.status(), field + ".blob_sha256"),
-                          blob.status().code() == absl::StatusCode::kNotFound
-                              ? "BLOB_NOT_FOUND"
-                              : "STORE_ERROR");
+        absl::Status s = WithField(blob.status(), field + ".blob_sha256");
+        if (blob.status().code() == absl::StatusCode::kNotFound) {
+          return WithReason(s, "BLOB_NOT_FOUND");
+        }
+        // The store's own reason (STORE_UNAVAILABLE, ...) says what a client can do.
+        return rpc::ReasonOf(s).empty() ? WithReason(s, "STORE_ERROR") : s;
       }
       bytes = *std::move(blob);
       sha256 = content.blob_sha256();
