@@ -87,7 +87,8 @@ absl::StatusOr<MemoryLease> MemoryBudget::Reserve(uint64_t bytes,
            {"available_bytes", absl::StrCat(used >= total_ ? 0 : total_ - used)},
            {"budget_bytes", absl::StrCat(total_)}});
     }
-    if (used_->compare_exchange_weak(used, used + bytes)) return MemoryLease(used_, bytes);
+    if (used_->compare_exchange_weak(used, used + bytes))
+      return MemoryLease(used_, bytes);
   }
 }
 

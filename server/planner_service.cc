@@ -291,9 +291,9 @@ grpc::Status PlannerService::GetRobot(grpc::ServerContext* context,
   const absl::Time start = scope.start();
   absl::StatusOr<std::string> tenant = Admit(context);
   absl::StatusOr<v1::Robot> r =
-      tenant.ok()
-          ? manager_->GetRobot(*tenant, request->session_id(), request->robot_id())
-          : absl::StatusOr<v1::Robot>(tenant.status());
+      tenant.ok() ? manager_->GetRobot(*tenant, request->session_id(),
+                                       request->robot_id(), StopFor(context))
+                  : absl::StatusOr<v1::Robot>(tenant.status());
   const absl::Status status = r.status();
   if (r.ok()) *response = *std::move(r);
   return Finish("GetRobot", start, status, request->session_id(), request->robot_id());

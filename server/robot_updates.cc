@@ -121,8 +121,7 @@ absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
       Start(session, request.state(), mode, request.with_node_probabilities(), stop);
   if (!start.ok()) return start.status();
   const planning::Decision& d = start->decision;
-  auto robot = std::make_shared<RobotState>();
-  absl::MutexLock robot_lock(&robot->mu);
+  auto robot = std::make_shared<RobotState>();  // not shared until added below
   RobotRecord& record = robot->record;
   StoredRobot& r = record.stored;
   r.session_id = session.id;
@@ -150,7 +149,7 @@ absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
                                        : record.last.decision());
   absl::Status added = registry_.AddRobot(session, robot, max_robots);
   if (added.code() == absl::StatusCode::kAlreadyExists && !request.request_id().empty()) {
-    return Recreated(session, request, robot_id, start->plan, added);
+    return Recreated(session, request, robot_id, start->plan, added, stop);
   }
   if (!added.ok()) return added;
   return out;
@@ -160,12 +159,14 @@ absl::StatusOr<v1::Robot> RobotUpdates::Recreated(SessionState& session,
                                                   const v1::CreateRobotRequest& request,
                                                   const std::string& robot_id,
                                                   const std::shared_ptr<const Plan>& plan,
-                                                  absl::Status exists) {
+                                                  absl::Status exists,
+                                                  const StopFn& stop) {
   absl::StatusOr<std::shared_ptr<RobotState>> found =
       registry_.FindRobot(session, robot_id);
   if (!found.ok()) return exists;  // deleted meanwhile: the creation was not this one
   RobotState& robot = **found;
-  absl::MutexLock lock(&robot.mu);
+  absl::StatusOr<RobotClaim> claim = RobotClaim::Take(robot, stop);
+  if (!claim.ok()) return claim.status();
   if (store_.shared()) {
     if (absl::StatusOr<bool> r = Refresh(session, robot); !r.ok()) return r.status();
   }
@@ -187,12 +188,14 @@ absl::StatusOr<v1::Robot> RobotUpdates::Recreated(SessionState& session,
 }
 
 absl::StatusOr<v1::Robot> RobotUpdates::View(SessionState& session,
-                                             const std::string& robot_id) {
+                                             const std::string& robot_id,
+                                             const StopFn& stop) {
   absl::StatusOr<std::shared_ptr<RobotState>> robot =
       registry_.FindRobot(session, robot_id);
   if (!robot.ok()) return robot.status();
   RobotState& r = **robot;
-  absl::MutexLock lock(&r.mu);
+  absl::StatusOr<RobotClaim> claim = RobotClaim::Take(r, stop);
+  if (!claim.ok()) return claim.status();
   if (store_.shared()) {  // another replica may have moved it: the store knows
     if (absl::StatusOr<bool> s = Refresh(session, r); !s.ok()) return s.status();
   }
@@ -227,7 +230,8 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Act(SessionState& session,
       registry_.FindRobot(session, request.robot_id());
   if (!found.ok()) return found.status();
   RobotState& robot = **found;
-  absl::MutexLock lock(&robot.mu);
+  absl::StatusOr<RobotClaim> claim = RobotClaim::Take(robot, stop);
+  if (!claim.ok()) return claim.status();
   bool refreshed = false;
   for (int attempt = 0;; ++attempt) {
     RobotRecord next = robot.record;
@@ -293,7 +297,18 @@ std::vector<absl::StatusOr<v1::ActionResponse>> RobotUpdates::ActBatch(
   }
   std::sort(locked.begin(), locked.end());  // address order: no two batches deadlock
   locked.erase(std::unique(locked.begin(), locked.end()), locked.end());
-  for (RobotState* r : locked) r->mu.Lock();
+  std::vector<RobotClaim> claims;
+  claims.reserve(locked.size());
+  for (RobotState* r : locked) {
+    absl::StatusOr<RobotClaim> claim = RobotClaim::Take(*r, stop);
+    if (!claim.ok()) {  // stopped while waiting: nothing of the batch is applied
+      for (size_t i = 0; i < items.size(); ++i) {
+        if (robot_of[i] != nullptr) out[i] = claim.status();
+      }
+      return out;
+    }
+    claims.push_back(*std::move(claim));
+  }
 
   // Each robot's updates are decided on a copy of its record, in order; the copies
   // replace the records only once the store has committed them all.
@@ -344,7 +359,7 @@ std::vector<absl::StatusOr<v1::ActionResponse>> RobotUpdates::ActBatch(
       if (on_commit[i]) out[i] = Concurrent(committed);
     }
   }
-  for (auto it = locked.rbegin(); it != locked.rend(); ++it) (*it)->mu.Unlock();
+  claims.clear();
   // Another replica moved or deleted one of the robots: the batch is decided again one
   // update at a time, each resolving its own conflict as a single update does.
   if (!committed.ok() && store_.shared() && Conflict(committed)) {

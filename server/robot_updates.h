@@ -73,7 +73,8 @@ class RobotUpdates {
   std::vector<absl::StatusOr<v1::ActionResponse>> ActBatch(
       const std::vector<BatchItem>& items, const StopFn& stop);
   // The robot as GetRobot answers it (read again from a shared store).
-  absl::StatusOr<v1::Robot> View(SessionState& session, const std::string& robot_id);
+  absl::StatusOr<v1::Robot> View(SessionState& session, const std::string& robot_id,
+                                 const StopFn& stop = nullptr);
 
   // OK when the session computes what a request asks for: the probabilities `mode`
   // plays by (MODE_UNSPECIFIED: the session's mode), and per-node probabilities.
@@ -91,15 +92,15 @@ class RobotUpdates {
                                   const v1::GetActionRequest& request);
   // Reads the robot again from the store: whether it differed from memory (another
   // incarnation or seq); ROBOT_NOT_FOUND (and dropped) if deleted.
-  absl::StatusOr<bool> Refresh(SessionState& session, RobotState& robot)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(robot.mu);
+  // The caller holds the robot's claim.
+  absl::StatusOr<bool> Refresh(SessionState& session, RobotState& robot);
   // The retry of a creation with a request_id: the robot it made, if it is that one
   // and still at seq 0; otherwise `exists` (ROBOT_EXISTS).
   absl::StatusOr<v1::Robot> Recreated(SessionState& session,
                                       const v1::CreateRobotRequest& request,
                                       const std::string& robot_id,
                                       const std::shared_ptr<const planning::Plan>& plan,
-                                      absl::Status exists);
+                                      absl::Status exists, const StopFn& stop);
 
   SessionStore& store_;
   SessionRegistry& registry_;

@@ -244,11 +244,12 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
 
 absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
                                                    const std::string& session_id,
-                                                   const std::string& robot_id) {
+                                                   const std::string& robot_id,
+                                                   const StopFn& stop) {
   absl::StatusOr<std::shared_ptr<SessionState>> session =
       registry_.Find(tenant, session_id);
   if (!session.ok()) return session.status();
-  return robots_.View(**session, robot_id);
+  return robots_.View(**session, robot_id, stop);
 }
 
 absl::StatusOr<v1::ListRobotsResponse> SessionManager::ListRobots(

@@ -66,7 +66,8 @@ class SessionManager {
                                         const StopFn& stop);
   absl::StatusOr<v1::Robot> GetRobot(const std::string& tenant,
                                      const std::string& session_id,
-                                     const std::string& robot_id);
+                                     const std::string& robot_id,
+                                     const StopFn& stop = nullptr);
   // A page of a session's robots, as ListSessions; with a shared store a page loads
   // the session's robot ids and then only the page's robots.
   absl::StatusOr<v1::ListRobotsResponse> ListRobots(const std::string& tenant,

@@ -61,8 +61,7 @@ absl::StatusOr<std::shared_ptr<SessionState>> SessionRegistry::SessionFromStore(
 
 absl::StatusOr<std::shared_ptr<RobotState>> SessionRegistry::RobotFromStore(
     StoredRobot stored) {
-  auto robot = std::make_shared<RobotState>();
-  absl::MutexLock lock(&robot->mu);
+  auto robot = std::make_shared<RobotState>();  // not shared yet
   absl::StatusOr<StoredAnswer> last = DecodeStoredAnswer(stored.last_response);
   if (!last.ok()) {
     return absl::DataLossError(

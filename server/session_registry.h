@@ -72,7 +72,7 @@ class SessionRegistry {
       ABSL_LOCKS_EXCLUDED(session.mu);
   // Stores a new robot and adds it to its session: SESSION_NOT_FOUND if the session
   // was deleted meanwhile, ROBOT_EXISTS (here or on another replica),
-  // TOO_MANY_ROBOTS beyond `max_robots`. The caller holds the robot's lock.
+  // TOO_MANY_ROBOTS beyond `max_robots`. The robot is not shared yet.
   absl::Status AddRobot(SessionState& session, std::shared_ptr<RobotState> robot,
                         size_t max_robots) ABSL_LOCKS_EXCLUDED(session.mu);
   // Drops a robot from its session's memory (deleted here or elsewhere).

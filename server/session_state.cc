@@ -2,6 +2,25 @@
 
 namespace opportune::server {
 
+absl::StatusOr<RobotClaim> RobotClaim::Take(RobotState& robot, const StopFn& stop) {
+  absl::MutexLock lock(&robot.mu);
+  const absl::Condition free(
+      +[](bool* claimed) { return !*claimed; }, &robot.claimed);
+  // Polled: a stop function is no condition the mutex can wait for.
+  while (!robot.mu.AwaitWithTimeout(free, absl::Milliseconds(20))) {
+    if (stop == nullptr) continue;
+    if (absl::Status s = stop(); !s.ok()) return s;
+  }
+  robot.claimed = true;
+  return RobotClaim(&robot);
+}
+
+RobotClaim::~RobotClaim() {
+  if (robot_ == nullptr) return;
+  absl::MutexLock lock(&robot_->mu);
+  robot_->claimed = false;
+}
+
 v1::Session Describe(const SessionState& session) {
   absl::MutexLock lock(&session.mu);
   v1::Session out = session.summary;

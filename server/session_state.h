@@ -2,9 +2,10 @@
 // registry (session_registry.h) owns them; robot updates (robot_updates.h) change
 // robots; SessionManager solves plans.
 //
-// Lock order: the registry's table, then robots, then their session: robots are
-// created and refreshed under their own lock, and take the session's lock briefly to
-// be added or dropped. A batch holds several robots' locks, taken in address order.
+// Lock order: the registry's table, then robots, then their session. A robot is
+// changed by the holder of its claim (RobotClaim), which may wait on the store; its
+// session's lock is taken briefly to add or drop it. A batch claims several robots,
+// in address order.
 #ifndef OPPORTUNE_SERVER_SESSION_STATE_H_
 #define OPPORTUNE_SERVER_SESSION_STATE_H_
 
@@ -12,6 +13,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "absl/base/thread_annotations.h"
 #include "absl/container/flat_hash_map.h"
@@ -19,6 +21,7 @@
 #include "core/planning/executor.h"
 #include "core/planning/plan.h"
 #include "opportune/v1/opportune.pb.h"
+#include "server/call_context.h"
 #include "server/session_store.h"
 
 namespace opportune::server {
@@ -34,7 +37,29 @@ struct RobotRecord {
 
 struct RobotState {
   absl::Mutex mu;
-  RobotRecord record ABSL_GUARDED_BY(mu);
+  bool claimed ABSL_GUARDED_BY(mu) = false;
+  // Read and changed only by the holder of the robot's claim (or before the robot is
+  // shared).
+  RobotRecord record;
+};
+
+// Exclusive use of a robot while an update decides, stores and installs its record,
+// store round trips included. Waited for with the caller's stop, so that no call
+// waits past its deadline (or through a drain) behind another call's store I/O.
+class RobotClaim {
+ public:
+  // The claim, or the stop's status once it answers non-OK while waiting (null:
+  // wait as long as it takes).
+  static absl::StatusOr<RobotClaim> Take(RobotState& robot, const StopFn& stop);
+  RobotClaim(RobotClaim&& other) noexcept
+      : robot_(std::exchange(other.robot_, nullptr)) {}
+  RobotClaim& operator=(RobotClaim&&) = delete;
+  RobotClaim(const RobotClaim&) = delete;
+  ~RobotClaim();
+
+ private:
+  explicit RobotClaim(RobotState* robot) : robot_(robot) {}
+  RobotState* robot_;
 };
 
 struct SessionState {

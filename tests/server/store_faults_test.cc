@@ -287,6 +287,58 @@ TEST(StoreFaultsTest, OverlappingBatchesOnOneRobotWaitForTheCommitBeforeThem) {
   Accept(*plan, r, third, *next);
 }
 
+TEST(StoreFaultsTest, AnUpdateWaitingBehindAnotherOnesStoreWriteStopsAtItsDeadline) {
+  // The store stalls inside one update's write (Redis under SIGSTOP, a slow disk): an
+  // update of the same robot meanwhile waits with its own deadline, not the store's.
+  FaultyStore store(/*shared=*/false);
+  const auto plan = SolvedPlan(store);
+  Replica replica(store, plan);
+  auto session = NewSession(store, "s-1", "t");
+  replica.registry.Add(session);
+  TrackedRobot r = AddTracked(replica, *session, plan, "r1");
+  std::mt19937_64 rng{29};
+  const RobotStep step = NextStep(*plan, "s-1", r, rng);
+  absl::Notification in_write, release;
+  store.before_commit = [&] {
+    in_write.Notify();
+    release.WaitForNotificationWithTimeout(absl::Seconds(20));
+  };
+  absl::StatusOr<v1::ActionResponse> stalled = absl::UnknownError("not run");
+  std::thread writer(
+      [&] { stalled = replica.updates.Act(*session, step.update, NeverStop); });
+  ASSERT_TRUE(in_write.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  // The caller's deadline passes after a few polls.
+  std::atomic<int> polls{0};
+  const StopFn deadline = [&polls]() -> absl::Status {
+    return ++polls > 5 ? absl::DeadlineExceededError("the call's deadline passed")
+                       : absl::OkStatus();
+  };
+  absl::Notification waited;
+  absl::StatusOr<v1::ActionResponse> single = absl::UnknownError("not run");
+  absl::StatusOr<v1::Robot> view = absl::UnknownError("not run");
+  std::vector<absl::StatusOr<v1::ActionResponse>> batch;
+  std::thread waiter([&] {
+    single = replica.updates.Act(*session, step.update, deadline);
+    polls = 0;
+    view = replica.updates.View(*session, "r1", deadline);
+    polls = 0;
+    std::vector<RobotUpdates::BatchItem> items = {{session.get(), &step.update}};
+    batch = replica.updates.ActBatch(items, deadline);
+    waited.Notify();
+  });
+  const bool stopped_meanwhile = waited.WaitForNotificationWithTimeout(absl::Seconds(10));
+  release.Notify();
+  writer.join();
+  waiter.join();
+  EXPECT_TRUE(stopped_meanwhile) << "the waiter waited for the stalled write";
+  EXPECT_EQ(single.status().code(), Code::kDeadlineExceeded) << single.status();
+  EXPECT_EQ(view.status().code(), Code::kDeadlineExceeded) << view.status();
+  ASSERT_EQ(batch.size(), 1u);
+  EXPECT_EQ(batch[0].status().code(), Code::kDeadlineExceeded) << batch[0].status();
+  ASSERT_TRUE(stalled.ok()) << stalled.status();
+  Accept(*plan, r, step, *stalled);
+}
+
 // Two replicas on one shared store.
 struct Replicas {
   std::unique_ptr<SessionStore> shared = NewMemorySessionStore();
