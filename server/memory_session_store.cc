@@ -79,6 +79,9 @@ class MemorySessionStore : public SessionStore {
   }
   absl::Status CreateRobot(const StoredRobot& robot) override {
     absl::MutexLock lock(&mu_);
+    if (!sessions_.contains(robot.session_id)) {
+      return absl::NotFoundError(absl::StrCat("session ", robot.session_id, " is gone"));
+    }
     auto [it, inserted] = robots_.emplace(Key(robot.session_id, robot.robot_id), robot);
     if (!inserted && it->second.incarnation != robot.incarnation) {
       return absl::AlreadyExistsError(absl::StrCat("robot ", robot.robot_id, " exists"));

@@ -225,40 +225,50 @@ absl::Status SessionRegistry::AddRobot(SessionState& session,
                                        std::shared_ptr<RobotState> robot,
                                        size_t max_robots) {
   const std::string robot_id = robot->record.stored.robot_id;
+  auto exists = [&] {
+    return BadField(absl::AlreadyExistsError(absl::StrCat("session ", session.id,
+                                                          " already has a robot `",
+                                                          QuoteExcerpt(robot_id), "`")),
+                    "robot_id", "ROBOT_EXISTS");
+  };
+  // The place is taken under the session's lock, the store written without it: the
+  // session's other calls do not wait on the store's round trip (a stalled Redis).
   {
     absl::MutexLock lock(&session.mu);
     if (session.deleted) return SessionNotFound(session.id);
-    if (session.robots.count(robot_id) != 0) {
-      return BadField(absl::AlreadyExistsError(absl::StrCat("session ", session.id,
-                                                            " already has a robot `",
-                                                            QuoteExcerpt(robot_id), "`")),
-                      "robot_id", "ROBOT_EXISTS");
+    if (session.robots.count(robot_id) != 0 || session.creating.count(robot_id) != 0) {
+      return exists();
     }
-    if (session.robots.size() >= max_robots) {
+    if (session.robots.size() + session.creating.size() >= max_robots) {
       return rpc::WithReason(
           absl::ResourceExhaustedError(absl::StrCat(
               "session ", session.id, " holds its limit of ", max_robots, " robots")),
           "TOO_MANY_ROBOTS");
     }
-    if (absl::Status st = store_.CreateRobot(robot->record.stored); !st.ok()) {
-      if (st.code() != absl::StatusCode::kAlreadyExists) return st;
-      // Stored, but not known here: created by another replica, or by an earlier
-      // attempt whose reply was lost. Held from now on, as the store has it.
-      absl::StatusOr<StoredRobot> there = store_.LoadRobot(session.id, robot_id);
-      if (there.ok()) {
-        absl::StatusOr<std::shared_ptr<RobotState>> known =
-            RobotFromStore(*std::move(there));
-        if (known.ok()) {
-          session.robots[robot_id] = *std::move(known);
-          ++robots_;
-        }
-      }
-      return BadField(st, "robot_id", "ROBOT_EXISTS");
-    }
-    session.robots[robot_id] = std::move(robot);
-    ++robots_;
+    session.creating.insert(robot_id);
   }
-  return absl::OkStatus();
+  absl::Status stored = store_.CreateRobot(robot->record.stored);
+  std::shared_ptr<RobotState> known;  // stored, but not by this creation
+  if (stored.code() == absl::StatusCode::kAlreadyExists) {
+    // Created by another replica, or by an earlier attempt whose reply was lost: held
+    // from now on, as the store has it.
+    absl::StatusOr<StoredRobot> there = store_.LoadRobot(session.id, robot_id);
+    if (there.ok()) {
+      absl::StatusOr<std::shared_ptr<RobotState>> r = RobotFromStore(*std::move(there));
+      if (r.ok()) known = *std::move(r);
+    }
+  }
+  absl::MutexLock lock(&session.mu);
+  session.creating.erase(robot_id);
+  if (session.deleted || stored.code() == absl::StatusCode::kNotFound) {
+    return SessionNotFound(session.id);  // deleted meanwhile (here or elsewhere)
+  }
+  if (!stored.ok() && known == nullptr) {
+    return stored.code() == absl::StatusCode::kAlreadyExists ? exists() : stored;
+  }
+  auto [it, inserted] = session.robots.try_emplace(robot_id, stored.ok() ? robot : known);
+  if (inserted) ++robots_;
+  return stored.ok() ? absl::OkStatus() : exists();
 }
 
 void SessionRegistry::DropRobot(SessionState& session, const std::string& robot_id) {

@@ -17,6 +17,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/synchronization/mutex.h"
 #include "core/planning/executor.h"
 #include "core/planning/plan.h"
@@ -72,6 +73,9 @@ struct SessionState {
   v1::Session summary ABSL_GUARDED_BY(mu);  // filled when solved
   absl::flat_hash_map<std::string, std::shared_ptr<RobotState>> robots
       ABSL_GUARDED_BY(mu);
+  // Ids being created (stored meanwhile, outside the lock): taken, and counted
+  // against the session's robot limit.
+  absl::flat_hash_set<std::string> creating ABSL_GUARDED_BY(mu);
   bool deleted ABSL_GUARDED_BY(mu) = false;
 };
 

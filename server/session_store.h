@@ -75,7 +75,7 @@ class SessionStore {
 
   // ALREADY_EXISTS if the robot exists in another incarnation (the same incarnation
   // is this creation stored by an earlier attempt: OK), NOT_FOUND if the session is
-  // gone (stores that know).
+  // gone.
   virtual absl::Status CreateRobot(const StoredRobot& robot) = 0;
   // Writes the robot if the store holds it in the same incarnation at `expected_seq`;
   // ABORTED otherwise (another writer applied that update first, or the robot was

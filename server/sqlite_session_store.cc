@@ -218,6 +218,10 @@ class SqliteSessionStore : public SessionStore {
         "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     BindRobot(st, r);
     const int rc = st.Step();
+    if (rc == SQLITE_CONSTRAINT &&
+        sqlite3_extended_errcode(db_) == SQLITE_CONSTRAINT_FOREIGNKEY) {
+      return absl::NotFoundError(absl::StrCat("session ", r.session_id, " is gone"));
+    }
     if (rc == SQLITE_CONSTRAINT) {
       absl::StatusOr<StoredRobot> there = LoadRobotLocked(r.session_id, r.robot_id);
       if (there.ok() && there->incarnation == r.incarnation) return absl::OkStatus();

@@ -40,6 +40,10 @@ inline void CheckRobotWriteContract(server::SessionStore& store) {
   // another incarnation of the id is refused.
   EXPECT_TRUE(store.CreateRobot(ContractRobot("r2", 7, 0)).ok());
   EXPECT_EQ(store.CreateRobot(ContractRobot("r2", 8, 0)).code(), Code::kAlreadyExists);
+  // A robot of a session that is gone (deleted while the creation was on its way).
+  server::StoredRobot orphan = ContractRobot("r9", 1, 0);
+  orphan.session_id = "gone";
+  EXPECT_EQ(store.CreateRobot(orphan).code(), Code::kNotFound);
 
   // Several robots in one commit.
   absl::Status s = store.UpdateRobots({RobotWrite{ContractRobot("r1", big, 2), 0},

@@ -41,6 +41,7 @@ class FaultyStore : public testing::ForwardingStore {
   std::atomic<bool> down{false};
   std::atomic<int> lose_replies{0};
   std::function<void()> before_commit;
+  std::function<void()> before_create;
 
   bool shared() const override { return shared_; }
   absl::Status UpdateRobots(const std::vector<RobotWrite>& writes) override {
@@ -71,6 +72,7 @@ class FaultyStore : public testing::ForwardingStore {
     return ForwardingStore::LoadSession(id);
   }
   absl::Status CreateRobot(const StoredRobot& r) override {
+    if (before_create) before_create();
     if (down) return Down();
     absl::Status s = ForwardingStore::CreateRobot(r);
     if (s.ok() && lose_replies > 0) {
@@ -337,6 +339,49 @@ TEST(StoreFaultsTest, AnUpdateWaitingBehindAnotherOnesStoreWriteStopsAtItsDeadli
   EXPECT_EQ(batch[0].status().code(), Code::kDeadlineExceeded) << batch[0].status();
   ASSERT_TRUE(stalled.ok()) << stalled.status();
   Accept(*plan, r, step, *stalled);
+}
+
+TEST(StoreFaultsTest, ACreationWaitingOnTheStoreHoldsNoLockOfItsSession) {
+  FaultyStore store(/*shared=*/false);
+  const auto plan = SolvedPlan(store);
+  Replica replica(store, plan);
+  auto session = NewSession(store, "s-1", "t");
+  replica.registry.Add(session);
+  AddTracked(replica, *session, plan, "r1");
+  absl::Notification in_create, release;
+  store.before_create = [&] {
+    in_create.Notify();
+    release.WaitForNotificationWithTimeout(absl::Seconds(20));
+  };
+  absl::StatusOr<v1::Robot> slow = absl::UnknownError("not run");
+  std::thread creator([&] {
+    slow = replica.updates.Create(*session, StartAt(kStart), "r2", 2, NeverStop);
+  });
+  ASSERT_TRUE(in_create.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  store.before_create = nullptr;
+  // Meanwhile the session answers: its robots, its summary; the creation in flight
+  // holds its id and its place under the limit.
+  absl::Notification answered;
+  std::thread other([&] {
+    EXPECT_TRUE(replica.updates.View(*session, "r1").ok());
+    EXPECT_EQ(Describe(*session).robots(), 1);
+    EXPECT_EQ(rpc::ReasonOf(
+                  replica.updates.Create(*session, StartAt(kStart), "r2", 9, NeverStop)
+                      .status()),
+              "ROBOT_EXISTS");
+    EXPECT_EQ(rpc::ReasonOf(
+                  replica.updates.Create(*session, StartAt(kStart), "r3", 2, NeverStop)
+                      .status()),
+              "TOO_MANY_ROBOTS");
+    answered.Notify();
+  });
+  const bool meanwhile = answered.WaitForNotificationWithTimeout(absl::Seconds(10));
+  release.Notify();
+  creator.join();
+  other.join();
+  EXPECT_TRUE(meanwhile) << "the session waited for the store's write of a creation";
+  ASSERT_TRUE(slow.ok()) << slow.status();
+  EXPECT_EQ(replica.registry.num_robots(), 2u);
 }
 
 // Two replicas on one shared store.
