@@ -581,6 +581,19 @@ TEST_F(ServiceTest, ResyncAcceptsAMovedRobot) {
   EXPECT_EQ(r->seq(), 1u);
 }
 
+// The running example's session with one robot at its start.
+absl::StatusOr<v1::Session> SessionWithRobot(client::Client& c,
+                                             const std::string& robot) {
+  absl::StatusOr<v1::Session> session = c.CreateSession(RunningExampleRequest());
+  if (!session.ok()) return session.status();
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_robot_id(robot);
+  create.set_state("x=2,y=1,battery=4");
+  if (absl::StatusOr<v1::Robot> r = c.CreateRobot(create); !r.ok()) return r.status();
+  return session;
+}
+
 TEST(ServiceDrainTest, SigtermTurnsHealthNotServingAndStopsTheStreams) {
   const std::string dir = MakeTempDir("drain");
   absl::StatusOr<std::unique_ptr<ServerProcess>> server =
@@ -596,13 +609,8 @@ TEST(ServiceDrainTest, SigtermTurnsHealthNotServingAndStopsTheStreams) {
     ASSERT_TRUE(health->Check(&context, request, &response).ok());
     EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
   }
-  absl::StatusOr<v1::Session> session = (*c)->CreateSession(RunningExampleRequest());
+  absl::StatusOr<v1::Session> session = SessionWithRobot(**c, "r");
   ASSERT_TRUE(session.ok()) << session.status();
-  v1::CreateRobotRequest create;
-  create.set_session_id(session->id());
-  create.set_robot_id("r");
-  create.set_state("x=2,y=1,battery=4");
-  ASSERT_TRUE((*c)->CreateRobot(create).ok());
   std::unique_ptr<client::ActionStream> stream = (*c)->OpenActionStream(session->id());
   v1::RobotUpdate update;
   update.set_session_id(session->id());
@@ -637,13 +645,8 @@ TEST(ServiceStoreTest, AStoreFileDeletedUnderTheServerRefusesWritesAndHealthSays
   ASSERT_TRUE(server.ok()) << server.status();
   absl::StatusOr<std::unique_ptr<client::Client>> c = (*server)->Connect();
   ASSERT_TRUE(c.ok());
-  absl::StatusOr<v1::Session> session = (*c)->CreateSession(RunningExampleRequest());
+  absl::StatusOr<v1::Session> session = SessionWithRobot(**c, "r");
   ASSERT_TRUE(session.ok()) << session.status();
-  v1::CreateRobotRequest create;
-  create.set_session_id(session->id());
-  create.set_robot_id("r");
-  create.set_state("x=2,y=1,battery=4");
-  ASSERT_TRUE((*c)->CreateRobot(create).ok());
   ASSERT_EQ(unlink((dir + "/store.db").c_str()), 0);
   // Every write is refused as a retry-later, never acknowledged into a deleted file.
   v1::GetActionRequest update;
@@ -656,7 +659,10 @@ TEST(ServiceStoreTest, AStoreFileDeletedUnderTheServerRefusesWritesAndHealthSays
     EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable) << s;
     EXPECT_EQ(rpc::ReasonOf(s), "STORE_UNAVAILABLE") << s;
   }
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
   create.set_robot_id("q");
+  create.set_state("x=2,y=1,battery=4");
   EXPECT_EQ((*c)->CreateRobot(create).status().code(), absl::StatusCode::kUnavailable);
   // And health turns NOT_SERVING (the store is checked every second).
   auto health = grpc::health::v1::Health::NewStub((*c)->channel());

@@ -128,6 +128,20 @@ void Accept(const planning::Plan& plan, TrackedRobot& r, const RobotStep& step,
       << r.id << " seq " << r.seq << ": " << answer.decision().ShortDebugString();
 }
 
+// `r`'s next update through `replica`, alone or in a batch of one: it must apply as
+// the oracle says.
+void MoveOnce(Replica& replica, SessionState& session, const planning::Plan& plan,
+              TrackedRobot& r, std::mt19937_64& rng, bool batched = false) {
+  const RobotStep step = NextStep(plan, session.id, r, rng);
+  std::vector<RobotUpdates::BatchItem> batch = {{&session, &step.update}};
+  absl::StatusOr<v1::ActionResponse> a =
+      batched ? replica.updates.ActBatch(batch, NeverStop)[0]
+              : replica.updates.Act(session, step.update, NeverStop);
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_FALSE(a->replayed());
+  Accept(plan, r, step, *a);
+}
+
 TEST(StoreFaultsTest, ABatchIsNeverReplayedFromWhatTheStoreDidNotConfirm) {
   // A shared store (as Redis): the batch fails while the store is down, and so does its
   // retry, until the store is back; then it is applied, once.
@@ -411,13 +425,7 @@ TEST(StoreFaultsTest, ARobotDeletedAndCreatedAgainElsewhereIsTheNewOneEverywhere
   for (int round = 1; round <= 12; ++round) {
     SCOPED_TRACE(absl::StrCat("round ", round));
     // A moves the robot a few steps, so A holds it at some seq...
-    for (int k = 0; k < round % 3; ++k) {
-      const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-      absl::StatusOr<v1::ActionResponse> a =
-          p.a.updates.Act(*p.session_a, step.update, NeverStop);
-      ASSERT_TRUE(a.ok()) << a.status();
-      Accept(*p.plan, r, step, *a);
-    }
+    for (int k = 0; k < round % 3; ++k) MoveOnce(p.a, *p.session_a, *p.plan, r, rng);
     // ...then B deletes it and creates it again elsewhere, and moves the new one to the
     // same seq as often as not.
     ASSERT_TRUE(p.b_store.DeleteRobot("s-1", "r1").ok());
@@ -426,21 +434,10 @@ TEST(StoreFaultsTest, ARobotDeletedAndCreatedAgainElsewhereIsTheNewOneEverywhere
     r = AddTracked(p.b, *p.session_b, p.plan, "r1",
                    starts[size_t(round) % starts.size()]);
     for (uint64_t k = 0; k < (round % 2 == 0 ? old_seq : 0); ++k) {
-      const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-      absl::StatusOr<v1::ActionResponse> b =
-          p.b.updates.Act(*p.session_b, step.update, NeverStop);
-      ASSERT_TRUE(b.ok()) << b.status();
-      Accept(*p.plan, r, step, *b);
+      MoveOnce(p.b, *p.session_b, *p.plan, r, rng);
     }
     // A's next update of the new robot is decided on the new robot: alone and batched.
-    const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-    std::vector<RobotUpdates::BatchItem> batch = {{p.session_a.get(), &step.update}};
-    absl::StatusOr<v1::ActionResponse> a =
-        round % 2 == 0 ? p.a.updates.Act(*p.session_a, step.update, NeverStop)
-                       : p.a.updates.ActBatch(batch, NeverStop)[0];
-    ASSERT_TRUE(a.ok()) << a.status();
-    EXPECT_FALSE(a->replayed());
-    Accept(*p.plan, r, step, *a);
+    MoveOnce(p.a, *p.session_a, *p.plan, r, rng, /*batched=*/round % 2 == 1);
     EXPECT_EQ(p.a.updates.View(*p.session_a, "r1")->seq(), r.seq);
     EXPECT_EQ(p.b.updates.View(*p.session_b, "r1")->seq(), r.seq);
   }
@@ -454,15 +451,9 @@ TEST(StoreFaultsTest, AReplicaBehindTheStoreCatchesUpInsteadOfRefusing) {
   for (int round = 0; round < 10; ++round) {
     SCOPED_TRACE(absl::StrCat("round ", round));
     // B moves it on by a few updates A does not see...
-    for (int k = 0; k <= round % 3; ++k) {
-      const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-      absl::StatusOr<v1::ActionResponse> b =
-          p.b.updates.Act(*p.session_b, step.update, NeverStop);
-      ASSERT_TRUE(b.ok()) << b.status();
-      Accept(*p.plan, r, step, *b);
-    }
+    for (int k = 0; k <= round % 3; ++k) MoveOnce(p.b, *p.session_b, *p.plan, r, rng);
     // ...and the next one reaches A, whose memory is behind: applied, not refused as
-    // skipping ahead; and B's last one retried through A is a replay.
+    // skipping ahead; and that update retried through B is a replay.
     const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
     std::vector<RobotUpdates::BatchItem> batch = {{p.session_a.get(), &step.update}};
     absl::StatusOr<v1::ActionResponse> a =
