@@ -221,24 +221,13 @@ TEST_P(RepeatedCrashTest, TwentyKillsDuringAFleetLoseNoAcknowledgedUpdate) {
   absl::StatusOr<std::unique_ptr<ServerProcess>> server = ServerProcess::Start(dir, args);
   ASSERT_TRUE(server.ok()) << server.status();
   const int port = (*server)->port();  // every restart listens here again
-  client::ClientOptions options = (*server)->ClientOptionsFor();
-  options.deadline = std::chrono::milliseconds(10000);
-  options.session_deadline = std::chrono::milliseconds(20000);  // a stream's life
-  auto client = client::Client::Connect(options).value();
-  v1::CreateSessionRequest request = RunningExampleRequest("po2.pref");
-  request.mutable_options()->set_mode(v1::MODE_ALLOW_POSITIVE);
-  absl::StatusOr<v1::Session> session = client->CreateSession(request);
-  ASSERT_TRUE(session.ok()) << session.status();
-  const std::vector<FaultRobot> robots =
-      PlanFaultRobots(RunningExamplePlan("po2.pref"), planning::Mode::kAllowPositive,
-                      session->id(), 8, 2000, /*seed=*/7);
-  ASSERT_TRUE(CreateFaultRobots(*client, session->id(), robots).ok());
-  std::vector<UpdatePath> paths(4, UpdatePath::kBatches);
-  paths.insert(paths.end(), 2, UpdatePath::kUnary);
-  paths.insert(paths.end(), 2, UpdatePath::kStream);
+  absl::StatusOr<FaultSetup> setup =
+      SetUpFaultFleet((*server)->ClientOptionsFor(), 2000, /*seed=*/7);
+  ASSERT_TRUE(setup.ok()) << setup.status();
+  const client::ClientOptions& options = setup->options;
 
-  FaultFleet fleet(options, session->id(), robots, paths, std::chrono::milliseconds(20),
-                   std::chrono::seconds(90));
+  FaultFleet fleet(options, setup->session, setup->robots, setup->paths,
+                   std::chrono::milliseconds(20), std::chrono::seconds(90));
   fleet.Start();
   EXPECT_TRUE(fleet.WaitForProgress(3, std::chrono::seconds(10)))
       << "the fleet did not start";
@@ -267,7 +256,7 @@ TEST_P(RepeatedCrashTest, TwentyKillsDuringAFleetLoseNoAcknowledgedUpdate) {
   fleet.Stop();
   std::cout << GetParam() << " store, 20 server kills, what the clients saw:\n"
             << fleet.Summary();
-  fleet.ExpectEveryAcknowledgedUpdateStored(*client);
+  fleet.ExpectEveryAcknowledgedUpdateStored(*client::Client::Connect(options).value());
 }
 
 INSTANTIATE_TEST_SUITE_P(Stores, RepeatedCrashTest, ::testing::Values("Sqlite", "Redis"),

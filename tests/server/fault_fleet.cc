@@ -643,4 +643,30 @@ void FaultFleet::ExpectEveryAcknowledgedUpdateStored(client::Client& client) {
   }
 }
 
+absl::StatusOr<FaultSetup> SetUpFaultFleet(const client::ClientOptions& server,
+                                           uint64_t steps, uint64_t seed) {
+  FaultSetup out;
+  out.options = server;
+  out.options.deadline = std::chrono::milliseconds(10000);
+  out.options.session_deadline = std::chrono::milliseconds(20000);  // a stream's life
+  absl::StatusOr<std::unique_ptr<client::Client>> client =
+      client::Client::Connect(out.options);
+  if (!client.ok()) return client.status();
+  v1::CreateSessionRequest request = RunningExampleRequest("po2.pref");
+  request.mutable_options()->set_mode(v1::MODE_ALLOW_POSITIVE);
+  absl::StatusOr<v1::Session> session = (*client)->CreateSession(request);
+  if (!session.ok()) return session.status();
+  out.session = session->id();
+  out.robots =
+      PlanFaultRobots(RunningExamplePlan("po2.pref"), planning::Mode::kAllowPositive,
+                      out.session, 8, steps, seed);
+  if (absl::Status s = CreateFaultRobots(**client, out.session, out.robots); !s.ok()) {
+    return s;
+  }
+  out.paths.assign(4, UpdatePath::kBatches);
+  out.paths.insert(out.paths.end(), 2, UpdatePath::kUnary);
+  out.paths.insert(out.paths.end(), 2, UpdatePath::kStream);
+  return out;
+}
+
 }  // namespace opportune::testing

@@ -64,6 +64,18 @@ absl::Status CreateFaultRobots(client::Client& client, const std::string& sessio
 enum class UpdatePath { kBatches, kUnary, kStream };
 const char* PathName(UpdatePath path);
 
+// What both fault tests drive: the running example (PO2, allow positive) as a session
+// on `server`, 8 robots with `steps`-update trajectories from `seed`, and their paths
+// (4 in batches, 2 unary, 2 on a stream).
+struct FaultSetup {
+  client::ClientOptions options;  // the fleet's deadlines
+  std::string session;
+  std::vector<FaultRobot> robots;
+  std::vector<UpdatePath> paths;
+};
+absl::StatusOr<FaultSetup> SetUpFaultFleet(const client::ClientOptions& server,
+                                           uint64_t steps, uint64_t seed);
+
 struct Acknowledgement {
   uint64_t seq = 0;
   v1::Decision decision;

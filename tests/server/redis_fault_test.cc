@@ -27,24 +27,13 @@ TEST(RedisFaultTest, KillsAndAStallOfRedisLoseNoAcknowledgedUpdate) {
   absl::StatusOr<std::unique_ptr<ServerProcess>> server =
       ServerProcess::Start(dir, {"--store=" + (*redis)->url(), "--log-level=info"});
   ASSERT_TRUE(server.ok()) << server.status();
-  client::ClientOptions options = (*server)->ClientOptionsFor();
-  options.deadline = std::chrono::milliseconds(10000);
-  options.session_deadline = std::chrono::milliseconds(20000);  // a stream's life
-  auto client = client::Client::Connect(options).value();
-  v1::CreateSessionRequest request = RunningExampleRequest("po2.pref");
-  request.mutable_options()->set_mode(v1::MODE_ALLOW_POSITIVE);
-  absl::StatusOr<v1::Session> session = client->CreateSession(request);
-  ASSERT_TRUE(session.ok()) << session.status();
-  const std::vector<FaultRobot> robots =
-      PlanFaultRobots(RunningExamplePlan("po2.pref"), planning::Mode::kAllowPositive,
-                      session->id(), 8, kFaultSteps, /*seed=*/41);
-  ASSERT_TRUE(CreateFaultRobots(*client, session->id(), robots).ok());
-  std::vector<UpdatePath> paths(4, UpdatePath::kBatches);
-  paths.insert(paths.end(), 2, UpdatePath::kUnary);
-  paths.insert(paths.end(), 2, UpdatePath::kStream);
+  absl::StatusOr<FaultSetup> setup =
+      SetUpFaultFleet((*server)->ClientOptionsFor(), kFaultSteps, /*seed=*/41);
+  ASSERT_TRUE(setup.ok()) << setup.status();
+  const client::ClientOptions& options = setup->options;
 
-  FaultFleet fleet(options, session->id(), robots, paths, std::chrono::milliseconds(40),
-                   std::chrono::seconds(50));
+  FaultFleet fleet(options, setup->session, setup->robots, setup->paths,
+                   std::chrono::milliseconds(40), std::chrono::seconds(50));
   fleet.Start();
   EXPECT_TRUE(fleet.WaitForProgress(20, std::chrono::seconds(10)))
       << "the fleet did not start";
@@ -69,7 +58,7 @@ TEST(RedisFaultTest, KillsAndAStallOfRedisLoseNoAcknowledgedUpdate) {
       << "the fleet did not go on after the stall";
   fleet.Stop();
   std::cout << "redis faults, what the clients saw:\n" << fleet.Summary();
-  fleet.ExpectEveryAcknowledgedUpdateStored(*client);
+  fleet.ExpectEveryAcknowledgedUpdateStored(*client::Client::Connect(options).value());
 }
 
 }  // namespace

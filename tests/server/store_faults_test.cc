@@ -90,6 +90,16 @@ class FaultyStore : public testing::ForwardingStore {
   bool shared_;
 };
 
+// One "server": a faulty store, the running example's plan, a replica holding session
+// s-1 of tenant t.
+struct OneReplica {
+  explicit OneReplica(bool shared) : store(shared) { replica.registry.Add(session); }
+  FaultyStore store;
+  std::shared_ptr<const planning::Plan> plan = SolvedPlan(store);
+  Replica replica{store, plan};
+  std::shared_ptr<SessionState> session = NewSession(store, "s-1", "t");
+};
+
 // A robot of `replica` on the running example, with the executor that predicts what
 // the service must answer (an update decided from any other state would differ).
 struct TrackedRobot {
@@ -145,11 +155,8 @@ void MoveOnce(Replica& replica, SessionState& session, const planning::Plan& pla
 TEST(StoreFaultsTest, ABatchIsNeverReplayedFromWhatTheStoreDidNotConfirm) {
   // A shared store (as Redis): the batch fails while the store is down, and so does its
   // retry, until the store is back; then it is applied, once.
-  FaultyStore store(/*shared=*/true);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/true);
+  auto& [store, plan, replica, session] = one;
   std::vector<TrackedRobot> robots;
   for (const char* id : {"r1", "r2", "r3"}) {
     robots.push_back(AddTracked(replica, *session, plan, id));
@@ -188,11 +195,8 @@ TEST(StoreFaultsTest, ABatchIsNeverReplayedFromWhatTheStoreDidNotConfirm) {
 }
 
 TEST(StoreFaultsTest, ABatchOnAStoreThatIsNotSharedChangesNoRobotWhenItsCommitFails) {
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   TrackedRobot r = AddTracked(replica, *session, plan, "r1");
   std::mt19937_64 rng{9};
   for (int round = 0; round < 30; ++round) {
@@ -212,11 +216,8 @@ TEST(StoreFaultsTest, ABatchOnAStoreThatIsNotSharedChangesNoRobotWhenItsCommitFa
 }
 
 TEST(StoreFaultsTest, AWriteStoredWhoseReplyWasLostIsReplayedNotAppliedAgain) {
-  FaultyStore store(/*shared=*/true);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/true);
+  auto& [store, plan, replica, session] = one;
   TrackedRobot r = AddTracked(replica, *session, plan, "r1");
   std::mt19937_64 rng{13};
   for (int round = 0; round < 20; ++round) {
@@ -243,11 +244,8 @@ TEST(StoreFaultsTest, OverlappingBatchesOnOneRobotWaitForTheCommitBeforeThem) {
   // A client reconnects and resends while the old handler is still inside its batch's
   // commit: the second batch must decide on what the first stored, not on what the
   // first had decided and not yet stored.
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   TrackedRobot r = AddTracked(replica, *session, plan, "r1");
   std::mt19937_64 rng{17};
   const RobotStep first = NextStep(*plan, "s-1", r, rng);
@@ -306,11 +304,8 @@ TEST(StoreFaultsTest, OverlappingBatchesOnOneRobotWaitForTheCommitBeforeThem) {
 TEST(StoreFaultsTest, AnUpdateWaitingBehindAnotherOnesStoreWriteStopsAtItsDeadline) {
   // The store stalls inside one update's write (Redis under SIGSTOP, a slow disk): an
   // update of the same robot meanwhile waits with its own deadline, not the store's.
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   TrackedRobot r = AddTracked(replica, *session, plan, "r1");
   std::mt19937_64 rng{29};
   const RobotStep step = NextStep(*plan, "s-1", r, rng);
@@ -356,11 +351,8 @@ TEST(StoreFaultsTest, AnUpdateWaitingBehindAnotherOnesStoreWriteStopsAtItsDeadli
 }
 
 TEST(StoreFaultsTest, ACreationWaitingOnTheStoreHoldsNoLockOfItsSession) {
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   AddTracked(replica, *session, plan, "r1");
   absl::Notification in_create, release;
   store.before_create = [&] {
@@ -471,11 +463,8 @@ TEST(StoreFaultsTest, AReplicaBehindTheStoreCatchesUpInsteadOfRefusing) {
 }
 
 TEST(StoreFaultsTest, SeqZeroRepeatsOnlyTheCreation) {
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   AddTracked(replica, *session, plan, "r1");
   absl::StatusOr<v1::ActionResponse> same =
       replica.updates.Act(*session, Update("s-1", "r1", 0, kStart, ""), NeverStop);
