@@ -80,7 +80,7 @@ absl::StatusOr<MemoryLease> MemoryBudget::Reserve(uint64_t bytes,
           absl::ResourceExhaustedError(absl::StrCat(
               what, " would take ", MiB(bytes), " and this server has ",
               MiB(used >= total_ ? 0 : total_ - used), " of its memory budget of ",
-              MiB(total_), " free (--memory-budget-mb); delete sessions or ask for less",
+              MiB(total_), " free (--max-memory-mb); delete sessions or ask for less",
               bytes > total_ ? " (it does not fit even into an empty server)" : "")),
           "MEMORY_BUDGET",
           {{"needed_bytes", absl::StrCat(bytes)},

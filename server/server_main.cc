@@ -52,7 +52,7 @@ struct Flags {
   uint64_t max_model_memory_mb = 8192;
   uint64_t max_product_states = uint64_t{1} << 27;
   uint64_t max_solve_memory_mb = 12288;
-  uint64_t memory_budget_mb = 0;
+  uint64_t max_memory_mb = 0;
   uint64_t max_sessions = 1000;
   uint64_t max_robots = 100000;
   uint64_t max_batch_updates = 1024;
@@ -173,14 +173,14 @@ void AddFlags(CLI::App& app, Flags& f) {
           ->capture_default_str()
           ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 24)),
       "OPPORTUNE_MAX_SOLVE_MEMORY_MB");
-  env(app.add_option("--memory-budget-mb", f.memory_budget_mb,
+  env(app.add_option("--max-memory-mb", f.max_memory_mb,
                      "Memory of the whole process for solves and the plans sessions and "
                      "the plan cache keep; a solve that does not fit is refused "
                      "(0: 3/4 of physical or cgroup memory, 1/2 of ulimit -v, the "
                      "smallest)")
           ->capture_default_str()
           ->check(CLI::Range(uint64_t{0}, uint64_t{1} << 30)),
-      "OPPORTUNE_MEMORY_BUDGET_MB");
+      "OPPORTUNE_MAX_MEMORY_MB");
   env(app.add_option("--max-sessions", f.max_sessions, "Sessions held at most")
           ->capture_default_str(),
       "OPPORTUNE_MAX_SESSIONS");
@@ -340,10 +340,10 @@ int Main(int argc, char** argv) {
   limits.max_model_memory_bytes = flags.max_model_memory_mb << 20;
   limits.max_product_states = flags.max_product_states;
   limits.max_solve_memory_bytes = flags.max_solve_memory_mb << 20;
-  std::string budget_from = "--memory-budget-mb";
+  std::string budget_from = "--max-memory-mb";
   limits.memory_budget_bytes =
-      flags.memory_budget_mb != 0
-          ? flags.memory_budget_mb << 20
+      flags.max_memory_mb != 0
+          ? flags.max_memory_mb << 20
           : opportune::server::DefaultMemoryBudgetBytes(&budget_from);
   spdlog::info("memory budget {} MiB ({})", limits.memory_budget_bytes >> 20,
                budget_from);

@@ -118,8 +118,9 @@ TEST(ConfigurationTest, HelpListsEveryFlagAndBadFlagsFailToStart) {
   for (const char* flag :
        {"--listen", "--store", "--tokens", "--tls-cert", "--tls-client-ca",
         "--metrics-listen", "--max-model-mb", "--max-product-states",
-        "--max-solve-memory-mb", "OPPORTUNE_MAX_SOLVE_MEMORY_MB", "--keepalive-time-ms",
-        "--drain-seconds", "--solver-threads", "--log-json"}) {
+        "--max-solve-memory-mb", "OPPORTUNE_MAX_SOLVE_MEMORY_MB", "--max-memory-mb",
+        "OPPORTUNE_MAX_MEMORY_MB", "--keepalive-time-ms", "--drain-seconds",
+        "--solver-threads", "--log-json"}) {
     EXPECT_THAT(out, HasSubstr(flag));
   }
   EXPECT_THAT(out, HasSubstr("OPPORTUNE_LISTEN"));
@@ -127,6 +128,16 @@ TEST(ConfigurationTest, HelpListsEveryFlagAndBadFlagsFailToStart) {
   EXPECT_FALSE(ServerProcess::Start(dir, {"--store=postgres://nowhere"}).ok());
   EXPECT_FALSE(ServerProcess::Start(dir, {"--solver-threads=-1"}).ok());
   EXPECT_FALSE(ServerProcess::Start(dir, {"--max-solve-memory-mb=0"}).ok());
+  // The process's memory budget as given, reported by GetServerStatus.
+  {
+    absl::StatusOr<std::unique_ptr<ServerProcess>> budgeted =
+        ServerProcess::Start(dir, {"--store=memory", "--max-memory-mb=64"});
+    ASSERT_TRUE(budgeted.ok()) << budgeted.status();
+    absl::StatusOr<v1::ServerStatus> status =
+        (*budgeted)->Connect().value()->GetServerStatus();
+    ASSERT_TRUE(status.ok()) << status.status();
+    EXPECT_EQ(status->memory_budget_bytes(), uint64_t{64} << 20);
+  }
   std::ofstream(dir + "/tokens") << "only-a-token\n";
   EXPECT_FALSE(ServerProcess::Start(dir, {"--tokens=" + dir + "/tokens"}).ok());
 }

@@ -1,7 +1,7 @@
 // A memory-limited server (ulimit -v, as a container's limit would be) asked for more
 // sessions than fit: it must refuse with RESOURCE_EXHAUSTED (MEMORY_BUDGET) and go on
 // serving, never abort with std::bad_alloc or answer UNKNOWN. Its budget is derived
-// from the limit (no --memory-budget-mb given).
+// from the limit (no --max-memory-mb given).
 #include <signal.h>
 
 #include <string>
