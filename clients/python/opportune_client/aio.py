@@ -146,11 +146,13 @@ class AsyncClient:
                          pb.DeleteSessionRequest(session_id=session_id), session_id)
 
     async def create_robot(self, session_id: str, state: str, robot_id: str = "",
-                           mode: Optional[str] = None,
-                           node_probabilities: bool = False) -> Robot:
+                           mode: Optional[str] = None, node_probabilities: bool = False,
+                           request_id: str = "") -> Robot:
+        """As Client.create_robot: `request_id` makes a retry of the creation safe."""
         return Robot.of(await self._call(
             self._stub.CreateRobot,
-            robot_request(session_id, state, robot_id, mode, node_probabilities),
+            robot_request(session_id, state, robot_id, mode, node_probabilities,
+                          request_id),
             session_id, self._session_timeout))
 
     async def get_robot(self, session_id: str, robot_id: str) -> Robot:

@@ -204,10 +204,19 @@ class Client:
                    session_id)
 
     def create_robot(self, session_id: str, state: str, robot_id: str = "",
-                     mode: Optional[str] = None, node_probabilities: bool = False) -> Robot:
+                     mode: Optional[str] = None, node_probabilities: bool = False,
+                     request_id: str = "") -> Robot:
+        """A robot at `state` (seq 0) with its first decision; `robot_id` empty: the
+        server names it. `request_id` (1 to 128 letters, digits, '-', '_', '.'; a
+        uuid4, say) makes a retry safe: the same call again (same session, robot_id,
+        state and mode) answers the robot it created, while that robot is at seq 0,
+        instead of ROBOT_EXISTS; without a robot_id the server names the robot after
+        it, so that the retry finds it. The client never retries by itself: keep the
+        request_id and send it again with the retry. Empty: no idempotency."""
         return Robot.of(self._call(
             self._stub.CreateRobot,
-            robot_request(session_id, state, robot_id, mode, node_probabilities),
+            robot_request(session_id, state, robot_id, mode, node_probabilities,
+                          request_id),
             session_id, self._session_timeout))
 
     def get_robot(self, session_id: str, robot_id: str) -> Robot:

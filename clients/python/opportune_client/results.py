@@ -210,10 +210,11 @@ def session_request(model: pb.ModelSource, specification: str, spec_name: str, n
 
 
 def robot_request(session_id: str, state: str, robot_id: str, mode: Optional[str],
-                  node_probabilities: bool) -> pb.CreateRobotRequest:
+                  node_probabilities: bool, request_id: str = "") -> pb.CreateRobotRequest:
     return pb.CreateRobotRequest(session_id=session_id, robot_id=robot_id, state=state,
                                  mode=MODES[mode],
-                                 with_node_probabilities=node_probabilities)
+                                 with_node_probabilities=node_probabilities,
+                                 request_id=request_id)
 
 
 def action_request(session_id: str, state: str, robot: str, seq: int, action: str,

@@ -39,6 +39,27 @@ def test_async_methods_answer_as_the_blocking_client(server):
     assert stale.reason == "SKIPPED_SEQUENCE" and stale.metadata["expected_seq"] == "1"
 
 
+def test_async_creation_retried_with_its_request_id(server):
+    async def main():
+        async with AsyncClient(server.target) as client:
+            session = await create(client)
+            first = await client.create_robot(session.id, "x=2,y=3,battery=3",
+                                              request_id="aio-retry")
+            again = await client.create_robot(session.id, "x=2,y=3,battery=3",
+                                              request_id="aio-retry")
+            with pytest.raises(OpportuneError) as other:
+                await client.create_robot(session.id, "x=2,y=1,battery=4",
+                                          request_id="aio-retry")
+            with pytest.raises(OpportuneError) as bad:
+                await client.create_robot(session.id, "x=2,y=3,battery=3",
+                                          request_id="x" * 129)
+            return first, again, other.value, bad.value
+    first, again, other, bad = asyncio.run(main())
+    assert again == first and first.seq == 0 and first.robot_id.startswith("robot-")
+    assert other.reason == "ROBOT_EXISTS"
+    assert (bad.reason, bad.field) == ("BAD_REQUEST_ID", "request_id")
+
+
 def test_async_lists_follow_the_pages(server):
     async def main():
         async with AsyncClient(server.target) as client:

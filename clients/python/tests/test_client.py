@@ -2,6 +2,7 @@
 resume, error details, uploads, tenants."""
 
 import threading
+import uuid
 
 import grpc
 import pytest
@@ -81,6 +82,42 @@ def test_errors_carry_code_reason_field_and_metadata(server):
         assert missing.value.reason == "SESSION_NOT_FOUND"
         v = client.validate_specification("outcome A = F a\nB > A\n", "v.pref")
         assert not v.valid and v.line == 2
+
+
+def test_a_creation_retried_with_its_request_id_answers_the_robot_it_made(server):
+    with Client(server.target) as client:
+        session = running_example(client, "po2.pref")
+        request_id = str(uuid.uuid4())
+        first = client.create_robot(session.id, "x=2,y=3,battery=3", robot_id="once",
+                                    request_id=request_id)
+        again = client.create_robot(session.id, "x=2,y=3,battery=3", robot_id="once",
+                                    request_id=request_id)  # the reply was lost, say
+        assert again == first and again.seq == 0 and again.decision.action == "north"
+        assert [r.robot_id for r in client.list_robots(session.id)] == ["once"]
+        # Without a robot_id the server names the robot after the request_id.
+        named = client.create_robot(session.id, "x=2,y=3,battery=3", request_id="named-1")
+        assert named.robot_id.startswith("robot-")
+        assert client.create_robot(session.id, "x=2,y=3,battery=3",
+                                   request_id="named-1") == named
+        assert client.create_robot(session.id, "x=2,y=3,battery=3").robot_id != \
+            named.robot_id
+        # Another creation under the same request_id is no retry: ROBOT_EXISTS.
+        for robot_id in ("once", ""):
+            with pytest.raises(OpportuneError) as other:
+                client.create_robot(session.id, "x=2,y=1,battery=4", robot_id=robot_id,
+                                    request_id=request_id if robot_id else "named-1")
+            assert other.value.code == grpc.StatusCode.ALREADY_EXISTS
+            assert (other.value.reason, other.value.field) == ("ROBOT_EXISTS", "robot_id")
+        # Nor once the robot has moved: its creation is over.
+        client.act(session.id, "x=2,y=4,battery=2", robot="once", seq=1, action="north")
+        with pytest.raises(OpportuneError) as moved:
+            client.create_robot(session.id, "x=2,y=3,battery=3", robot_id="once",
+                                request_id=request_id)
+        assert moved.value.reason == "ROBOT_EXISTS"
+        with pytest.raises(OpportuneError) as bad:
+            client.create_robot(session.id, "x=2,y=3,battery=3", request_id="not an id!")
+        assert bad.value.code == grpc.StatusCode.INVALID_ARGUMENT
+        assert (bad.value.reason, bad.value.field) == ("BAD_REQUEST_ID", "request_id")
 
 
 def test_stream_yields_results_and_errors_in_order(server):
