@@ -452,14 +452,27 @@ export class Client {
     await this.unary(this.stub.deleteSession, { sessionId }, sessionId);
   }
 
+  // A robot at `state` (seq 0) with its first decision; `robotId` "": the server names
+  // it. `opts.requestId` (1 to 128 letters, digits, '-', '_', '.'; a UUID, say) makes a
+  // retry safe: the same call again (same session, robotId, state and mode) answers the
+  // robot it created while that robot is at seq 0, instead of ROBOT_EXISTS; without a
+  // robotId the server names the robot after it, so that the retry finds it. The client
+  // never retries by itself: keep the id and send it again with the retry.
   async createRobot(
     sessionId: string,
     state: string,
     robotId = "",
     m?: Mode,
-    opts: { nodeProbabilities?: boolean } = {},
+    opts: { nodeProbabilities?: boolean; requestId?: string } = {},
   ): Promise<Robot> {
-    const request = { sessionId, robotId, state, mode: mode(m), withNodeProbabilities: opts.nodeProbabilities ?? false };
+    const request = {
+      sessionId,
+      robotId,
+      state,
+      mode: mode(m),
+      withNodeProbabilities: opts.nodeProbabilities ?? false,
+      requestId: opts.requestId ?? "",
+    };
     return robot(await this.unary(this.stub.createRobot, request, sessionId, this.sessionTimeoutMs));
   }
 

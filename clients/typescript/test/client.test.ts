@@ -2,6 +2,7 @@
 // on-demand actions, streams with resume after a restart, error details, tenants.
 import { test } from "node:test";
 import assert from "node:assert/strict";
+import * as crypto from "crypto";
 import * as fs from "fs";
 import * as os from "os";
 import * as path from "path";
@@ -119,6 +120,50 @@ test("robot updates, replays and error details", () =>
       },
     );
     await assert.rejects(client.getSession("s-nope"), (e: OpportuneError) => e.reason === "SESSION_NOT_FOUND");
+    client.close();
+  }));
+
+test("a creation retried with its request id answers the robot it made", () =>
+  withServer(["--store=memory"], async (server) => {
+    const client = new Client(server.target);
+    const session = await createRunningExample(client, "po2.pref");
+    const requestId = crypto.randomUUID();
+    const first = await client.createRobot(session.id, "x=2,y=3,battery=3", "once", undefined, { requestId });
+    // The reply was lost, say: the same creation again is the same robot.
+    const again = await client.createRobot(session.id, "x=2,y=3,battery=3", "once", undefined, { requestId });
+    assert.deepEqual(again, first);
+    assert.deepEqual([again.robotId, again.seq, again.decision.action], ["once", 0, "north"]);
+    // Without a robot id the server names the robot after the request id.
+    const named = await client.createRobot(session.id, "x=2,y=3,battery=3", "", undefined, { requestId: "named-1" });
+    assert.match(named.robotId, /^robot-/);
+    assert.deepEqual(await client.createRobot(session.id, "x=2,y=3,battery=3", "", undefined, { requestId: "named-1" }), named);
+    assert.notEqual((await client.createRobot(session.id, "x=2,y=3,battery=3")).robotId, named.robotId);
+    assert.deepEqual((await client.listRobots(session.id)).length, 3);
+    // Another creation under the same request id is no retry: ROBOT_EXISTS.
+    for (const [robotId, id] of [["once", requestId], ["", "named-1"]]) {
+      await assert.rejects(
+        client.createRobot(session.id, "x=2,y=1,battery=4", robotId, undefined, { requestId: id }),
+        (e: OpportuneError) => {
+          assert.equal(e.code, grpc.status.ALREADY_EXISTS);
+          assert.deepEqual([e.reason, e.field], ["ROBOT_EXISTS", "robot_id"]);
+          return true;
+        },
+      );
+    }
+    // Nor once the robot has moved: its creation is over.
+    await client.act(session.id, "x=2,y=4,battery=2", { robot: "once", seq: 1, action: "north" });
+    await assert.rejects(
+      client.createRobot(session.id, "x=2,y=3,battery=3", "once", undefined, { requestId }),
+      (e: OpportuneError) => e.reason === "ROBOT_EXISTS",
+    );
+    await assert.rejects(
+      client.createRobot(session.id, "x=2,y=3,battery=3", "", undefined, { requestId: "not an id!" }),
+      (e: OpportuneError) => {
+        assert.equal(e.code, grpc.status.INVALID_ARGUMENT);
+        assert.deepEqual([e.reason, e.field], ["BAD_REQUEST_ID", "request_id"]);
+        return true;
+      },
+    );
     client.close();
   }));
 
