@@ -113,6 +113,48 @@ TEST_F(CliRemoteTest, SessionsRobotsActionsFleetsExportsAndHealth) {
   EXPECT_EQ(r.status, 1);
 }
 
+// `robot add --request-id`: the same command again (a retry after a lost reply) prints
+// the robot it created instead of failing with ROBOT_EXISTS.
+TEST_F(CliRemoteTest, ARobotAddRetriedWithItsRequestIdAnswersTheRobotItMade) {
+  Result r =
+      RunCli(absl::StrCat("session create ", examples_, "cleaning-robot.grid --spec ",
+                          examples_, "po2.pref -q", at_));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::string session(absl::StripTrailingAsciiWhitespace(r.out));
+  const std::string add =
+      absl::StrCat("robot add ", session, " --state x=2,y=3,battery=3");
+  const std::string id = " --request-id 7c9e6679-7425-40de-944b-e07fc1f90ae7";
+
+  const Result first = RunCli(absl::StrCat(add, " --id once", id, at_));
+  ASSERT_EQ(first.status, 0) << first.out;
+  EXPECT_THAT(first.out,
+              ::testing::StartsWith("robot once at (x=2,y=3,battery=3) (seq 0"));
+  EXPECT_THAT(first.out, HasSubstr("do:          north"));
+  r = RunCli(absl::StrCat(add, " --id once", id, at_));
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(r.out, first.out);  // the same robot, the same decision
+  // Without --id the server names the robot after the request id: the retry finds it.
+  const Result named = RunCli(absl::StrCat(add, " --request-id named-1", at_));
+  ASSERT_EQ(named.status, 0) << named.out;
+  EXPECT_THAT(named.out, ::testing::StartsWith("robot robot-"));
+  r = RunCli(absl::StrCat(add, " --request-id named-1", at_));
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(r.out, named.out);
+  r = RunCli(absl::StrCat("robot list ", session, at_));
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 2) << r.out;
+
+  // Another creation under the same request id is no retry.
+  r = RunCli(absl::StrCat("robot add ", session, " --id once --state x=2,y=1,battery=4",
+                          id, at_));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.out, HasSubstr("ALREADY_EXISTS"));
+  EXPECT_THAT(r.out, HasSubstr("[ROBOT_EXISTS] (field robot_id)"));
+  r = RunCli(absl::StrCat(add, " --request-id bad/id", at_));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_THAT(r.out, HasSubstr("INVALID_ARGUMENT"));
+  EXPECT_THAT(r.out, HasSubstr("[BAD_REQUEST_ID] (field request_id)"));
+}
+
 // The lines of `out` that start with `prefix` (after indentation).
 std::vector<std::string> LinesStartingWith(const std::string& out,
                                            absl::string_view prefix) {

@@ -33,6 +33,7 @@ struct RemoteArgs {
   // the session, robot and update others refer to
   std::string session;
   std::string robot;
+  std::string request_id;  // robot add: makes a retry of the creation safe
   std::vector<std::string> states;
   std::string action;
   uint64_t seq = 0;

@@ -20,6 +20,7 @@ int RunAddRobot(const RemoteArgs& args) {
     request.set_state(args.states.front());
     request.set_mode(ModeOf(args, v1::MODE_UNSPECIFIED));
     request.set_with_node_probabilities(args.probabilities);
+    request.set_request_id(args.request_id);
     absl::StatusOr<v1::Robot> r = c.CreateRobot(request);
     if (!r.ok()) return r.status();
     std::cout << "robot " << r->robot_id() << " at " << r->decision().state()
@@ -54,6 +55,12 @@ std::vector<Subcommand> AddRobotCommands(CLI::App& app) {
       robot->add_subcommand("add", "Add a robot at a state; prints its first action");
   robot_add->add_option("session", args->session, "Session id")->required();
   robot_add->add_option("--id", args->robot, "Robot id (default: chosen by the server)");
+  robot_add->add_option(
+      "--request-id", args->request_id,
+      "Makes a retry safe: the same command again (same id, state and mode) answers "
+      "the robot it created while it is at seq 0, instead of ROBOT_EXISTS; without "
+      "--id the robot is named after it. 1 to 128 letters, digits, '-', '_', '.' "
+      "(a UUID, say)");
   robot_add->add_option("--state", args->states, "Start state, e.g. x=2,y=1,battery=4")
       ->required()
       ->expected(1);
