@@ -1,4 +1,4 @@
-// Qualitative reachability on the QVBS models (../shared/benchmarks/qvbs): load time,
+// Qualitative reachability on the QVBS models (tests/data/qvbs): load time,
 // one backward breadth-first pass (the yardstick), and the positive and almost-sure
 // regions, with the almost-sure time as a ratio to the pass measured in the same run.
 // Each timing is the best of 3 runs; each model runs in its own process, whose
@@ -52,7 +52,7 @@ int Run(const std::string& dir, const char* name) {
 }  // namespace opportune::bench
 
 int main(int argc, char** argv) {
-  const std::string dir = argc > 1 ? argv[1] : "../shared/benchmarks/qvbs";
+  const std::string dir = argc > 1 ? argv[1] : "tests/data/qvbs";
   std::printf("%-5s %10s %11s %7s %8s %8s %8s %7s %6s %6s %6s\n", "model", "states",
               "transitions", "load_s", "pass_s", "pos_s", "as_s", "as/pass", "rounds",
               "mB/tr", "pkB/tr");

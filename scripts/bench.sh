@@ -12,7 +12,7 @@ echo "== Preference automata (bench/preference_bench)"
 "$build/bench/preference_bench" --benchmark_counters_tabular=true
 echo
 echo "== Qualitative reachability on the QVBS models (bench/reach_bench)"
-"$build/bench/reach_bench" ../shared/benchmarks/qvbs
+"$build/bench/reach_bench" tests/data/qvbs
 echo
 echo "== Gridworld families: load, almost-sure region, product (bench/gridworld_bench)"
 "$build/bench/gridworld_bench"

@@ -7,6 +7,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "core/util/huge_page_allocator.h"
 #include "proto/status_details.h"
 
 namespace opportune::server {
@@ -93,25 +94,30 @@ absl::StatusOr<MemoryLease> MemoryBudget::Reserve(uint64_t bytes,
 }
 
 uint64_t DefaultMemoryBudgetBytes(std::string* why) {
-  // Three quarters of physical or cgroup memory; half of an address-space limit, which
-  // also counts what is reserved and never touched (threads' stacks, malloc's arenas).
+  // Three quarters of physical or cgroup memory; a quarter of an address-space limit,
+  // which also counts what is reserved and never touched (threads' stacks, malloc's
+  // arenas: a server with ten solved sessions measured 1.4 GB of address space for
+  // 0.5 GB resident and 0.39 GB charged). The solver's cache of freed blocks is kept
+  // out of either.
   uint64_t best = 0;
   std::string reason;
   auto consider = [&](uint64_t limit, uint64_t share_num, uint64_t share_den,
                       const char* name) {
     if (limit == 0) return;
-    const uint64_t v = limit / share_den * share_num;
+    const uint64_t share = limit / share_den * share_num;
+    const uint64_t v =
+        share > 2 * kHugeBlockCacheBytes ? share - kHugeBlockCacheBytes : share / 2;
     if (best == 0 || v < best) {
       best = v;
-      reason =
-          absl::StrCat(share_num, "/", share_den, " of ", name, " (", MiB(limit), ")");
+      reason = absl::StrCat(share_num, "/", share_den, " of ", name, " (", MiB(limit),
+                            ") less the solver's block cache");
     }
   };
   consider(PhysicalBytes(), 3, 4, "physical memory");
   consider(CgroupBytes(), 3, 4, "the cgroup's memory limit");
   rlimit as{};
   if (getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY) {
-    consider(as.rlim_cur, 1, 2, "the address space limit");
+    consider(as.rlim_cur, 1, 4, "the address space limit");
   }
   if (best == 0) {
     best = uint64_t{4} << 30;

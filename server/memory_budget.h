@@ -5,9 +5,10 @@
 // instead of the process dying of std::bad_alloc or the kernel's OOM killer.
 //
 // The default is derived from the machine (DefaultMemoryBudgetBytes): the smallest of
-// physical memory, the cgroup's limit (a container's memory limit) and the address
-// space limit (ulimit -v), each with head-room for what the budget does not count
-// (gRPC's buffers, threads' stacks, the allocator's slack).
+// 3/4 of physical memory, 3/4 of the cgroup's limit (a container's memory limit) and
+// 1/4 of the address space limit (ulimit -v), each less the solver's cache of freed
+// blocks: head-room for what the budget does not count (gRPC's buffers, threads'
+// stacks, the allocator's slack).
 #ifndef OPPORTUNE_SERVER_MEMORY_BUDGET_H_
 #define OPPORTUNE_SERVER_MEMORY_BUDGET_H_
 

@@ -50,7 +50,7 @@ opportune_test(planning_test LABEL unit LIBRARIES opportune_planning
           planning/improvement_oracle_test.cc planning/running_example_test.cc
           planning/storage_test.cc planning/parallel_solve_test.cc
           planning/decision_targets_test.cc planning/solve_memory_test.cc)
-target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+target_compile_definitions(planning_test PRIVATE OPPORTUNE_QVBS_DIR="${PROJECT_SOURCE_DIR}/tests/data/qvbs"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Its oracles and stress tests loop in the test files themselves (three times slower
 # at the sanitizer build's -O0).

@@ -1,5 +1,6 @@
-// The QVBS models exported by PRISM (../shared/benchmarks/qvbs): they load, and both
-// qualitative regions have exactly the sizes PRISM reports in that folder's README.
+// The QVBS models exported by PRISM (tests/data/qvbs, copied from the shared
+// benchmarks): they load, and both qualitative regions have exactly the sizes PRISM
+// reports in that folder's README.
 #include <ostream>
 #include <string>
 
@@ -34,12 +35,10 @@ class Qvbs : public ::testing::TestWithParam<Reference> {};
 
 TEST_P(Qvbs, RegionsHaveThePrismSizes) {
   const Reference& ref = GetParam();
-  const std::string base =
-      std::string(OPPORTUNE_SHARED_DIR) + "/benchmarks/qvbs/" + ref.name;
+  const std::string base = std::string(OPPORTUNE_QVBS_DIR) + "/" + ref.name;
   absl::StatusOr<mdp::Mdp> m = mdp::ReadPrismExplicit(base + ".tra.xz", base + ".lab");
-  // The models live in the shared folder beside the checkout (as CI lays it out).
   ASSERT_TRUE(m.ok()) << m.status() << " (expected the QVBS models in "
-                      << OPPORTUNE_SHARED_DIR << "/benchmarks/qvbs)";
+                      << OPPORTUNE_QVBS_DIR << ")";
   EXPECT_EQ(m->num_states(), ref.states);
   EXPECT_EQ(m->num_choices(), ref.choices);
   EXPECT_EQ(m->num_transitions(), ref.transitions);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/huge_page_allocator.h"
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
 #include "tests/server/server_process.h"
@@ -30,7 +31,8 @@ TEST(MemoryLimitTest, ASessionThatDoesNotFitIsRefusedAndTheServerGoesOn) {
   GTEST_SKIP() << "AddressSanitizer reserves terabytes of address space";
 #endif
   const std::string dir = MakeTempDir("memory-limit");
-  const uint64_t limit = uint64_t{3} << 30;  // the server's budget: half of it
+  // The server's budget: a quarter of it less the solver's block cache (1 GiB).
+  const uint64_t limit = uint64_t{6} << 30;
   absl::StatusOr<std::unique_ptr<ServerProcess>> server =
       ServerProcess::Start(dir, {"--store=memory", "--solver-threads=1"}, 0, limit);
   ASSERT_TRUE(server.ok()) << server.status();
@@ -38,7 +40,7 @@ TEST(MemoryLimitTest, ASessionThatDoesNotFitIsRefusedAndTheServerGoesOn) {
   ASSERT_TRUE(c.ok());
   absl::StatusOr<v1::ServerStatus> status = (*c)->GetServerStatus();
   ASSERT_TRUE(status.ok()) << status.status();
-  EXPECT_EQ(status->memory_budget_bytes(), limit / 2);
+  EXPECT_EQ(status->memory_budget_bytes(), limit / 4 - kHugeBlockCacheBytes);
 
   std::vector<std::string> created;
   int refused = 0;
