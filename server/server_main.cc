@@ -25,6 +25,7 @@
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
 #include "grpcpp/resource_quota.h"
+#include "server/memory_budget.h"
 #include "server/metrics_http.h"
 #include "server/planner_service.h"
 #include "server/session_manager.h"
@@ -57,6 +58,7 @@ struct Flags {
   uint64_t max_model_memory_mb = 8192;
   uint64_t max_product_states = uint64_t{1} << 27;
   uint64_t max_solve_memory_mb = 12288;
+  uint64_t max_memory_mb = 0;
   uint64_t max_sessions = 1000;
   uint64_t max_robots = 100000;
   uint64_t max_batch_updates = 1024;
@@ -183,6 +185,14 @@ void AddFlags(CLI::App& app, Flags& f) {
           ->capture_default_str()
           ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 24)),
       "OPPORTUNE_MAX_SOLVE_MEMORY_MB");
+  env(app.add_option("--max-memory-mb", f.max_memory_mb,
+                     "Memory of the whole process for solves and the plans sessions and "
+                     "the plan cache keep; a solve that does not fit is refused "
+                     "(0: 3/4 of physical or cgroup memory, 1/2 of ulimit -v, the "
+                     "smallest)")
+          ->capture_default_str()
+          ->check(CLI::Range(uint64_t{0}, uint64_t{1} << 30)),
+      "OPPORTUNE_MAX_MEMORY_MB");
   env(app.add_option("--max-sessions", f.max_sessions, "Sessions held at most")
           ->capture_default_str(),
       "OPPORTUNE_MAX_SESSIONS");
@@ -440,6 +450,13 @@ int Main(int argc, char** argv) {
   limits.max_model_memory_bytes = flags.max_model_memory_mb << 20;
   limits.max_product_states = flags.max_product_states;
   limits.max_solve_memory_bytes = flags.max_solve_memory_mb << 20;
+  std::string budget_from = "--max-memory-mb";
+  limits.memory_budget_bytes =
+      flags.max_memory_mb != 0
+          ? flags.max_memory_mb << 20
+          : opportune::server::DefaultMemoryBudgetBytes(&budget_from);
+  spdlog::info("memory budget {} MiB ({})", limits.memory_budget_bytes >> 20,
+               budget_from);
   limits.max_sessions = flags.max_sessions;
   limits.max_robots_per_session = flags.max_robots;
   limits.max_batch_updates = flags.max_batch_updates;
@@ -570,6 +587,19 @@ int Main(int argc, char** argv) {
   // Probes (Kubernetes' gRPC probe among them) ask for the service by name.
   server->GetHealthCheckService()->SetServingStatus(
       opportune::v1::Planner::service_full_name(), true);
+  // A store that is no longer the one opened (a SQLite file deleted or replaced under
+  // the server) refuses every write: health says so, and stays so until a restart.
+  absl::Notification stopping;
+  std::thread store_watch([&] {
+    while (!stopping.WaitForNotificationWithTimeout(absl::Seconds(1))) {
+      if (absl::Status s = (*manager)->CheckStore(); !s.ok()) {
+        spdlog::error("store check failed, NOT_SERVING until restarted: {}",
+                      std::string(s.message()));
+        server->GetHealthCheckService()->SetServingStatus(false);
+        return;
+      }
+    }
+  });
 
   std::thread drainer([&] {
     int signal = 0;
@@ -578,6 +608,8 @@ int Main(int argc, char** argv) {
     DrainThenStop(service, *server, flags.drain_seconds, flags.drain_linger_seconds);
   });
   server->Wait();
+  stopping.Notify();
+  store_watch.join();
   drainer.join();
   if (metrics_http != nullptr) metrics_http->Stop();
   spdlog::info("stopped");

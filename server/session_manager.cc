@@ -71,8 +71,10 @@ SessionManager::SessionManager(std::unique_ptr<SessionStore> store, ServerLimits
                                Metrics* metrics)
     : store_(std::move(store)),
       limits_(limits),
+      memory_(limits.memory_budget_bytes != 0 ? limits.memory_budget_bytes
+                                              : DefaultMemoryBudgetBytes()),
       compiler_(limits.automaton_cache_bytes),
-      solver_(*store_, compiler_, limits, metrics),
+      solver_(*store_, compiler_, limits, memory_, metrics),
       registry_(*store_),
       robots_(*store_, registry_, [this](SessionState& session, const StopFn& stop) {
         return EnsurePlan(session, stop);
@@ -242,11 +244,12 @@ absl::StatusOr<v1::Robot> SessionManager::CreateRobot(
 
 absl::StatusOr<v1::Robot> SessionManager::GetRobot(const std::string& tenant,
                                                    const std::string& session_id,
-                                                   const std::string& robot_id) {
+                                                   const std::string& robot_id,
+                                                   const StopFn& stop) {
   absl::StatusOr<std::shared_ptr<SessionState>> session =
       registry_.Find(tenant, session_id);
   if (!session.ok()) return session.status();
-  return robots_.View(**session, robot_id);
+  return robots_.View(**session, robot_id, stop);
 }
 
 absl::StatusOr<v1::ListRobotsResponse> SessionManager::ListRobots(
@@ -476,6 +479,8 @@ v1::ServerStatus SessionManager::Status() {
   fill(compiler_.Counts(), out.mutable_automaton_cache());
   fill(solver_.Counts(), out.mutable_plan_cache());
   out.set_blobs(store_->CountBlobs().value_or(0));
+  out.set_memory_budget_bytes(memory_.total());
+  out.set_memory_used_bytes(memory_.used());
   return out;
 }
 

@@ -22,6 +22,7 @@
 #include "core/preferences/preference_automaton.h"
 #include "opportune/v1/opportune.pb.h"
 #include "server/call_context.h"
+#include "server/memory_budget.h"
 #include "server/metrics.h"
 #include "server/plan_solver.h"
 #include "server/robot_updates.h"
@@ -65,7 +66,8 @@ class SessionManager {
                                         const StopFn& stop);
   absl::StatusOr<v1::Robot> GetRobot(const std::string& tenant,
                                      const std::string& session_id,
-                                     const std::string& robot_id);
+                                     const std::string& robot_id,
+                                     const StopFn& stop = nullptr);
   // A page of a session's robots, as ListSessions; with a shared store a page loads
   // the session's robot ids and then only the page's robots.
   absl::StatusOr<v1::ListRobotsResponse> ListRobots(const std::string& tenant,
@@ -93,6 +95,8 @@ class SessionManager {
       const std::string& tenant, const v1::CompareOutcomesRequest& request);
 
   v1::ServerStatus Status();
+  // OK while the store is the one opened and writable (SessionStore::Check).
+  absl::Status CheckStore() { return store_->Check(); }
   uint64_t num_sessions() const;
   uint64_t num_robots() const { return registry_.num_robots(); }
 
@@ -109,6 +113,7 @@ class SessionManager {
 
   std::unique_ptr<SessionStore> store_;
   const ServerLimits limits_;
+  MemoryBudget memory_;             // the process's: solves, plans, caches
   SpecificationCompiler compiler_;  // specifications and the automaton cache
   PlanSolver solver_;               // limits, single flight, the plan cache
 

@@ -90,7 +90,8 @@ class Statement {
                            : std::string(static_cast<const char*>(data), size_t(n));
   }
   absl::Status Error(absl::string_view what) const {
-    return StoreError(SqliteFault(status_ != SQLITE_OK ? status_ : sqlite3_errcode(db_)),
+    return StoreError(SqliteFault(status_ != SQLITE_OK ? status_ : sqlite3_errcode(db_),
+                                  sqlite3_system_errno(db_)),
                       "sqlite", what, sqlite3_errmsg(db_));
   }
 
@@ -217,6 +218,10 @@ class SqliteSessionStore : public SessionStore {
         "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     BindRobot(st, r);
     const int rc = st.Step();
+    if (rc == SQLITE_CONSTRAINT &&
+        sqlite3_extended_errcode(db_) == SQLITE_CONSTRAINT_FOREIGNKEY) {
+      return absl::NotFoundError(absl::StrCat("session ", r.session_id, " is gone"));
+    }
     if (rc == SQLITE_CONSTRAINT) {
       absl::StatusOr<StoredRobot> there = LoadRobotLocked(r.session_id, r.robot_id);
       if (there.ok() && there->incarnation == r.incarnation) return absl::OkStatus();
@@ -412,8 +417,9 @@ class SqliteSessionStore : public SessionStore {
     if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) == SQLITE_OK) {
       return absl::OkStatus();
     }
-    absl::Status s = StoreError(SqliteFault(sqlite3_errcode(db_)), "sqlite", sql,
-                                message != nullptr ? message : "unknown error");
+    absl::Status s =
+        StoreError(SqliteFault(sqlite3_errcode(db_), sqlite3_system_errno(db_)), "sqlite",
+                   sql, message != nullptr ? message : "unknown error");
     sqlite3_free(message);
     return s;
   }

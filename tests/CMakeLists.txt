@@ -50,7 +50,7 @@ opportune_test(planning_test LABEL unit LIBRARIES opportune_planning
           planning/improvement_oracle_test.cc planning/running_example_test.cc
           planning/storage_test.cc planning/parallel_solve_test.cc
           planning/decision_targets_test.cc planning/solve_memory_test.cc)
-target_compile_definitions(planning_test PRIVATE OPPORTUNE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+target_compile_definitions(planning_test PRIVATE OPPORTUNE_QVBS_DIR="${PROJECT_SOURCE_DIR}/tests/data/qvbs"
   OPPORTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Its oracles and stress tests loop in the test files themselves (three times slower
 # at the sanitizer build's -O0).
@@ -149,7 +149,8 @@ opportune_test(server_test LABEL integration
           server/hostile_request_test.cc server/probabilities_service_test.cc
           server/redis_test.cc server/failover_test.cc server/cli_remote_test.cc
           server/configuration_test.cc server/pagination_test.cc
-          server/redis_fault_test.cc server/stream_limits_test.cc)
+          server/redis_fault_test.cc server/memory_limit_test.cc
+          server/stream_limits_test.cc)
 target_compile_definitions(server_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 add_dependencies(server_test opportune)
 opportune_test(server_parts_test LABEL unit

@@ -114,8 +114,11 @@ int ThreadsOfUser(uid_t uid) {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
-    const std::string& dir, const std::vector<std::string>& args, int port) {
-  return Start(dir, args, LaunchOptions{}, port);
+    const std::string& dir, const std::vector<std::string>& args, int port,
+    uint64_t address_space_bytes) {
+  LaunchOptions launch;
+  launch.address_space_bytes = address_space_bytes;
+  return Start(dir, args, launch, port);
 }
 
 absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
@@ -171,6 +174,10 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
   if (p->pid_ < 0) return absl::InternalError("fork failed");
   if (p->pid_ == 0) {  // only async-signal-safe calls until exec
     dup2(log_fd, STDERR_FILENO);
+    if (launch.address_space_bytes > 0) {
+      const rlimit limit{launch.address_space_bytes, launch.address_space_bytes};
+      setrlimit(RLIMIT_AS, &limit);
+    }
     if (launch.max_user_threads > 0 && setrlimit(RLIMIT_NPROC, &nproc) != 0) _exit(126);
     if (switch_user &&
         (setgroups(0, nullptr) != 0 || setgid(gid) != 0 || setuid(uid) != 0)) {

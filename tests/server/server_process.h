@@ -46,13 +46,17 @@ struct LaunchOptions {
   // kernel does not hold root to RLIMIT_NPROC, so a test running as root starts the
   // server as `nobody` (its directory is handed to that user).
   int max_user_threads = 0;
+  // > 0: the server runs under this address-space limit (ulimit -v).
+  uint64_t address_space_bytes = 0;
 };
 
 class ServerProcess {
  public:
   // `args` come after the test's own --listen, --port-file and --metrics-listen.
+  // `address_space_bytes` > 0 runs the server under that limit (ulimit -v).
   static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
-      const std::string& dir, const std::vector<std::string>& args, int port = 0);
+      const std::string& dir, const std::vector<std::string>& args, int port = 0,
+      uint64_t address_space_bytes = 0);
   static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
       const std::string& dir, const std::vector<std::string>& args,
       const LaunchOptions& launch, int port = 0);

@@ -2,6 +2,7 @@
 // answers as planning offline on the running example, the caches, resuming a dropped
 // stream, tenants, uploads, health and draining.
 #include <signal.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <fstream>
@@ -580,6 +581,19 @@ TEST_F(ServiceTest, ResyncAcceptsAMovedRobot) {
   EXPECT_EQ(r->seq(), 1u);
 }
 
+// The running example's session with one robot at its start.
+absl::StatusOr<v1::Session> SessionWithRobot(client::Client& c,
+                                             const std::string& robot) {
+  absl::StatusOr<v1::Session> session = c.CreateSession(RunningExampleRequest());
+  if (!session.ok()) return session.status();
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_robot_id(robot);
+  create.set_state("x=2,y=1,battery=4");
+  if (absl::StatusOr<v1::Robot> r = c.CreateRobot(create); !r.ok()) return r.status();
+  return session;
+}
+
 TEST(ServiceDrainTest, SigtermTurnsHealthNotServingAndStopsTheStreams) {
   const std::string dir = MakeTempDir("drain");
   absl::StatusOr<std::unique_ptr<ServerProcess>> server =
@@ -595,13 +609,8 @@ TEST(ServiceDrainTest, SigtermTurnsHealthNotServingAndStopsTheStreams) {
     ASSERT_TRUE(health->Check(&context, request, &response).ok());
     EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
   }
-  absl::StatusOr<v1::Session> session = (*c)->CreateSession(RunningExampleRequest());
+  absl::StatusOr<v1::Session> session = SessionWithRobot(**c, "r");
   ASSERT_TRUE(session.ok()) << session.status();
-  v1::CreateRobotRequest create;
-  create.set_session_id(session->id());
-  create.set_robot_id("r");
-  create.set_state("x=2,y=1,battery=4");
-  ASSERT_TRUE((*c)->CreateRobot(create).ok());
   std::unique_ptr<client::ActionStream> stream = (*c)->OpenActionStream(session->id());
   v1::RobotUpdate update;
   update.set_session_id(session->id());
@@ -627,6 +636,47 @@ TEST(ServiceDrainTest, SigtermTurnsHealthNotServingAndStopsTheStreams) {
   EXPECT_EQ(*exit, 0);
   // New calls after the drain are refused.
   EXPECT_EQ((*c)->GetServerStatus().status().code(), absl::StatusCode::kUnavailable);
+}
+
+TEST(ServiceStoreTest, AStoreFileDeletedUnderTheServerRefusesWritesAndHealthSaysSo) {
+  const std::string dir = MakeTempDir("deleted-store");
+  absl::StatusOr<std::unique_ptr<ServerProcess>> server =
+      ServerProcess::Start(dir, {"--store=sqlite:" + dir + "/store.db"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  absl::StatusOr<std::unique_ptr<client::Client>> c = (*server)->Connect();
+  ASSERT_TRUE(c.ok());
+  absl::StatusOr<v1::Session> session = SessionWithRobot(**c, "r");
+  ASSERT_TRUE(session.ok()) << session.status();
+  ASSERT_EQ(unlink((dir + "/store.db").c_str()), 0);
+  // Every write is refused as a retry-later, never acknowledged into a deleted file.
+  v1::GetActionRequest update;
+  update.set_session_id(session->id());
+  update.set_robot_id("r");
+  update.set_seq(1);
+  update.set_state("x=1,y=1,battery=3");
+  for (const absl::Status& s : {(*c)->GetAction(update).status(),
+                                (*c)->CreateSession(RunningExampleRequest()).status()}) {
+    EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable) << s;
+    EXPECT_EQ(rpc::ReasonOf(s), "STORE_UNAVAILABLE") << s;
+  }
+  v1::CreateRobotRequest create;
+  create.set_session_id(session->id());
+  create.set_robot_id("q");
+  create.set_state("x=2,y=1,battery=4");
+  EXPECT_EQ((*c)->CreateRobot(create).status().code(), absl::StatusCode::kUnavailable);
+  // And health turns NOT_SERVING (the store is checked every second).
+  auto health = grpc::health::v1::Health::NewStub((*c)->channel());
+  grpc::health::v1::HealthCheckResponse::ServingStatus seen =
+      grpc::health::v1::HealthCheckResponse::SERVING;
+  for (int i = 0; i < 100 && seen == grpc::health::v1::HealthCheckResponse::SERVING;
+       ++i) {
+    grpc::ClientContext context;
+    grpc::health::v1::HealthCheckRequest request;
+    grpc::health::v1::HealthCheckResponse response;
+    if (health->Check(&context, request, &response).ok()) seen = response.status();
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  EXPECT_EQ(seen, grpc::health::v1::HealthCheckResponse::NOT_SERVING);
 }
 
 }  // namespace

@@ -41,6 +41,7 @@ class FaultyStore : public testing::ForwardingStore {
   std::atomic<bool> down{false};
   std::atomic<int> lose_replies{0};
   std::function<void()> before_commit;
+  std::function<void()> before_create;
 
   bool shared() const override { return shared_; }
   absl::Status UpdateRobots(const std::vector<RobotWrite>& writes) override {
@@ -71,6 +72,7 @@ class FaultyStore : public testing::ForwardingStore {
     return ForwardingStore::LoadSession(id);
   }
   absl::Status CreateRobot(const StoredRobot& r) override {
+    if (before_create) before_create();
     if (down) return Down();
     absl::Status s = ForwardingStore::CreateRobot(r);
     if (s.ok() && lose_replies > 0) {
@@ -86,6 +88,16 @@ class FaultyStore : public testing::ForwardingStore {
                            "STORE_UNAVAILABLE");
   }
   bool shared_;
+};
+
+// One "server": a faulty store, the running example's plan, a replica holding session
+// s-1 of tenant t.
+struct OneReplica {
+  explicit OneReplica(bool shared) : store(shared) { replica.registry.Add(session); }
+  FaultyStore store;
+  std::shared_ptr<const planning::Plan> plan = SolvedPlan(store);
+  Replica replica{store, plan};
+  std::shared_ptr<SessionState> session = NewSession(store, "s-1", "t");
 };
 
 // A robot of `replica` on the running example, with the executor that predicts what
@@ -126,14 +138,25 @@ void Accept(const planning::Plan& plan, TrackedRobot& r, const RobotStep& step,
       << r.id << " seq " << r.seq << ": " << answer.decision().ShortDebugString();
 }
 
+// `r`'s next update through `replica`, alone or in a batch of one: it must apply as
+// the oracle says.
+void MoveOnce(Replica& replica, SessionState& session, const planning::Plan& plan,
+              TrackedRobot& r, std::mt19937_64& rng, bool batched = false) {
+  const RobotStep step = NextStep(plan, session.id, r, rng);
+  std::vector<RobotUpdates::BatchItem> batch = {{&session, &step.update}};
+  absl::StatusOr<v1::ActionResponse> a =
+      batched ? replica.updates.ActBatch(batch, NeverStop)[0]
+              : replica.updates.Act(session, step.update, NeverStop);
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_FALSE(a->replayed());
+  Accept(plan, r, step, *a);
+}
+
 TEST(StoreFaultsTest, ABatchIsNeverReplayedFromWhatTheStoreDidNotConfirm) {
   // A shared store (as Redis): the batch fails while the store is down, and so does its
   // retry, until the store is back; then it is applied, once.
-  FaultyStore store(/*shared=*/true);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/true);
+  auto& [store, plan, replica, session] = one;
   std::vector<TrackedRobot> robots;
   for (const char* id : {"r1", "r2", "r3"}) {
     robots.push_back(AddTracked(replica, *session, plan, id));
@@ -172,11 +195,8 @@ TEST(StoreFaultsTest, ABatchIsNeverReplayedFromWhatTheStoreDidNotConfirm) {
 }
 
 TEST(StoreFaultsTest, ABatchOnAStoreThatIsNotSharedChangesNoRobotWhenItsCommitFails) {
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   TrackedRobot r = AddTracked(replica, *session, plan, "r1");
   std::mt19937_64 rng{9};
   for (int round = 0; round < 30; ++round) {
@@ -196,11 +216,8 @@ TEST(StoreFaultsTest, ABatchOnAStoreThatIsNotSharedChangesNoRobotWhenItsCommitFa
 }
 
 TEST(StoreFaultsTest, AWriteStoredWhoseReplyWasLostIsReplayedNotAppliedAgain) {
-  FaultyStore store(/*shared=*/true);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/true);
+  auto& [store, plan, replica, session] = one;
   TrackedRobot r = AddTracked(replica, *session, plan, "r1");
   std::mt19937_64 rng{13};
   for (int round = 0; round < 20; ++round) {
@@ -227,11 +244,8 @@ TEST(StoreFaultsTest, OverlappingBatchesOnOneRobotWaitForTheCommitBeforeThem) {
   // A client reconnects and resends while the old handler is still inside its batch's
   // commit: the second batch must decide on what the first stored, not on what the
   // first had decided and not yet stored.
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   TrackedRobot r = AddTracked(replica, *session, plan, "r1");
   std::mt19937_64 rng{17};
   const RobotStep first = NextStep(*plan, "s-1", r, rng);
@@ -287,6 +301,95 @@ TEST(StoreFaultsTest, OverlappingBatchesOnOneRobotWaitForTheCommitBeforeThem) {
   Accept(*plan, r, third, *next);
 }
 
+TEST(StoreFaultsTest, AnUpdateWaitingBehindAnotherOnesStoreWriteStopsAtItsDeadline) {
+  // The store stalls inside one update's write (Redis under SIGSTOP, a slow disk): an
+  // update of the same robot meanwhile waits with its own deadline, not the store's.
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
+  TrackedRobot r = AddTracked(replica, *session, plan, "r1");
+  std::mt19937_64 rng{29};
+  const RobotStep step = NextStep(*plan, "s-1", r, rng);
+  absl::Notification in_write, release;
+  store.before_commit = [&] {
+    in_write.Notify();
+    release.WaitForNotificationWithTimeout(absl::Seconds(20));
+  };
+  absl::StatusOr<v1::ActionResponse> stalled = absl::UnknownError("not run");
+  std::thread writer(
+      [&] { stalled = replica.updates.Act(*session, step.update, NeverStop); });
+  ASSERT_TRUE(in_write.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  // The caller's deadline passes after a few polls.
+  std::atomic<int> polls{0};
+  const StopFn deadline = [&polls]() -> absl::Status {
+    return ++polls > 5 ? absl::DeadlineExceededError("the call's deadline passed")
+                       : absl::OkStatus();
+  };
+  absl::Notification waited;
+  absl::StatusOr<v1::ActionResponse> single = absl::UnknownError("not run");
+  absl::StatusOr<v1::Robot> view = absl::UnknownError("not run");
+  std::vector<absl::StatusOr<v1::ActionResponse>> batch;
+  std::thread waiter([&] {
+    single = replica.updates.Act(*session, step.update, deadline);
+    polls = 0;
+    view = replica.updates.View(*session, "r1", deadline);
+    polls = 0;
+    std::vector<RobotUpdates::BatchItem> items = {{session.get(), &step.update}};
+    batch = replica.updates.ActBatch(items, deadline);
+    waited.Notify();
+  });
+  const bool stopped_meanwhile = waited.WaitForNotificationWithTimeout(absl::Seconds(10));
+  release.Notify();
+  writer.join();
+  waiter.join();
+  EXPECT_TRUE(stopped_meanwhile) << "the waiter waited for the stalled write";
+  EXPECT_EQ(single.status().code(), Code::kDeadlineExceeded) << single.status();
+  EXPECT_EQ(view.status().code(), Code::kDeadlineExceeded) << view.status();
+  ASSERT_EQ(batch.size(), 1u);
+  EXPECT_EQ(batch[0].status().code(), Code::kDeadlineExceeded) << batch[0].status();
+  ASSERT_TRUE(stalled.ok()) << stalled.status();
+  Accept(*plan, r, step, *stalled);
+}
+
+TEST(StoreFaultsTest, ACreationWaitingOnTheStoreHoldsNoLockOfItsSession) {
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
+  AddTracked(replica, *session, plan, "r1");
+  absl::Notification in_create, release;
+  store.before_create = [&] {
+    in_create.Notify();
+    release.WaitForNotificationWithTimeout(absl::Seconds(20));
+  };
+  absl::StatusOr<v1::Robot> slow = absl::UnknownError("not run");
+  std::thread creator([&] {
+    slow = replica.updates.Create(*session, StartAt(kStart), "r2", 2, NeverStop);
+  });
+  ASSERT_TRUE(in_create.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  store.before_create = nullptr;
+  // Meanwhile the session answers: its robots, its summary; the creation in flight
+  // holds its id and its place under the limit.
+  absl::Notification answered;
+  std::thread other([&] {
+    EXPECT_TRUE(replica.updates.View(*session, "r1").ok());
+    EXPECT_EQ(Describe(*session).robots(), 1);
+    EXPECT_EQ(rpc::ReasonOf(
+                  replica.updates.Create(*session, StartAt(kStart), "r2", 9, NeverStop)
+                      .status()),
+              "ROBOT_EXISTS");
+    EXPECT_EQ(rpc::ReasonOf(
+                  replica.updates.Create(*session, StartAt(kStart), "r3", 2, NeverStop)
+                      .status()),
+              "TOO_MANY_ROBOTS");
+    answered.Notify();
+  });
+  const bool meanwhile = answered.WaitForNotificationWithTimeout(absl::Seconds(10));
+  release.Notify();
+  creator.join();
+  other.join();
+  EXPECT_TRUE(meanwhile) << "the session waited for the store's write of a creation";
+  ASSERT_TRUE(slow.ok()) << slow.status();
+  EXPECT_EQ(replica.registry.num_robots(), 2u);
+}
+
 // Two replicas on one shared store.
 struct Replicas {
   std::unique_ptr<SessionStore> shared = NewMemorySessionStore();
@@ -314,13 +417,7 @@ TEST(StoreFaultsTest, ARobotDeletedAndCreatedAgainElsewhereIsTheNewOneEverywhere
   for (int round = 1; round <= 12; ++round) {
     SCOPED_TRACE(absl::StrCat("round ", round));
     // A moves the robot a few steps, so A holds it at some seq...
-    for (int k = 0; k < round % 3; ++k) {
-      const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-      absl::StatusOr<v1::ActionResponse> a =
-          p.a.updates.Act(*p.session_a, step.update, NeverStop);
-      ASSERT_TRUE(a.ok()) << a.status();
-      Accept(*p.plan, r, step, *a);
-    }
+    for (int k = 0; k < round % 3; ++k) MoveOnce(p.a, *p.session_a, *p.plan, r, rng);
     // ...then B deletes it and creates it again elsewhere, and moves the new one to the
     // same seq as often as not.
     ASSERT_TRUE(p.b_store.DeleteRobot("s-1", "r1").ok());
@@ -329,21 +426,10 @@ TEST(StoreFaultsTest, ARobotDeletedAndCreatedAgainElsewhereIsTheNewOneEverywhere
     r = AddTracked(p.b, *p.session_b, p.plan, "r1",
                    starts[size_t(round) % starts.size()]);
     for (uint64_t k = 0; k < (round % 2 == 0 ? old_seq : 0); ++k) {
-      const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-      absl::StatusOr<v1::ActionResponse> b =
-          p.b.updates.Act(*p.session_b, step.update, NeverStop);
-      ASSERT_TRUE(b.ok()) << b.status();
-      Accept(*p.plan, r, step, *b);
+      MoveOnce(p.b, *p.session_b, *p.plan, r, rng);
     }
     // A's next update of the new robot is decided on the new robot: alone and batched.
-    const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-    std::vector<RobotUpdates::BatchItem> batch = {{p.session_a.get(), &step.update}};
-    absl::StatusOr<v1::ActionResponse> a =
-        round % 2 == 0 ? p.a.updates.Act(*p.session_a, step.update, NeverStop)
-                       : p.a.updates.ActBatch(batch, NeverStop)[0];
-    ASSERT_TRUE(a.ok()) << a.status();
-    EXPECT_FALSE(a->replayed());
-    Accept(*p.plan, r, step, *a);
+    MoveOnce(p.a, *p.session_a, *p.plan, r, rng, /*batched=*/round % 2 == 1);
     EXPECT_EQ(p.a.updates.View(*p.session_a, "r1")->seq(), r.seq);
     EXPECT_EQ(p.b.updates.View(*p.session_b, "r1")->seq(), r.seq);
   }
@@ -357,15 +443,9 @@ TEST(StoreFaultsTest, AReplicaBehindTheStoreCatchesUpInsteadOfRefusing) {
   for (int round = 0; round < 10; ++round) {
     SCOPED_TRACE(absl::StrCat("round ", round));
     // B moves it on by a few updates A does not see...
-    for (int k = 0; k <= round % 3; ++k) {
-      const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
-      absl::StatusOr<v1::ActionResponse> b =
-          p.b.updates.Act(*p.session_b, step.update, NeverStop);
-      ASSERT_TRUE(b.ok()) << b.status();
-      Accept(*p.plan, r, step, *b);
-    }
+    for (int k = 0; k <= round % 3; ++k) MoveOnce(p.b, *p.session_b, *p.plan, r, rng);
     // ...and the next one reaches A, whose memory is behind: applied, not refused as
-    // skipping ahead; and B's last one retried through A is a replay.
+    // skipping ahead; and that update retried through B is a replay.
     const RobotStep step = NextStep(*p.plan, "s-1", r, rng);
     std::vector<RobotUpdates::BatchItem> batch = {{p.session_a.get(), &step.update}};
     absl::StatusOr<v1::ActionResponse> a =
@@ -383,11 +463,8 @@ TEST(StoreFaultsTest, AReplicaBehindTheStoreCatchesUpInsteadOfRefusing) {
 }
 
 TEST(StoreFaultsTest, SeqZeroRepeatsOnlyTheCreation) {
-  FaultyStore store(/*shared=*/false);
-  const auto plan = SolvedPlan(store);
-  Replica replica(store, plan);
-  auto session = NewSession(store, "s-1", "t");
-  replica.registry.Add(session);
+  OneReplica one(/*shared=*/false);
+  auto& [store, plan, replica, session] = one;
   AddTracked(replica, *session, plan, "r1");
   absl::StatusOr<v1::ActionResponse> same =
       replica.updates.Act(*session, Update("s-1", "r1", 0, kStart, ""), NeverStop);
@@ -530,7 +607,8 @@ TEST(StoreFaultsTest, ConcurrentCreationsDoNotPassTheSessionLimit) {
   EXPECT_EQ(m.manager->num_sessions(), 2u);
   // A failed creation gives its place back.
   ASSERT_TRUE(
-      m.manager->DeleteSession("t", m.manager->ListSessions("t", {})->sessions(0).id()).ok());
+      m.manager->DeleteSession("t", m.manager->ListSessions("t", {})->sessions(0).id())
+          .ok());
   v1::CreateSessionRequest bad = testing::RunningExampleRequest();
   bad.mutable_specification()->set_text("garbage ((");
   EXPECT_FALSE(m.manager->CreateSession("t", bad, nullptr, NeverStop).ok());
