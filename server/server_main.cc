@@ -374,6 +374,12 @@ void DrainThenStop(opportune::server::PlannerService& service, grpc::Server& ser
   }
   const int left = service.calls_in_flight();
   if (left > 0) spdlog::warn("drain window over: cancelling {} running calls", left);
+  // The drain ends open streams itself: their clients must read those statuses before
+  // the process closes its connections, or a client still sending meets a reset that
+  // discards them (seen as "Broken pipe" without the DRAINING reason).
+  const auto flushed =
+      std::min(window_end, Clock::now() + std::chrono::milliseconds(250));
+  if (left == 0) std::this_thread::sleep_until(flushed);
   absl::Notification stopped;
   std::thread watchdog([&stopped] {
     if (stopped.WaitForNotificationWithTimeout(absl::Seconds(1))) return;
