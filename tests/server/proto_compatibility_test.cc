@@ -1,4 +1,4 @@
-// The wire contract grows backwards compatibly (issue 22's probabilities, the lists'
+// The wire contract grows backwards compatibly (the improvement probabilities, the lists'
 // pages): a client built from the contract before them (no Decision fields 15 and 16,
 // no SessionOptions fields 6 to 8, no MODE_MAX_PROBABILITY, no page_size, page_token
 // or next_page_token, ...) reads the new answers field for field and keeps the new
