@@ -29,6 +29,7 @@ add_library(opportune_server
   session_registry.cc
   robot_updates.cc
   session_manager.cc
+  call_pool.cc
   planner_service.cc
 )
 target_link_libraries(opportune_server

@@ -37,12 +37,14 @@ constexpr size_t kIdBytes = 80;
 }  // namespace
 
 PlannerService::PlannerService(SessionManager* manager, const Tenants* tenants,
-                               Metrics* metrics, const StreamOptions& streams)
+                               Metrics* metrics, const StreamOptions& streams,
+                               const CallPool::Options& calls)
     : manager_(manager),
       tenants_(tenants),
       metrics_(metrics),
       stream_options_(streams),
-      streams_(std::make_unique<Streams>(streams, draining_, open_streams_)) {}
+      streams_(std::make_unique<Streams>(streams, draining_, open_streams_)),
+      calls_(calls) {}
 
 PlannerService::~PlannerService() = default;
 
@@ -110,6 +112,53 @@ grpc::Status PlannerService::Finish(const char* method, absl::Time start,
                   seconds * 1e3);
   }
   return ToGrpcStatus(status);
+}
+
+namespace {
+
+// The response of a call that succeeded, and its status.
+template <typename T>
+absl::Status Into(absl::StatusOr<T> result, T* response) {
+  if (!result.ok()) return result.status();
+  *response = *std::move(result);
+  return absl::OkStatus();
+}
+
+// What a queued request holds of the memory budget: its wire size is what it took to
+// receive; the parsed message takes about as much again.
+constexpr uint64_t kCallOverheadBytes = 1024;
+
+}  // namespace
+
+grpc::ServerUnaryReactor* PlannerService::Serve(grpc::CallbackServerContext* context,
+                                                const char* method,
+                                                const google::protobuf::Message& request,
+                                                CallLog log, UnaryWork work) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  const absl::Time start = absl::Now();
+  ++in_flight_;
+  auto finish = [this, reactor, method, start](const absl::Status& status,
+                                               const CallLog& log) {
+    reactor->Finish(Finish(method, start, status, log.session, log.robot));
+    --in_flight_;
+  };
+  absl::StatusOr<MemoryLease> lease = manager_->memory().Reserve(
+      2 * uint64_t(request.ByteSizeLong()) + kCallOverheadBytes, "a queued call");
+  if (!lease.ok()) {
+    finish(lease.status(), log);
+    return reactor;
+  }
+  absl::Status queued = calls_.Submit([this, context, finish, lease = *std::move(lease),
+                                       log, work = std::move(work)]() mutable {
+    absl::StatusOr<std::string> tenant = Admit(context);
+    // The call may have waited for a thread past its deadline or its client.
+    absl::Status status = tenant.ok() ? StopFor(context)() : tenant.status();
+    if (status.ok()) status = std::move(work)(*tenant, log);
+    lease.Release();
+    finish(status, log);
+  });
+  if (!queued.ok()) finish(queued, log);
+  return reactor;
 }
 
 grpc::Status PlannerService::UploadBlob(grpc::ServerContext* context,
@@ -191,18 +240,15 @@ grpc::Status PlannerService::UploadBlob(grpc::ServerContext* context,
   return Finish("UploadBlob", start, run());
 }
 
-grpc::Status PlannerService::ValidateSpecification(
-    grpc::ServerContext* context, const v1::ValidateSpecificationRequest* request,
+grpc::ServerUnaryReactor* PlannerService::ValidateSpecification(
+    grpc::CallbackServerContext* context, const v1::ValidateSpecificationRequest* request,
     v1::ValidateSpecificationResponse* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  if (!tenant.ok()) return Finish("ValidateSpecification", start, tenant.status());
-  absl::StatusOr<v1::ValidateSpecificationResponse> validated =
-      manager_->ValidateSpecification(request->specification(), StopWorkFor(context));
-  const absl::Status status = validated.status();
-  if (validated.ok()) *response = *std::move(validated);
-  return Finish("ValidateSpecification", start, status);
+  return Serve(context, "ValidateSpecification", *request, {},
+               [this, context, request, response](const std::string&, CallLog&) {
+                 return Into(manager_->ValidateSpecification(request->specification(),
+                                                             StopWorkFor(context)),
+                             response);
+               });
 }
 
 grpc::Status PlannerService::CreateSession(
@@ -233,115 +279,86 @@ grpc::Status PlannerService::CreateSession(
                 session.ok() ? session->id() : "");
 }
 
-grpc::Status PlannerService::GetSession(grpc::ServerContext* context,
-                                        const v1::GetSessionRequest* request,
-                                        v1::Session* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::Session> s =
-      tenant.ok() ? manager_->GetSession(*tenant, request->session_id())
-                  : absl::StatusOr<v1::Session>(tenant.status());
-  const absl::Status status = s.status();
-  if (s.ok()) *response = *std::move(s);
-  return Finish("GetSession", start, status, request->session_id());
+grpc::ServerUnaryReactor* PlannerService::GetSession(grpc::CallbackServerContext* context,
+                                                     const v1::GetSessionRequest* request,
+                                                     v1::Session* response) {
+  return Serve(context, "GetSession", *request, {request->session_id(), ""},
+               [this, request, response](const std::string& tenant, CallLog&) {
+                 return Into(manager_->GetSession(tenant, request->session_id()),
+                             response);
+               });
 }
 
-grpc::Status PlannerService::ListSessions(grpc::ServerContext* context,
-                                          const v1::ListSessionsRequest* request,
-                                          v1::ListSessionsResponse* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::ListSessionsResponse> page =
-      tenant.ok() ? manager_->ListSessions(*tenant, *request)
-                  : absl::StatusOr<v1::ListSessionsResponse>(tenant.status());
-  const absl::Status status = page.status();
-  if (page.ok()) *response = *std::move(page);
-  return Finish("ListSessions", start, status);
+grpc::ServerUnaryReactor* PlannerService::ListSessions(
+    grpc::CallbackServerContext* context, const v1::ListSessionsRequest* request,
+    v1::ListSessionsResponse* response) {
+  return Serve(context, "ListSessions", *request, {},
+               [this, request, response](const std::string& tenant, CallLog&) {
+                 return Into(manager_->ListSessions(tenant, *request), response);
+               });
 }
 
-grpc::Status PlannerService::DeleteSession(grpc::ServerContext* context,
-                                           const v1::DeleteSessionRequest* request,
-                                           v1::DeleteSessionResponse* /*response*/) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  const absl::Status s = tenant.ok()
-                             ? manager_->DeleteSession(*tenant, request->session_id())
-                             : tenant.status();
-  return Finish("DeleteSession", start, s, request->session_id());
+grpc::ServerUnaryReactor* PlannerService::DeleteSession(
+    grpc::CallbackServerContext* context, const v1::DeleteSessionRequest* request,
+    v1::DeleteSessionResponse* /*response*/) {
+  return Serve(context, "DeleteSession", *request, {request->session_id(), ""},
+               [this, request](const std::string& tenant, CallLog&) {
+                 return manager_->DeleteSession(tenant, request->session_id());
+               });
 }
 
-grpc::Status PlannerService::CreateRobot(grpc::ServerContext* context,
-                                         const v1::CreateRobotRequest* request,
-                                         v1::Robot* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::Robot> r =
-      tenant.ok() ? manager_->CreateRobot(*tenant, *request, StopFor(context))
-                  : absl::StatusOr<v1::Robot>(tenant.status());
-  const absl::Status status = r.status();
-  if (r.ok()) *response = *std::move(r);
-  return Finish("CreateRobot", start, status, request->session_id(),
-                status.ok() ? response->robot_id() : request->robot_id());
+grpc::ServerUnaryReactor* PlannerService::CreateRobot(
+    grpc::CallbackServerContext* context, const v1::CreateRobotRequest* request,
+    v1::Robot* response) {
+  return Serve(
+      context, "CreateRobot", *request, {request->session_id(), request->robot_id()},
+      [this, context, request, response](const std::string& tenant, CallLog& log) {
+        absl::Status status =
+            Into(manager_->CreateRobot(tenant, *request, StopFor(context)), response);
+        if (status.ok()) log.robot = response->robot_id();
+        return status;
+      });
 }
 
-grpc::Status PlannerService::GetRobot(grpc::ServerContext* context,
-                                      const v1::GetRobotRequest* request,
-                                      v1::Robot* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::Robot> r =
-      tenant.ok() ? manager_->GetRobot(*tenant, request->session_id(),
-                                       request->robot_id(), StopFor(context))
-                  : absl::StatusOr<v1::Robot>(tenant.status());
-  const absl::Status status = r.status();
-  if (r.ok()) *response = *std::move(r);
-  return Finish("GetRobot", start, status, request->session_id(), request->robot_id());
+grpc::ServerUnaryReactor* PlannerService::GetRobot(grpc::CallbackServerContext* context,
+                                                   const v1::GetRobotRequest* request,
+                                                   v1::Robot* response) {
+  return Serve(context, "GetRobot", *request,
+               {request->session_id(), request->robot_id()},
+               [this, context, request, response](const std::string& tenant, CallLog&) {
+                 return Into(manager_->GetRobot(tenant, request->session_id(),
+                                                request->robot_id(), StopFor(context)),
+                             response);
+               });
 }
 
-grpc::Status PlannerService::ListRobots(grpc::ServerContext* context,
-                                        const v1::ListRobotsRequest* request,
-                                        v1::ListRobotsResponse* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::ListRobotsResponse> page =
-      tenant.ok() ? manager_->ListRobots(*tenant, *request)
-                  : absl::StatusOr<v1::ListRobotsResponse>(tenant.status());
-  const absl::Status status = page.status();
-  if (page.ok()) *response = *std::move(page);
-  return Finish("ListRobots", start, status, request->session_id());
+grpc::ServerUnaryReactor* PlannerService::ListRobots(grpc::CallbackServerContext* context,
+                                                     const v1::ListRobotsRequest* request,
+                                                     v1::ListRobotsResponse* response) {
+  return Serve(context, "ListRobots", *request, {request->session_id(), ""},
+               [this, request, response](const std::string& tenant, CallLog&) {
+                 return Into(manager_->ListRobots(tenant, *request), response);
+               });
 }
 
-grpc::Status PlannerService::DeleteRobot(grpc::ServerContext* context,
-                                         const v1::DeleteRobotRequest* request,
-                                         v1::DeleteRobotResponse* /*response*/) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  const absl::Status s =
-      tenant.ok()
-          ? manager_->DeleteRobot(*tenant, request->session_id(), request->robot_id())
-          : tenant.status();
-  return Finish("DeleteRobot", start, s, request->session_id(), request->robot_id());
+grpc::ServerUnaryReactor* PlannerService::DeleteRobot(
+    grpc::CallbackServerContext* context, const v1::DeleteRobotRequest* request,
+    v1::DeleteRobotResponse* /*response*/) {
+  return Serve(
+      context, "DeleteRobot", *request, {request->session_id(), request->robot_id()},
+      [this, request](const std::string& tenant, CallLog&) {
+        return manager_->DeleteRobot(tenant, request->session_id(), request->robot_id());
+      });
 }
 
-grpc::Status PlannerService::GetAction(grpc::ServerContext* context,
-                                       const v1::GetActionRequest* request,
-                                       v1::ActionResponse* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::ActionResponse> a =
-      tenant.ok() ? manager_->Act(*tenant, *request, StopFor(context))
-                  : absl::StatusOr<v1::ActionResponse>(tenant.status());
-  const absl::Status status = a.status();
-  if (a.ok()) *response = *std::move(a);
-  return Finish("GetAction", start, status, request->session_id(), request->robot_id());
+grpc::ServerUnaryReactor* PlannerService::GetAction(grpc::CallbackServerContext* context,
+                                                    const v1::GetActionRequest* request,
+                                                    v1::ActionResponse* response) {
+  return Serve(context, "GetAction", *request,
+               {request->session_id(), request->robot_id()},
+               [this, context, request, response](const std::string& tenant, CallLog&) {
+                 return Into(manager_->Act(tenant, *request, StopFor(context)), response);
+               });
 }
 
 namespace {
@@ -915,47 +932,36 @@ void PlannerService::StartDraining() {
   streams_->StopAll(Streams::DrainingStatus());
 }
 
-grpc::Status PlannerService::ExportAutomaton(grpc::ServerContext* context,
-                                             const v1::ExportAutomatonRequest* request,
-                                             v1::ExportAutomatonResponse* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::ExportAutomatonResponse> e =
-      tenant.ok() ? manager_->ExportAutomaton(*tenant, *request)
-                  : absl::StatusOr<v1::ExportAutomatonResponse>(tenant.status());
-  const absl::Status status = e.status();
-  if (e.ok()) *response = *std::move(e);
-  return Finish("ExportAutomaton", start, status, request->session_id());
+grpc::ServerUnaryReactor* PlannerService::ExportAutomaton(
+    grpc::CallbackServerContext* context, const v1::ExportAutomatonRequest* request,
+    v1::ExportAutomatonResponse* response) {
+  return Serve(context, "ExportAutomaton", *request, {request->session_id(), ""},
+               [this, request, response](const std::string& tenant, CallLog&) {
+                 return Into(manager_->ExportAutomaton(tenant, *request), response);
+               });
 }
 
-grpc::Status PlannerService::CompareOutcomes(grpc::ServerContext* context,
-                                             const v1::CompareOutcomesRequest* request,
-                                             v1::CompareOutcomesResponse* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  absl::StatusOr<v1::CompareOutcomesResponse> c =
-      tenant.ok() ? manager_->CompareOutcomes(*tenant, *request)
-                  : absl::StatusOr<v1::CompareOutcomesResponse>(tenant.status());
-  const absl::Status status = c.status();
-  if (c.ok()) *response = *std::move(c);
-  return Finish("CompareOutcomes", start, status, request->session_id());
+grpc::ServerUnaryReactor* PlannerService::CompareOutcomes(
+    grpc::CallbackServerContext* context, const v1::CompareOutcomesRequest* request,
+    v1::CompareOutcomesResponse* response) {
+  return Serve(context, "CompareOutcomes", *request, {request->session_id(), ""},
+               [this, request, response](const std::string& tenant, CallLog&) {
+                 return Into(manager_->CompareOutcomes(tenant, *request), response);
+               });
 }
 
-grpc::Status PlannerService::GetServerStatus(
-    grpc::ServerContext* context, const v1::GetServerStatusRequest* /*request*/,
+grpc::ServerUnaryReactor* PlannerService::GetServerStatus(
+    grpc::CallbackServerContext* context, const v1::GetServerStatusRequest* request,
     v1::ServerStatus* response) {
-  const CallScope scope(this);
-  const absl::Time start = scope.start();
-  absl::StatusOr<std::string> tenant = Admit(context);
-  if (tenant.ok()) {
-    *response = manager_->Status();
-    response->set_version(OPPORTUNE_VERSION);
-    response->set_serving(!draining_);
-    response->set_open_streams(open_streams_);
-  }
-  return Finish("GetServerStatus", start, tenant.status());
+  return Serve(context, "GetServerStatus", *request, {},
+               [this, response](const std::string&, CallLog&) {
+                 *response = manager_->Status();
+                 response->set_version(OPPORTUNE_VERSION);
+                 response->set_serving(!draining_);
+                 response->set_open_streams(open_streams_);
+                 response->set_queued_calls(calls_.queued());
+                 return absl::OkStatus();
+               });
 }
 
 }  // namespace opportune::server

@@ -77,6 +77,7 @@ struct Flags {
   int stream_workers = 0;
   int stream_group_updates = 32;
   int max_call_threads = 0;
+  int64_t max_queued_calls = -1;
   std::string log_level = "info";
   bool log_json = false;
 };
@@ -246,12 +247,18 @@ void AddFlags(CLI::App& app, Flags& f) {
       "OPPORTUNE_STREAM_GROUP_UPDATES");
   env(app.add_option(
              "--max-call-threads", f.max_call_threads,
-             "Threads serving the other calls at most; beyond: RESOURCE_EXHAUSTED "
-             "(0: eight per core, 16 to 256, within a quarter of the thread "
-             "limit)")
+             "Threads serving the unary calls at most, and as many for UploadBlob "
+             "and CreateSession (0: eight per core, 16 to 256, within a quarter "
+             "of the thread limit)")
           ->capture_default_str()
           ->check(CLI::Range(0, 65536)),
       "OPPORTUNE_MAX_CALL_THREADS");
+  env(app.add_option("--max-queued-calls", f.max_queued_calls,
+                     "Unary calls waiting for a call thread at most; beyond: "
+                     "RESOURCE_EXHAUSTED / TOO_MANY_CALLS (-1: 64 per call thread)")
+          ->capture_default_str()
+          ->check(CLI::Range(int64_t(-1), int64_t(1) << 40)),
+      "OPPORTUNE_MAX_QUEUED_CALLS");
   env(app.add_option("--max-message-mb", f.max_message_mb,
                      "Largest gRPC message (larger models: UploadBlob in chunks)")
           ->capture_default_str()
@@ -474,12 +481,13 @@ int Main(int argc, char** argv) {
   absl::StatusOr<std::unique_ptr<SessionManager>> manager =
       SessionManager::Create(*std::move(store), limits, &metrics);
   if (!manager.ok()) return Fail(std::string(manager.status().message()));
-  // Threads: gRPC's synchronous pool serves the calls other than the action streams,
-  // which hold no thread (the callback API) and share a few workers. Both are bounded
-  // so that the process refuses calls (RESOURCE_EXHAUSTED) instead of failing to
-  // start threads it needs under a container's pids limit: by default a quarter of
-  // that limit for calls and an eighth for stream workers, the rest left to solves
-  // and gRPC's own threads.
+  // Threads: the unary calls run on the call pool (where a burst queues, up to
+  // --max-queued-calls), UploadBlob and CreateSession on gRPC's synchronous pool, and
+  // the action streams, which hold no thread (the callback API), share a few
+  // workers. All are bounded so that the process refuses calls (RESOURCE_EXHAUSTED)
+  // instead of failing to start threads it needs under a container's pids limit: by
+  // default a quarter of that limit for each pool of calls and an eighth for stream
+  // workers, the rest left to solves and gRPC's own threads.
   const int cores = Cores();
   const uint64_t thread_limit = ThreadLimit();
   int call_threads = flags.max_call_threads;
@@ -504,7 +512,11 @@ int Main(int argc, char** argv) {
     }
   }
   const uint64_t open_files = RaiseOpenFileLimit();
-  PlannerService service(manager->get(), &tenants, &metrics, streams);
+  opportune::server::CallPool::Options calls;
+  calls.max_threads = call_threads;
+  calls.max_queued = flags.max_queued_calls >= 0 ? size_t(flags.max_queued_calls)
+                                                 : size_t(64) * size_t(call_threads);
+  PlannerService service(manager->get(), &tenants, &metrics, streams, calls);
   service.set_max_work_seconds(flags.max_solve_seconds);
 
   grpc::EnableDefaultHealthCheckService(true);
@@ -544,6 +556,7 @@ int Main(int argc, char** argv) {
           {"opportune_robots", double(s.robots())},
           {"opportune_serving", service.draining() ? 0.0 : 1.0},
           {"opportune_open_streams", double(service.open_streams())},
+          {"opportune_queued_calls", double(service.queued_calls())},
           {"opportune_automaton_cache_entries", double(s.automaton_cache().entries())},
           {"opportune_automaton_cache_hits", double(s.automaton_cache().hits())},
           {"opportune_automaton_cache_misses", double(s.automaton_cache().misses())},
@@ -579,10 +592,10 @@ int Main(int argc, char** argv) {
       flags.tls_client_ca.empty() ? "" : ", client certificates required", metrics_port,
       flags.store, (*manager)->num_sessions());
   spdlog::info(
-      "{} cores{}: at most {} threads for calls, {} stream workers; at most {} action "
-      "streams ({} per tenant), {}; {} open files",
+      "{} cores{}: at most {} threads for calls ({} calls queued), {} stream workers; "
+      "at most {} action streams ({} per tenant), {}; {} open files",
       cores, thread_limit > 0 ? absl::StrCat(", thread limit ", thread_limit) : "",
-      call_threads, streams.workers, streams.max_streams,
+      call_threads, calls.max_queued, streams.workers, streams.max_streams,
       streams.max_streams_per_tenant > 0 ? streams.max_streams_per_tenant
                                          : streams.max_streams,
       streams.idle_seconds > 0

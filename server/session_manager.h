@@ -43,6 +43,8 @@ class SessionManager {
   absl::StatusOr<bool> HasBlob(const std::string& sha256);
   absl::Status PutBlob(const std::string& sha256, const std::string& data);
   const ServerLimits& limits() const { return limits_; }
+  // The process's memory budget: solves and plans, and the requests waiting to run.
+  MemoryBudget& memory() { return memory_; }
 
   // A rejected specification is a response with its error; a stopped call (deadline,
   // cancellation, drain) is that status.

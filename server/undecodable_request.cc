@@ -4,6 +4,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "google/protobuf/descriptor.h"
 #include "proto/status_details.h"
 
 namespace opportune::server {
@@ -14,14 +15,19 @@ using grpc::experimental::InterceptionHookPoints;
 class UndecodableRequestInterceptor final : public grpc::experimental::Interceptor {
  public:
   explicit UndecodableRequestInterceptor(grpc::experimental::ServerRpcInfo* info)
-      : method_(info->method() == nullptr ? "" : info->method()) {}
+      : method_(info->method() == nullptr ? "" : info->method()),
+        known_(IsServiceMethod(method_)) {}
 
   void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
     if (methods->QueryInterceptionHookPoint(InterceptionHookPoints::PRE_SEND_STATUS)) {
       const grpc::Status status = methods->GetSendStatus();
-      // gRPC's own decoding failure; every status of ours has a message.
-      if (status.error_code() == grpc::StatusCode::INTERNAL &&
-          status.error_message().empty() && status.error_details().empty()) {
+      // gRPC's own decoding failure; every status of ours has a message. A callback
+      // method's is UNIMPLEMENTED, which for a method the server has means exactly
+      // that (a method it lacks stays UNIMPLEMENTED).
+      const bool undecoded =
+          status.error_code() == grpc::StatusCode::INTERNAL ||
+          (known_ && status.error_code() == grpc::StatusCode::UNIMPLEMENTED);
+      if (undecoded && status.error_message().empty() && status.error_details().empty()) {
         methods->ModifySendStatus(rpc::ToGrpcStatus(rpc::WithReason(
             absl::InvalidArgumentError(absl::StrCat(
                 "the request to ", method_,
@@ -34,7 +40,21 @@ class UndecodableRequestInterceptor final : public grpc::experimental::Intercept
   }
 
  private:
+  // "/package.Service/Method" of a service in this binary's generated descriptors.
+  static bool IsServiceMethod(const std::string& path) {
+    const size_t slash = path.rfind('/');
+    if (path.empty() || path[0] != '/' || slash == 0 || slash == std::string::npos) {
+      return false;
+    }
+    const std::string service = path.substr(1, slash - 1);
+    const std::string method = path.substr(slash + 1);
+    const google::protobuf::ServiceDescriptor* descriptor =
+        google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(service);
+    return descriptor != nullptr && descriptor->FindMethodByName(method) != nullptr;
+  }
+
   std::string method_;
+  bool known_;
 };
 
 class Factory final : public grpc::experimental::ServerInterceptorFactoryInterface {

@@ -1,6 +1,7 @@
 // gRPC answers a request it cannot decode (bytes that are no protobuf message of the
-// method's type, or a string field holding invalid UTF-8) with INTERNAL and an empty
-// message before any handler runs. That is the client's fault, not the server's: this
+// method's type, or a string field holding invalid UTF-8) before any handler runs,
+// with an empty message: INTERNAL on a synchronous method, UNIMPLEMENTED on a callback
+// one (as if the method did not exist). That is the client's fault: this
 // interceptor rewrites such a status as INVALID_ARGUMENT / BAD_REQUEST naming the
 // method, with the usual details (proto/status_details.h).
 #ifndef OPPORTUNE_SERVER_UNDECODABLE_REQUEST_H_

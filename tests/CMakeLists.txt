@@ -150,7 +150,7 @@ opportune_test(server_test LABEL integration
           server/redis_test.cc server/failover_test.cc server/cli_remote_test.cc
           server/configuration_test.cc server/pagination_test.cc
           server/redis_fault_test.cc server/memory_limit_test.cc
-          server/stream_limits_test.cc)
+          server/stream_limits_test.cc server/call_queue_test.cc)
 target_compile_definitions(server_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 add_dependencies(server_test opportune)
 opportune_test(server_parts_test LABEL unit
@@ -158,7 +158,7 @@ opportune_test(server_parts_test LABEL unit
   SOURCES server/store_test.cc server/single_flight_test.cc server/batch_commit_test.cc
           server/session_parts_test.cc server/robot_updates_test.cc
           server/proto_compatibility_test.cc server/store_faults_test.cc
-          server/list_pages_test.cc)
+          server/list_pages_test.cc server/call_pool_test.cc)
 
 # Test-only stubs of gRPC's reflection protocol (the server links gRPC's own copy).
 set(reflection_proto grpc/reflection/v1alpha/reflection)
