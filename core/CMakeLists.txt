@@ -7,6 +7,7 @@ set(absl_basics absl::status absl::statusor absl::strings absl::str_format)
 add_library(opportune_util
   util/text_file.cc
   util/bounded_text.cc
+  util/outward_decimal.cc
   util/huge_page_allocator.cc)
 target_link_libraries(opportune_util PUBLIC ${absl_basics})
 
