@@ -65,9 +65,10 @@ opportune_compute_bound(opportune_exact_oracle)
 opportune_test(quantitative_test LABEL unit LIBRARIES opportune_planning opportune_exact_oracle
   SOURCES planning/max_reachability_test.cc planning/improvement_probability_test.cc)
 opportune_compute_bound(quantitative_test)
-# What is printed of the certified bounds (rounded outward), against exact rationals.
-opportune_test(printing_test LABEL unit LIBRARIES opportune_util opportune_exact_oracle
-  SOURCES util/outward_decimal_test.cc)
+# What is printed of the certified bounds (rounded outward), and what decisions say,
+# against exact rationals.
+opportune_test(printing_test LABEL unit LIBRARIES opportune_planning opportune_exact_oracle
+  SOURCES util/outward_decimal_test.cc planning/printed_bounds_test.cc)
 
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -DVERSION=${PROJECT_VERSION}

@@ -4,9 +4,9 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/util/bounded_text.h"
+#include "core/util/outward_decimal.h"
 
 namespace opportune::planning {
 
@@ -158,17 +158,16 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
   d.improved = improved;
   d.guaranteed = imp.guaranteed[v];
   d.possible = imp.possible[v];
-  // The nodes an improvement can actually reach: better than a node of MP(Z_v) and
-  // reachable with positive probability from here; none when no improvement is
-  // possible at all (imp.possible counts improvements that can still happen).
-  if (d.possible > 0) {
-    for (int w2 = 0; w2 < regions.num_nodes(); ++w2) {
-      if (!regions.positive[w2].Test(v)) continue;
-      for (int w1 : d.mp) {
-        if (regions.Better(w2, w1)) {
-          d.improvement_targets.push_back(w2);
-          break;
-        }
+  // The nodes an improvement can aim at: better than a node of MP(Z_v) and securable
+  // with positive probability without a worsening (the improvement MDP's choices;
+  // exactly the nodes with p*_W(v) > 0). A node that only a worsening leads to is no
+  // opportunity: SPI and SASI never take the action that risks it.
+  for (int w2 = 0; w2 < regions.num_nodes(); ++w2) {
+    if (!imp.securable[size_t(w2)].Test(v)) continue;
+    for (int w1 : d.mp) {
+      if (regions.Better(w2, w1)) {
+        d.improvement_targets.push_back(w2);
+        break;
       }
     }
   }
@@ -223,13 +222,23 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
   std::vector<std::string> targets;
   for (int w : d.improvement_targets) targets.push_back(plan.NodeName(w));
   const std::string target_names = absl::StrCat("[", absl::StrJoin(targets, ", "), "]");
+  // Improvement is judged step by step (over what the state left secured), and the
+  // preference graph's order is not transitive: a chain of steps that never worsen
+  // can lead to an improvement over a node secured on the way that beats nothing
+  // secured here. Then no better node is in sight, and the rationale says so instead
+  // of naming an empty list.
+  const std::string towards =
+      d.improvement_targets.empty()
+          ? absl::StrCat(" (over a node secured on the way, not over ", mp_name,
+                         ": no node better than ", mp_name,
+                         " can be secured without a worsening)")
+          : absl::StrCat(" over ", mp_name, " (towards one of ", target_names, ")");
   switch (d.rule) {
     case Rule::kSasi:
       collect(imp.sasi.permissive);
       canonical = imp.sasi.strategy[v];
-      d.explanation = absl::StrCat("SASI: these actions make an improvement over ",
-                                   mp_name, " (towards one of ", target_names,
-                                   ") with probability 1 and never a worsening");
+      d.explanation = absl::StrCat("SASI: these actions make an improvement", towards,
+                                   " with probability 1 and never a worsening");
       break;
     case Rule::kSpi:
       if (mode_ == Mode::kMaxProbability) {
@@ -237,19 +246,17 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
         // inside an end component, walks out of it instead of circling.
         canonical = probability->strategy[v];
         product_choices.push_back(canonical);
-        d.explanation =
-            absl::StrCat("SPI (max-probability): improvement over ", mp_name,
-                         " (towards one of ", target_names, ") with probability ",
-                         absl::StrFormat("%.2f", probability->lo[v]),
-                         ", the best available, and never a worsening; SASI undefined");
+        d.explanation = absl::StrCat(
+            "SPI (max-probability): improvement", towards, " with probability in ",
+            OutwardInterval(probability->lo[v], probability->hi[v]),
+            ", the best available, and never a worsening; SASI undefined");
         break;
       }
       collect(imp.spi.permissive);
       canonical = imp.spi.strategy[v];
       d.explanation =
-          absl::StrCat("SPI: no improvement is sure, but these actions make one over ",
-                       mp_name, " (towards one of ", target_names,
-                       ") with positive probability and never a worsening");
+          absl::StrCat("SPI: no improvement is sure, but these actions make one", towards,
+                       " with positive probability and never a worsening");
       break;
     case Rule::kAlmostSure: {
       const ReachabilityResult& as = regions.almost_sure[d.aim];
@@ -275,10 +282,28 @@ Decision Executor::Decide(StateIndex v, bool improved, bool force_replan) {
       d.explanation = "no winning action: no node can be secured from here";
       break;
   }
-  if (product_choices.empty()) {  // cannot happen for the rules above; stay total
+  bool any_enabled = false;
+  for (ChoiceIndex c = pm.choice_begin(v); c < pm.choice_end(v); ++c) {
+    any_enabled = any_enabled || imp.enabled.Test(c);
+  }
+  if (product_choices.empty()) {
+    // Only at a reached node where every action is a worsening: one must still be
+    // played, and the rationale must not promise what it cannot keep.
     for (ChoiceIndex c = pm.choice_begin(v); c < pm.choice_end(v); ++c) {
       product_choices.push_back(c);
     }
+    d.explanation = absl::StrCat(
+        RuleName(d.rule), ": ", d.aim != kNoLocalNode ? plan.NodeName(d.aim) : mp_name,
+        " is reached, but every action here is a worsening (each may lose a node of ",
+        mp_name, "): all are allowed");
+  } else if (d.rule == Rule::kAlmostSure &&
+             std::none_of(product_choices.begin(), product_choices.end(),
+                          [&](ChoiceIndex c) { return imp.enabled.Test(c); })) {
+    // Securing the aim can take a worsening: it may lose another node of MP(Z_v)
+    // (incomparable to the aim) to one that node beats.
+    absl::StrAppend(&d.explanation,
+                    any_enabled ? "; each of these actions may be a worsening"
+                                : "; every action here is a worsening, so one is played");
   }
   if (canonical == kNoChoice) canonical = product_choices.front();
   const mdp::Mdp& m = plan.model();

@@ -48,8 +48,12 @@ struct Decision {
   // The almost-sure fallback's node, or kNoLocalNode for SASI / SPI (which aim at
   // any improvement: `improvement_targets`).
   int aim = kNoLocalNode;
-  // Nodes better than some node of MP(Z_v) that an improvement can reach from here
-  // (positive probability); empty when no improvement is possible.
+  // Nodes better than some node of MP(Z_v) that a strategy never worsening can secure
+  // from here with positive probability (the nodes with p*_W(v) > 0, in the
+  // improvement MDP, where SPI and SASI play). Nodes that only a worsening leads to
+  // are not listed. Improvement is judged step by step, so this is not "where p* > 0
+  // leads": p* > 0 with no node listed happens (docs/algorithms.md, "Improvement is
+  // not transitive"), and the explanation then says so.
   std::vector<int> improvement_targets;
   std::vector<int> mp;      // MP(Z_v): the best securable nodes now
   int node = kNoLocalNode;  // the node of the state itself

@@ -99,6 +99,16 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
     }
   });
   if (cancelled) return absl::CancelledError("cancelled while ranking improvements");
+  // One positive search per node, on the non-worsening choices only.
+  s.securable.resize(regions.almost_sure.size());
+  ParallelFor(regions.almost_sure.size(), threads, [&](size_t w) {
+    if (stopped()) return;
+    const ReachabilityQuery secure{&regions.almost_sure[w].region, nullptr, &s.enabled,
+                                   nullptr};
+    s.securable[w] = PositiveRegion(m, pred, secure).region;
+  });
+  if (cancelled)
+    return absl::CancelledError("cancelled while finding improvement targets");
   return s;
 }
 

@@ -41,6 +41,11 @@ struct ImprovementSolution {
   ReachabilityResult sasi;
   HugeVector<uint8_t> guaranteed;  // per product state, see above
   HugeVector<uint8_t> possible;
+  // Per local node W: the states from which a strategy that never worsens reaches
+  // ASWin(W) with positive probability (the states where p*_W > 0). The nodes an
+  // improvement can aim at are the better ones among these: a node reached only
+  // through a worsening is no opportunity, since the improvement MDP disables it.
+  std::vector<Bitset> securable;
   int max_rank = 0;
 };
 

@@ -1,10 +1,11 @@
 // What a decision says it aims at, against definitions computed here by plain graph
 // search on the product: the improvement targets are exactly the nodes better than a
-// node of MP(Z_v) that a path of positive probability reaches (none when no
-// improvement is possible), at every product state of the running example, both
-// specifications, both modes; and under completion `incomparable` the almost-sure
-// fallback does not aim at "nothing satisfied" while a node that satisfies an outcome
-// is as good.
+// node of MP(Z_v) whose almost-sure region a path of positive probability reaches
+// through non-worsening choices only (the improvement MDP: a node that only a
+// worsening leads to is no opportunity), at every product state of the running
+// example, both specifications, both modes; and under completion `incomparable` the
+// almost-sure fallback does not aim at "nothing satisfied" while a node that
+// satisfies an outcome is as good.
 #include <memory>
 #include <string>
 #include <vector>
@@ -35,7 +36,7 @@ std::shared_ptr<const Plan> Solve(const std::string& spec) {
   return testing::SolveFromEverywhere(Grid(), testing::AutomatonOf(spec).value()).value();
 }
 
-// Product states reachable from v by any choices (positive probability).
+// Product states reachable from v by non-worsening choices (positive probability).
 std::vector<bool> Reachable(const Plan& plan, StateIndex v) {
   const mdp::GraphView g = plan.product().graph();
   std::vector<bool> seen(g.num_states(), false);
@@ -45,6 +46,7 @@ std::vector<bool> Reachable(const Plan& plan, StateIndex v) {
     const StateIndex u = stack.back();
     stack.pop_back();
     for (ChoiceIndex c = g.choice_begin(u); c < g.choice_end(u); ++c) {
+      if (!plan.improvement().enabled.Test(c)) continue;
       for (size_t t = g.transition_begin(c); t < g.transition_end(c); ++t) {
         const StateIndex w = g.successor(t);
         if (!seen[w]) {
@@ -57,10 +59,10 @@ std::vector<bool> Reachable(const Plan& plan, StateIndex v) {
   return seen;
 }
 
-TEST(DecisionTargets, AreTheBetterNodesAnImprovementCanReach) {
+TEST(DecisionTargets, AreTheBetterNodesSecurableWithoutAWorsening) {
   int checked = 0;
   int with_targets = 0;
-  int none_possible = 0;
+  int without_targets = 0;
   for (const char* spec : {"po1.pref", "po2.pref"}) {
     const std::shared_ptr<const Plan> plan = Solve(Example(spec));
     const NodeRegions& regions = plan->regions();
@@ -72,28 +74,25 @@ TEST(DecisionTargets, AreTheBetterNodesAnImprovementCanReach) {
         ASSERT_TRUE(d.ok()) << d.status();
         const std::vector<bool> reach = Reachable(*plan, v);
         std::vector<int> expected;
-        if (plan->improvement().possible[v] > 0) {
-          for (int w = 0; w < regions.num_nodes(); ++w) {
-            bool better = false;
-            for (int m : d->mp) better = better || regions.Better(w, m);
-            bool reached = false;
-            for (StateIndex u = 0; u < reach.size() && !reached; ++u) {
-              reached = reach[u] && regions.node_of_state[u] == w;
-            }
-            if (better && reached) expected.push_back(w);
+        for (int w = 0; w < regions.num_nodes(); ++w) {
+          bool better = false;
+          for (int m : d->mp) better = better || regions.Better(w, m);
+          bool reached = false;
+          for (StateIndex u = 0; u < reach.size() && !reached; ++u) {
+            reached = reach[u] && regions.almost_sure[size_t(w)].region.Test(u);
           }
-        } else {
-          ++none_possible;
+          if (better && reached) expected.push_back(w);
         }
         EXPECT_EQ(d->improvement_targets, expected) << spec << " at product state " << v;
         with_targets += !expected.empty();
+        without_targets += expected.empty();
         ++checked;
       }
     }
   }
-  // Both kinds occur, so neither half of the definition is vacuous.
+  // Both kinds occur, so the comparison is not vacuous.
   EXPECT_GT(with_targets, 0);
-  EXPECT_GT(none_possible, 0);
+  EXPECT_GT(without_targets, 0);
   EXPECT_GT(checked, 100);
 }
 
