@@ -74,6 +74,11 @@ add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -DVERSION=${PROJECT_VERSION}
   -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
 set_tests_properties(cli_test PROPERTIES LABELS integration)
+# Every bound `opportune plan` prints contains the exact value (read as exact decimals).
+add_test(NAME cli_printed_bounds COMMAND ${Python3_EXECUTABLE}
+  ${CMAKE_CURRENT_SOURCE_DIR}/cli/printed_bounds_test.py $<TARGET_FILE:opportune>
+  ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_printed_bounds PROPERTIES LABELS integration)
 # The demo, redirected as `make demo > log 2>&1` would: nothing of it is lost.
 add_test(NAME demo_output_survives_redirection COMMAND bash
   ${CMAKE_CURRENT_SOURCE_DIR}/cli/demo_test.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})

@@ -118,9 +118,17 @@ expect_run(plan_bad_spec 2 "cannot open" ${OPPORTUNE} plan "${grid}" --spec "${d
 expect_run(simulate_po2 0 "worsening transitions: 0" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state 2,1,4 --episodes 200)
 # Quantitative opportunism: p* and p*_W at a state where an improvement is a gamble,
 # the max-probability executor's rationale, and three policies side by side.
-expect_run(plan_probabilities 0 "p*:          0.500000" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --probabilities)
-expect_run(plan_node_probabilities 0 "p*_W:        {B~C} 0.666667, {D} 0.166667, {F} 0.500000" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=2,y=1,battery=4 --probabilities)
-expect_run(plan_max_probability 0 "with probability 0.50, the best available" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability)
+expect_run(plan_probabilities 0 "p*:          0.499999 (in [0.499999, 0.500001])" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --probabilities)
+expect_run(plan_node_probabilities 0 "p*_W:        {B~C} in [0.666666, 0.666667], {D} in [0.166666, 0.166667], {F} in [0.499999, 0.500001]" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=2,y=1,battery=4 --probabilities)
+expect_run(plan_max_probability 0 "with probability in [0.499999, 0.500001], the best available" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability)
+# Bounds are printed outward (down, up), so 1/6 is inside what is shown.
+expect_run(plan_sixth_outward 0 "p*:          0.166666 (in [0.166666, 0.166667])" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=4,y=0,battery=3 --probabilities)
+expect_run(simulate_p_star_interval 0 "p* in [0.499999, 0.500001]" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability --episodes 10)
+# The start cell's label is read: (4,0) is region a.
+expect_run(plan_start_satisfied 0 "at (x=4,y=0,battery=3) (satisfied at the start: {A}):" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=4,y=0,battery=3)
+expect_run(plan_start_unsatisfied 0 "at (x=2,y=1,battery=4) (nothing satisfied yet):" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=2,y=1,battery=4)
+# {B} is reachable from (2,0) with 3 units only through a worsening: no target.
+expect_run(plan_targets_without_worsening 0 "improves to: one of [{E}]\n" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=2,y=0,battery=3 --positive)
 expect_run(simulate_three_policies 0 "at least one improvement" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability --episodes 500)
 expect_run(plan_bad_opportunism 1 "--opportunism: greedy not in" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --opportunism greedy)
 expect_run(draw_grid 0 "" ${OPPORTUNE} draw "${grid}" --spec "${examples}/po1.pref" --battery 4 -o "${dir}/po1.svg")

@@ -13,6 +13,7 @@
 #include "core/planning/plan.h"
 #include "core/planning/simulation.h"
 #include "core/preferences/preference_automaton.h"
+#include "core/util/outward_decimal.h"
 #include "core/util/text_file.h"
 #include "tools/opportune/cli_util.h"
 
@@ -221,7 +222,17 @@ int RunPlan(const PlanArgs& args) {
     planning::Executor executor(p->plan, ModeOf(args));
     absl::StatusOr<planning::Decision> d = executor.Start(s);
     if (!d.ok()) return Fail("plan", d.status());
-    std::cout << "\nat " << plan.model().StateName(s) << " (nothing satisfied yet):\n"
+    // The first label is read at the start, so a start cell inside a region already
+    // satisfies what that region's outcomes ask.
+    const bool satisfied =
+        d->node != planning::kNoLocalNode &&
+        !plan.automaton().node(plan.regions().nodes[size_t(d->node)]).IsBottom();
+    std::cout << "\nat " << plan.model().StateName(s)
+              << (satisfied
+                      ? absl::StrCat(" (satisfied at the start: ", plan.NodeName(d->node),
+                                     ")")
+                      : std::string(" (nothing satisfied yet)"))
+              << ":\n"
               << "  rule:        " << planning::RuleName(d->rule) << "\n"
               << "  do:          " << d->action
               << "   (allowed: " << absl::StrJoin(d->actions, ", ") << ")\n"
@@ -238,14 +249,15 @@ int RunPlan(const PlanArgs& args) {
               << d->possible << " possible\n";
     if (args.probabilities) {
       const planning::MaxReachabilityResult& best = *plan.improvement_probability();
-      std::cout << absl::StrFormat("  p*:          %.6f (in [%.6f, %.6f])\n",
-                                   best.lo[d->product_state], best.lo[d->product_state],
-                                   best.hi[d->product_state]);
+      const planning::StateIndex v = d->product_state;
+      std::cout << "  p*:          " << RoundDown(best.lo[v]) << " (in "
+                << OutwardInterval(best.lo[v], best.hi[v]) << ")\n";
       std::vector<std::string> per_node;
       for (int w : d->improvement_targets) {
-        per_node.push_back(absl::StrFormat(
-            "%s %.6f", plan.NodeName(w),
-            (*plan.node_probabilities())[size_t(w)].lo[d->product_state]));
+        const planning::MaxReachabilityResult& node =
+            (*plan.node_probabilities())[size_t(w)];
+        per_node.push_back(absl::StrCat(plan.NodeName(w), " in ",
+                                        OutwardInterval(node.lo[v], node.hi[v])));
       }
       if (!per_node.empty()) {
         std::cout << "  p*_W:        " << absl::StrJoin(per_node, ", ") << "\n";
@@ -273,8 +285,10 @@ int SimulateThreePolicies(const PlanArgs& args, const Problem& p,
   std::cout << "\n"
             << args.episodes << " episodes per policy from "
             << plan.model().StateName(p.starts.front()) << " (seed " << args.seed
-            << "); p* = "
-            << absl::StrFormat("%.6f", plan.improvement_probability()->lo[v0]) << "\n";
+            << "); p* in "
+            << OutwardInterval(plan.improvement_probability()->lo[v0],
+                               plan.improvement_probability()->hi[v0])
+            << "\n";
   std::cout << absl::StrFormat("  %-28s %10s %12s %16s\n", "final node", "baseline",
                                "qualitative", "max-probability");
   const int k = plan.regions().num_nodes();

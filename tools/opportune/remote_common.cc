@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "core/util/outward_decimal.h"
 #include "proto/status_details.h"
 #include "tools/opportune/cli_util.h"
 
@@ -89,13 +90,14 @@ void PrintDecision(const v1::Decision& d, absl::string_view indent) {
             << d.possible() << " possible\n";
   if (d.has_improvement_probability()) {  // as `opportune plan --probabilities` prints
     const v1::ProbabilityBounds& p = d.improvement_probability();
-    std::cout << indent
-              << absl::StrFormat("p*:          %.6f (in [%.6f, %.6f])\n", p.lower(),
-                                 p.lower(), p.upper());
+    std::cout << indent << "p*:          " << RoundDown(p.lower()) << " (in "
+              << OutwardInterval(p.lower(), p.upper()) << ")\n";
   }
   std::vector<std::string> per_node;
   for (const v1::NodeProbability& n : d.node_probabilities()) {
-    per_node.push_back(absl::StrFormat("%s %.6f", n.node(), n.probability().lower()));
+    per_node.push_back(
+        absl::StrCat(n.node(), " in ",
+                     OutwardInterval(n.probability().lower(), n.probability().upper())));
   }
   if (!per_node.empty()) {
     std::cout << indent << "p*_W:        " << absl::StrJoin(per_node, ", ") << "\n";
@@ -133,7 +135,9 @@ void PrintSession(const v1::Session& s) {
               << RuleText(st.rule()) << ", " << st.action() << "), " << st.guaranteed()
               << " improvements guaranteed, " << st.possible() << " possible";
     if (st.has_improvement_probability()) {
-      std::cout << absl::StrFormat(", p* %.6f", st.improvement_probability().lower());
+      std::cout << ", p* in "
+                << OutwardInterval(st.improvement_probability().lower(),
+                                   st.improvement_probability().upper());
     }
     std::cout << "\n";
   }
