@@ -21,7 +21,7 @@ from opportune_client.aio import AsyncClient, FleetStream
 from opportune_client.client import Client, RobotStream
 from opportune_client.errors import OpportuneError
 from opportune_client.results import (ActionResult, Decision, Probability, Robot, Session,
-                                      StreamResult, Update)
+                                      StreamResult, Update, format_bounds)
 
 
 def running_example(name: str) -> str:
@@ -43,5 +43,6 @@ __all__ = [
     "Session",
     "StreamResult",
     "Update",
+    "format_bounds",
     "running_example",
 ]

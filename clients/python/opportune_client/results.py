@@ -4,7 +4,9 @@ shared by the blocking Client and the asyncio AsyncClient, and the conversions."
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
+from fractions import Fraction
 from typing import Dict, List, Optional, Sequence
 
 import grpc
@@ -68,15 +70,39 @@ def call_metadata(token: Optional[str], session_id: str = "") -> List[tuple[str,
     return metadata
 
 
+def round_bound(x: float, up: bool, digits: int = 6) -> str:
+    """`x` rounded down (or up) to `digits` places, exactly: a float is a dyadic
+    rational, which Fraction holds without error, so a printed lower bound is never
+    above the float it prints and an upper bound never below. Rounding to nearest
+    ("%.6f") can cross the value: 1/6 would print as [0.166667, 0.166667]."""
+    if math.isnan(x) or math.isinf(x):
+        return str(x)
+    scaled = Fraction(x) * 10**digits
+    units = math.ceil(scaled) if up else math.floor(scaled)
+    sign = "-" if units < 0 else ""
+    whole, fraction = divmod(abs(units), 10**digits)
+    return f"{sign}{whole}.{fraction:0{digits}d}" if digits > 0 else f"{sign}{whole}"
+
+
+def format_bounds(lower: float, upper: float, digits: int = 6) -> str:
+    """"[lower, upper]" rounded outward: the printed interval, read as exact decimals,
+    contains the certified one, and so the value it certifies."""
+    return f"[{round_bound(lower, False, digits)}, {round_bound(upper, True, digits)}]"
+
+
 @dataclasses.dataclass(frozen=True)
 class Probability:
-    """A probability with certified bounds: the true value lies in [lower, upper]."""
+    """A probability with certified bounds: the true value lies in [lower, upper].
+    str() shows them rounded outward (format_bounds), so what is shown still holds."""
     lower: float
     upper: float
 
     @staticmethod
     def of(p: pb.ProbabilityBounds) -> Probability:
         return Probability(p.lower, p.upper)
+
+    def __str__(self) -> str:
+        return format_bounds(self.lower, self.upper)
 
 
 @dataclasses.dataclass(frozen=True)
