@@ -8,7 +8,7 @@ import * as os from "os";
 import * as path from "path";
 import { spawn, ChildProcess } from "child_process";
 import * as grpc from "@grpc/grpc-js";
-import { Client, OpportuneError, StreamResult, runningExample } from "../dist";
+import { Client, OpportuneError, StreamResult, formatBounds, runningExample } from "../dist";
 
 const example = (name: "cleaning-robot.grid" | "po1.pref" | "po2.pref") => runningExample(name);
 
@@ -202,6 +202,40 @@ test("lists follow the pages and see robots come and go", () =>
     client.close();
   }));
 
+// p* and p*_W of the running example (1/6, 1/3, 2/3, 1/2) as formatBounds shows them,
+// and the max-probability rationale, read back as exact decimals, contain the values.
+test("the server's bounds as shown contain the exact values", () =>
+  withServer(["--store=memory"], async (server) => {
+    const client = new Client(server.target);
+    const grid = Client.gridworld(example("cleaning-robot.grid"));
+    const contains = (text: string, [p, q]: [bigint, bigint], what: string) => {
+      const m = /\[([0-9.]+), ([0-9.]+)\]/.exec(text);
+      assert.ok(m, `${what}: no interval in ${text}`);
+      const [lo, hi] = [m[1], m[2]].map((t) => {
+        const [whole, fraction = ""] = t.split(".");
+        return { num: BigInt(whole + fraction), den: 10n ** BigInt(fraction.length) };
+      });
+      assert.ok(lo.num * q <= p * lo.den && p * hi.den <= hi.num * q, `${what}: ${text} excludes ${p}/${q}`);
+    };
+    const cases: [string, string, [bigint, bigint], Record<string, [bigint, bigint]>][] = [
+      ["po1.pref", "x=4,y=0,battery=3", [1n, 6n], { "{B}": [1n, 6n] }],
+      ["po1.pref", "x=2,y=1,battery=1", [1n, 3n], { "{B}": [1n, 3n] }],
+      ["po2.pref", "x=2,y=1,battery=4", [1n, 1n], { "{B~C}": [2n, 3n], "{D}": [1n, 6n], "{F}": [1n, 2n] }],
+    ];
+    for (const [spec, state, best, perNode] of cases) {
+      const session = await client.createSession(grid, example(spec as "po1.pref" | "po2.pref"), {
+        mode: "max-probability",
+        nodeProbabilities: true,
+      });
+      const d = (await client.act(session.id, state, { nodeProbabilities: true })).decision;
+      contains(formatBounds(d.improvementProbability!), best, `${spec} ${state} p*`);
+      if (d.explanation.includes("max-probability")) contains(d.explanation, best, `${spec} ${state} rationale`);
+      assert.deepEqual(d.nodeProbabilities.map((n) => n.node).sort(), Object.keys(perNode).sort());
+      for (const n of d.nodeProbabilities) contains(formatBounds(n.probability), perNode[n.node], `${spec} ${state} ${n.node}`);
+    }
+    client.close();
+  }));
+
 test("max-probability sessions carry certified probabilities", () =>
   withServer(["--store=memory"], async (server) => {
     const client = new Client(server.target);
@@ -216,7 +250,7 @@ test("max-probability sessions carry certified probabilities", () =>
     assert.deepEqual([d.rule, d.action], ["SPI", "north"]);
     const p = d.improvementProbability!;
     assert.ok(p.lower <= 0.5 && 0.5 <= p.upper && p.upper - p.lower <= 1e-6, JSON.stringify(p));
-    assert.match(d.explanation, /probability 0\.50/);
+    assert.match(d.explanation, /probability in \[0\.499999, 0\.500001\]/);
     assert.deepEqual(d.nodeProbabilities.map((n) => n.node), d.improvementTargets);
     assert.ok(d.nodeProbabilities.every((n) => n.probability.lower <= n.probability.upper && n.probability.lower <= p.upper));
     const plain = (await client.act(session.id, "x=0,y=0,battery=2")).decision;
