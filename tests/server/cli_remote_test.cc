@@ -174,14 +174,14 @@ TEST_F(CliRemoteTest, QuantitativeOpportunismAnswersAsThePlannerOffline) {
   Result r = RunCli(absl::StrCat("session create ", files,
                                  " --opportunism max-probability --probabilities", at_));
   ASSERT_EQ(r.status, 0) << r.out;
-  EXPECT_THAT(r.out, HasSubstr("p* 1.000000"));  // at the initial state: SASI
+  EXPECT_THAT(r.out, HasSubstr("p* in [1.000000, 1.000000]"));  // initial state: SASI
   const std::string session(
       absl::StripTrailingAsciiWhitespace(r.out.substr(r.out.rfind("s-"))));
   const Result remote = RunCli(
       absl::StrCat("act ", session, " --state x=0,y=0,battery=2 --probabilities", at_));
   ASSERT_EQ(remote.status, 0) << remote.out;
   EXPECT_THAT(remote.out, HasSubstr("do:          north"));
-  EXPECT_THAT(remote.out, HasSubstr("p*:          0.500000"));
+  EXPECT_THAT(remote.out, HasSubstr("p*:          0.499999 (in [0.499999, 0.500001])"));
   const Result local = RunCli(absl::StrCat("plan ", files,
                                            " --state x=0,y=0,battery=2 --probabilities "
                                            "--opportunism max-probability"));

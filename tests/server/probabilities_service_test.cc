@@ -328,7 +328,8 @@ TEST_F(ProbabilitiesServiceTest, QualitativeSessionsCanAskForProbabilitiesAndThe
   ASSERT_TRUE(robot.ok()) << robot.status();
   EXPECT_EQ(robot->mode(), v1::MODE_MAX_PROBABILITY);
   EXPECT_EQ(robot->decision().action(), "north");
-  EXPECT_THAT(robot->decision().explanation(), ::testing::HasSubstr("probability 0.50"));
+  EXPECT_THAT(robot->decision().explanation(),
+              ::testing::HasSubstr("probability in [0.499999, 0.500001]"));
 }
 
 TEST_F(ProbabilitiesServiceTest,
