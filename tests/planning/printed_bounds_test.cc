@@ -231,6 +231,37 @@ TEST(PrintedBounds, AnImprovementOverANodeSecuredOnTheWaySaysSo) {
   }
 }
 
+// The other way round: v0 secures A; a step that never worsens reaches v1, where X
+// (incomparable to A) is secured, and a gamble from there reaches where {X, W} is
+// secured, better than A (W > A) but no better than X. No step improves (p* = 0),
+// and yet a node better than A is securable without a worsening: it is listed,
+// with its p*_W of 1/4.
+constexpr char kClimb[] = R"({"initial": [0], "propositions": ["a", "x", "w"],
+  "states": [
+    {"labels": [], "choices": [{"action": "toA", "transitions": [[1, 1.0]]},
+                               {"action": "go", "transitions": [[1, 0.5], [2, 0.5]]}]},
+    {"labels": ["a"], "choices": [{"action": "idle", "transitions": [[1, 1.0]]}]},
+    {"labels": ["x"], "choices": [{"action": "try", "transitions": [[3, 0.5], [4, 0.5]]}]},
+    {"labels": [], "choices": [{"action": "toW", "transitions": [[5, 1.0]]}]},
+    {"labels": [], "choices": [{"action": "idle", "transitions": [[4, 1.0]]}]},
+    {"labels": ["w"], "choices": [{"action": "idle", "transitions": [[5, 1.0]]}]}]})";
+
+TEST(PrintedBounds, ANodeBetterThanNowIsListedThoughNoStepImproves) {
+  const std::shared_ptr<const Plan> plan = SolveWithProbabilities(
+      Json(kClimb), "outcome A = F a\noutcome X = F x\noutcome W = F w\nW > A\n");
+  Executor executor(plan, Mode::kAllowPositive);
+  const Decision d = executor.Start(0).value();
+  EXPECT_EQ(d.rule, Rule::kAlmostSure);
+  EXPECT_EQ(plan->improvement().possible[d.product_state], 0);
+  std::vector<std::string> names;
+  for (int w : d.improvement_targets) names.push_back(plan->NodeName(w));
+  ASSERT_EQ(names, std::vector<std::string>{"{W, X}"});
+  const MaxReachabilityResult& node =
+      (*plan->node_probabilities())[size_t(d.improvement_targets.front())];
+  EXPECT_LE(node.lo[d.product_state], 0.25);
+  EXPECT_GE(node.hi[d.product_state], 0.25);
+}
+
 // At w, c1 secures P but risks s1a, where MP(Z) = {{P}, {P,R}} and Q > R makes
 // {Q} better than {P,R}; c2 mirrors it (P > S). Both actions are worsenings.
 constexpr char kTrap[] = R"({"initial": [0], "propositions": ["p", "q", "r", "s"],
