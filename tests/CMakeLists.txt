@@ -65,11 +65,20 @@ opportune_compute_bound(opportune_exact_oracle)
 opportune_test(quantitative_test LABEL unit LIBRARIES opportune_planning opportune_exact_oracle
   SOURCES planning/max_reachability_test.cc planning/improvement_probability_test.cc)
 opportune_compute_bound(quantitative_test)
+# What is printed of the certified bounds (rounded outward), and what decisions say,
+# against exact rationals.
+opportune_test(printing_test LABEL unit LIBRARIES opportune_planning opportune_exact_oracle
+  SOURCES util/outward_decimal_test.cc planning/printed_bounds_test.cc)
 
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DOPPORTUNE=$<TARGET_FILE:opportune> -DVERSION=${PROJECT_VERSION}
   -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.cmake)
 set_tests_properties(cli_test PROPERTIES LABELS integration)
+# Every bound `opportune plan` prints contains the exact value (read as exact decimals).
+add_test(NAME cli_printed_bounds COMMAND ${Python3_EXECUTABLE}
+  ${CMAKE_CURRENT_SOURCE_DIR}/cli/printed_bounds_test.py $<TARGET_FILE:opportune>
+  ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_printed_bounds PROPERTIES LABELS integration)
 # The demo, redirected as `make demo > log 2>&1` would: nothing of it is lost.
 add_test(NAME demo_output_survives_redirection COMMAND bash
   ${CMAKE_CURRENT_SOURCE_DIR}/cli/demo_test.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
