@@ -107,8 +107,9 @@ absl::StatusOr<ImprovementSolution> SolveImprovement(const Product& product,
                                    nullptr};
     s.securable[w] = PositiveRegion(m, pred, secure).region;
   });
-  if (cancelled)
+  if (cancelled) {
     return absl::CancelledError("cancelled while finding improvement targets");
+  }
   return s;
 }
 
