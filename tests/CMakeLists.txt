@@ -159,7 +159,8 @@ opportune_test(server_test LABEL integration
           server/redis_test.cc server/failover_test.cc server/cli_remote_test.cc
           server/configuration_test.cc server/pagination_test.cc
           server/redis_fault_test.cc server/memory_limit_test.cc
-          server/stream_limits_test.cc server/call_queue_test.cc)
+          server/stream_limits_test.cc server/call_queue_test.cc
+          server/thread_limit_test.cc)
 target_compile_definitions(server_test PRIVATE OPPORTUNE_CLI_BINARY="$<TARGET_FILE:opportune>")
 add_dependencies(server_test opportune)
 opportune_test(server_parts_test LABEL unit

@@ -39,6 +39,40 @@ TEST(ParallelFor, CallsEveryIndexExactlyOnce) {
   EXPECT_EQ(ResolveThreads(3), 3);
 }
 
+// Plays a system that refuses threads after `left` more starts, while in scope.
+class RefuseThreadStarts {
+ public:
+  explicit RefuseThreadStarts(int left) { ThreadStartsLeftForTesting() = left; }
+  ~RefuseThreadStarts() { ThreadStartsLeftForTesting() = -1; }
+  RefuseThreadStarts(const RefuseThreadStarts&) = delete;
+  RefuseThreadStarts& operator=(const RefuseThreadStarts&) = delete;
+};
+
+// Under a pids limit std::thread throws; a helper that could not start left the
+// vector of threads joinable on unwinding (std::terminate) before.
+TEST(ParallelFor, RefusedThreadStartsStillCallEveryIndexOnce) {
+  for (const int left : {0, 1, 2}) {
+    const RefuseThreadStarts refuse(left);
+    std::vector<std::atomic<int>> calls(1000);
+    ParallelFor(calls.size(), 8, [&](size_t i) { calls[i].fetch_add(1); });
+    for (size_t i = 0; i < calls.size(); ++i) {
+      ASSERT_EQ(calls[i].load(), 1) << left << " starts left, item " << i;
+    }
+  }
+}
+
+TEST(RunTogether, RefusedThreadStartsRunNoPartAndSaySo) {
+  for (const int left : {0, 1, 2}) {
+    const RefuseThreadStarts refuse(left);
+    std::atomic<int> calls{0};
+    EXPECT_FALSE(RunTogether(4, [&](size_t) { ++calls; })) << left;
+    EXPECT_EQ(calls.load(), 0) << left;
+  }
+  std::atomic<int> calls{0};
+  EXPECT_TRUE(RunTogether(4, [&](size_t) { ++calls; }));
+  EXPECT_EQ(calls.load(), 4);
+}
+
 void ExpectSameReachability(const ReachabilityResult& a, const ReachabilityResult& b,
                             size_t num_states, const std::string& what) {
   ASSERT_TRUE(a.region == b.region) << what;
@@ -107,6 +141,29 @@ TEST(ParallelSolve, ThreadsDoNotChangeTheAnswer) {
                    std::to_string(threads) + " threads");
       ExpectSamePlan(**single, **parallel);
     }
+  }
+}
+
+// The product's sweep, the nodes' regions and the chains on a system that gives fewer
+// threads than asked (none at all, one, three): the same plan.
+TEST(ParallelSolve, RefusedThreadsDoNotChangeTheAnswer) {
+  auto automaton = testing::AutomatonOf(std::string(kFiveOutcomes));
+  ASSERT_TRUE(automaton.ok()) << automaton.status();
+  const std::shared_ptr<const mdp::Mdp> model = BatteryWorld(20);
+  SolveOptions one;
+  one.threads = 1;
+  absl::StatusOr<std::shared_ptr<const Plan>> single =
+      Plan::Solve(model, *automaton, one);
+  ASSERT_TRUE(single.ok()) << single.status();
+  for (const int left : {0, 1, 3}) {
+    const RefuseThreadStarts refuse(left);
+    SolveOptions many;
+    many.threads = 8;
+    absl::StatusOr<std::shared_ptr<const Plan>> parallel =
+        Plan::Solve(model, *automaton, many);
+    ASSERT_TRUE(parallel.ok()) << parallel.status();
+    SCOPED_TRACE(std::to_string(left) + " thread starts left");
+    ExpectSamePlan(**single, **parallel);
   }
 }
 

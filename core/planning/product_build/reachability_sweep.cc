@@ -272,7 +272,7 @@ class Sweep {
                           [this]() noexcept { ResolveMisses(); });
     std::barrier handed_over(static_cast<ptrdiff_t>(workers_.size()),
                              [this]() noexcept { round_ = Decide(); });
-    RunTogether(static_cast<int>(workers_.size()), [&](size_t i) {
+    const bool together = RunTogether(static_cast<int>(workers_.size()), [&](size_t i) {
       // round_ changes only in the barriers' completions.
       while (!round_.finished) {  // NOLINT(bugprone-infinite-loop)
         if (round_.serial) {
@@ -294,6 +294,16 @@ class Sweep {
         handed_over.arrive_and_wait();
       }
     });
+    if (!together) {
+      // The system gave no threads: the caller's plays every part of every round, in
+      // the order the barriers impose, to the same product.
+      while (!round_.finished) {
+        for (SweepWorker& w : workers_) w.ExpandRound(pairs_before_round_, &poll_);
+        ResolveMisses();
+        for (SweepWorker& w : workers_) w.TakeHandedOver(workers_);
+        round_ = Decide();
+      }
+    }
     switch (shared_.stop.load()) {
       case SweepStop::kTooMany:
         return absl::ResourceExhaustedError(
