@@ -182,7 +182,28 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
     solve.starts.resize(model->num_states());
     for (mdp::StateIndex s = 0; s < model->num_states(); ++s) solve.starts[s] = s;
   }
-  solve.max_product_states = max_states;
+  // The product grows before its solve can be admitted (its size is known only once
+  // built): it may grow only as far as the budget's free memory, less the model's
+  // share, can hold it while it is built (its arrays: 24 bytes a state, 8 a choice, 4
+  // a transition at the model's mean out-degrees; and the sweep's set of pairs, 16 a
+  // state), so that a product too large for the budget is refused while it grows, not
+  // once it has taken the memory.
+  const double per_state = 1.0 / double(std::max<uint64_t>(1, model->num_states()));
+  const uint64_t bytes_per_product_state =
+      24 + 16 +
+      uint64_t(8 * double(model->num_choices()) * per_state +
+               4 * double(model->num_transitions()) * per_state + 1);
+  planning::SolutionShape model_only;
+  model_only.model_states = model->num_states();
+  model_only.model_transitions = model->num_transitions();
+  const uint64_t model_bytes = planning::HeldBytes(model_only);
+  const auto free_for_product = [&] {
+    const uint64_t free = memory_.available();
+    return free > model_bytes ? free - model_bytes : 0;
+  };
+  uint64_t available = free_for_product();
+  uint64_t affordable_states = available / bytes_per_product_state;
+  solve.max_product_states = std::min<uint64_t>(max_states, affordable_states);
   solve.max_rank = options.max_rank() != 0 ? options.max_rank() : 8;
   solve.threads = limits_.solver_threads;
   solve.improvement_probabilities = ComputesImprovementProbabilities(options);
@@ -215,7 +236,35 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
   };
   absl::StatusOr<std::shared_ptr<const Plan>> plan =
       Plan::Solve(model, compiled.automaton, solve);
+  const auto stopped_by_budget = [&] {
+    return !plan.ok() && plan.status().code() == absl::StatusCode::kResourceExhausted &&
+           !plan.status().GetPayload(planning::kSolveMemoryPayload) &&
+           rpc::ReasonOf(plan.status()).empty() && affordable_states < max_states;
+  };
+  if (stopped.ok() && stopped_by_budget() &&
+      plans_.EvictUnshared((affordable_states + 1) * bytes_per_product_state) > 0) {
+    // Cached plans no session holds made room: once more, with what is free now.
+    available = free_for_product();
+    affordable_states = available / bytes_per_product_state;
+    solve.max_product_states = std::min<uint64_t>(max_states, affordable_states);
+    plan = Plan::Solve(model, compiled.automaton, solve);
+  }
   if (!stopped.ok()) return stopped;
+  if (stopped_by_budget()) {
+    return rpc::WithReason(
+        absl::ResourceExhaustedError(absl::StrCat(
+            "the product grew past ", affordable_states,
+            " states, as many as this server's free memory budget can hold besides "
+            "the model (",
+            available >> 20, " MiB of ", memory_.total() >> 20,
+            " MiB, --max-memory-mb) at about ", bytes_per_product_state,
+            " bytes a state; delete sessions or ask for less")),
+        "MEMORY_BUDGET",
+        {{"needed_bytes",
+          absl::StrCat((affordable_states + 1) * bytes_per_product_state)},
+         {"available_bytes", absl::StrCat(available)},
+         {"budget_bytes", absl::StrCat(memory_.total())}});
+  }
   if (!plan.ok() && rpc::ReasonOf(plan.status()) == "MEMORY_BUDGET") {
     return plan.status();
   }

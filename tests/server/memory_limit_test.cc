@@ -4,10 +4,13 @@
 // from the limit (no --max-memory-mb given).
 #include <signal.h>
 
+#include <fstream>
+#include <iostream>
 #include <string>
 
 #include "absl/strings/str_cat.h"
 #include "core/util/huge_page_allocator.h"
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "proto/status_details.h"
 #include "tests/server/server_process.h"
@@ -68,6 +71,58 @@ TEST(MemoryLimitTest, ASessionThatDoesNotFitIsRefusedAndTheServerGoesOn) {
   absl::StatusOr<v1::Session> again = (*c)->CreateSession(LargeSession(99));
   EXPECT_TRUE(again.ok()) << again.status();
   EXPECT_EQ(kill((*server)->pid(), 0), 0);  // alive
+}
+
+// The peak resident memory of a process so far (VmHWM), in bytes.
+uint64_t PeakResidentBytes(pid_t pid) {
+  std::ifstream status(absl::StrCat("/proc/", pid, "/status"));
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) << 10;
+  }
+  return 0;
+}
+
+// A product grows before its size is known: it may grow only as far as the free
+// budget holds besides the model, and is refused while it grows. Before, it was
+// built whole and only then refused: here the peak resident memory grew by 300 MiB
+// for a budget of 32 (now by about 57: the model, the product up to the budget, the
+// allocator's slack).
+TEST(MemoryLimitTest, AProductTooLargeForTheBudgetIsRefusedWhileItGrows) {
+  const std::string dir = MakeTempDir("product-budget");
+  constexpr uint64_t kBudgetMiB = 32;
+  absl::StatusOr<std::unique_ptr<ServerProcess>> server =
+      ServerProcess::Start(dir, {"--store=memory", "--solver-threads=1",
+                                 absl::StrCat("--max-memory-mb=", kBudgetMiB)});
+  ASSERT_TRUE(server.ok()) << server.status();
+  absl::StatusOr<std::unique_ptr<client::Client>> c = (*server)->Connect();
+  ASSERT_TRUE(c.ok());
+  ASSERT_TRUE((*c)->CreateSession(RunningExampleRequest()).ok());  // a small one fits
+  const uint64_t before = PeakResidentBytes((*server)->pid());
+  // Visiting regions in any order: the automaton tracks which were visited (2^6
+  // states), so the product is many times the model.
+  v1::CreateSessionRequest large = LargeSession(60);
+  large.mutable_specification()->set_text(
+      "outcome A = F a\noutcome B = F b\noutcome C = F c\noutcome D = F d\n"
+      "outcome E = F e\noutcome G = F f\nB > A\nC > A\nD > B\nE > C\nG > E\n");
+  absl::StatusOr<v1::Session> s = (*c)->CreateSession(large);
+  const uint64_t after = PeakResidentBytes((*server)->pid());
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), absl::StatusCode::kResourceExhausted) << s.status();
+  EXPECT_EQ(rpc::ReasonOf(s.status()), "MEMORY_BUDGET") << s.status();
+  EXPECT_THAT(std::string(s.status().message()),
+              ::testing::HasSubstr("the product grew past"));
+  EXPECT_EQ(rpc::MetadataOf(s.status(), "budget_bytes"), absl::StrCat(kBudgetMiB << 20));
+  std::cout << "peak resident memory " << (before >> 20) << " -> " << (after >> 20)
+            << " MiB\n";
+  // The model and the product up to the budget, with slack for the allocator: well
+  // below what the whole product takes.
+  EXPECT_LT(after - before, uint64_t{2} * (kBudgetMiB << 20));
+  // Still serving; the small session is there.
+  absl::StatusOr<v1::ServerStatus> status = (*c)->GetServerStatus();
+  ASSERT_TRUE(status.ok()) << status.status();
+  EXPECT_EQ(status->sessions(), 1u);
+  EXPECT_LE(status->memory_used_bytes(), status->memory_budget_bytes());
 }
 
 }  // namespace
