@@ -1,4 +1,5 @@
-// scLTL -> DFA translation on the formula families of issue 2 and on random formulas.
+// scLTL -> DFA translation on the formula families (and-F, or-F, nested until,
+// sequences) and on random formulas.
 // Counters: states/edges of the minimal DFA, residual states before minimization,
 // refinement rounds, and the time of the two phases (exploration, minimization).
 #include <random>

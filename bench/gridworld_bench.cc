@@ -1,4 +1,4 @@
-// Gridworld families (issue 4): slippery N x N worlds (every cell pushes along one
+// Gridworld families: slippery N x N worlds (every cell pushes along one
 // arrow, about 8 transitions per state) and worlds with a battery. Per model: size,
 // load time (parsing the .grid text and building the MDP), one backward BFS pass (the
 // yardstick), the almost-sure region of a region label as a ratio to that pass, the

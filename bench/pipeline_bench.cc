@@ -1,4 +1,4 @@
-// The whole planning pipeline (issue 5) on the battery gridworld family with a
+// The whole planning pipeline on the battery gridworld family with a
 // 5-outcome specification: product, predecessors, the regions of every preference
 // node, the improvement MDP (SPI, SASI, improvement ranks). Per model: sizes, time per
 // phase and in total, and the total as a ratio to one backward breadth-first pass over

@@ -1,4 +1,4 @@
-// Quantitative opportunism through the service (issue 22): sessions in the
+// Quantitative opportunism through the service: sessions in the
 // max-probability mode answer as the offline executor does, decisions carry p* with
 // certified bounds and, when asked, p*_W per node; sessions refuse what they do not
 // compute, before anything is applied; the plan cache keeps solutions with and without
