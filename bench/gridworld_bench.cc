@@ -15,6 +15,7 @@
 #include "absl/strings/str_cat.h"
 #include "bench/bench_util.h"
 #include "core/mdp/gridworld.h"
+#include "core/planning/build_product.h"
 #include "core/planning/product.h"
 #include "core/planning/qualitative.h"
 #include "core/preferences/preference_automaton.h"

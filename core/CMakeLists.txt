@@ -56,7 +56,7 @@ target_link_libraries(opportune_mdp
 
 add_library(opportune_planning
   planning/qualitative.cc
-  planning/product.cc
+  planning/build_product.cc
   planning/product_build/label_table.cc
   planning/product_build/step_table.cc
   planning/product_build/state_owners.cc

@@ -7,6 +7,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "core/planning/build_product.h"
 #include "core/planning/improvement_probability.h"
 #include "core/preferences/preference_export.h"
 #include "core/util/parallel_for.h"

@@ -12,12 +12,8 @@
 // which keeps the model's locality (nearby cells, a gridworld's battery levels) for a
 // search that reads only some automaton states, as a preference node's does.
 //
-// Built in phases, each a unit of core/planning/product_build/: the model's labels
-// as the automaton reads them (LabelTable) and the automaton's steps on them, filled
-// on first use (StepTable); the reachable pairs (FindReachablePairs: threads own
-// ranges of model states, StateOwners, and hand each other the pairs they find at the
-// end of every round); the pairs' numbers (NumberPairs); the arrays, written once in
-// order with sizes known beforehand (WriteProductArrays).
+// BuildProduct (core/planning/build_product.h) builds it from core/planning/
+// product_build/, whose units see only this header: the dependency runs one way.
 #ifndef OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 #define OPPORTUNE_CORE_PLANNING_PRODUCT_H_
 
@@ -102,14 +98,6 @@ struct ProductOptions {
   // thousand states. Tests lower it to make small rounds parallel.
   size_t min_parallel_round = 2048;
 };
-
-// Automaton propositions must be declared by the model (a proposition the model does
-// not know would be silently false: almost always a typo), else INVALID_ARGUMENT.
-absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model, const automata::Dfa& dfa,
-                                     const ProductOptions& options = {});
-absl::StatusOr<Product> BuildProduct(const mdp::Mdp& model,
-                                     const preferences::PreferenceAutomaton& automaton,
-                                     const ProductOptions& options = {});
 
 // Product states whose automaton state satisfies `pred`.
 template <typename Pred>

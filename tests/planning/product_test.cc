@@ -1,6 +1,7 @@
 // The product against its definition: random small MDPs and random formulas; every
 // product state, choice and transition is checked against the model and the DFA's own
 // transition function, and the product holds exactly the reachable pairs.
+#include "core/planning/build_product.h"
 #include "core/planning/product.h"
 
 #include <algorithm>

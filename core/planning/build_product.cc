@@ -1,4 +1,4 @@
-#include "core/planning/product.h"
+#include "core/planning/build_product.h"
 
 #include <algorithm>
 #include <string>
