@@ -1,7 +1,6 @@
 // The product against its definition: random small MDPs and random formulas; every
 // product state, choice and transition is checked against the model and the DFA's own
 // transition function, and the product holds exactly the reachable pairs.
-#include "core/planning/build_product.h"
 #include "core/planning/product.h"
 
 #include <algorithm>
@@ -13,6 +12,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/automata/translate.h"
+#include "core/planning/build_product.h"
 #include "core/planning/qualitative.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
