@@ -1,7 +1,9 @@
 // Exact maximal reachability probabilities on small explicit MDPs, in rationals (GMP):
 // the oracle of core/planning/max_reachability. Shares no code with core/: its own
-// MDP type, its own qualitative precomputation (by definition: fixed points over sets),
-// and policy iteration with exact linear solves.
+// MDP type, its own qualitative precomputation (by definition: fixed points over sets,
+// found backwards from the target), and policy iteration with exact linear solves, one
+// strongly connected component at a time, successors first, so that chains of 10^5
+// components cost their length (and the rationals stay as small as the values are).
 //
 // A transition may "exit": it reaches the target by itself, whatever its successor
 // (the improvement MDP's improving transitions). Probabilities are the doubles the
