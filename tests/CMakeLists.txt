@@ -63,7 +63,8 @@ target_include_directories(opportune_exact_oracle PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(opportune_exact_oracle PUBLIC gmpxx gmp)
 opportune_compute_bound(opportune_exact_oracle)
 opportune_test(quantitative_test LABEL unit LIBRARIES opportune_planning opportune_exact_oracle
-  SOURCES planning/max_reachability_test.cc planning/improvement_probability_test.cc)
+  SOURCES planning/max_reachability_test.cc planning/improvement_probability_test.cc
+          planning/sound_reachability_test.cc)
 opportune_compute_bound(quantitative_test)
 
 add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}

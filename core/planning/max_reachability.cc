@@ -1,6 +1,7 @@
 #include "core/planning/max_reachability.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -14,10 +15,139 @@ namespace opportune::planning {
 namespace {
 
 constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
-// Widening of computed bounds against floating-point rounding: per exactly solved
-// state, and per iterated component.
-constexpr double kExactSlack = 1e-14;
-constexpr double kIteratedSlack = 1e-12;
+
+// Sound rounding (docs/algorithms.md, "Certified bounds"). Every bound is a sum of
+// products p * v over a choice's transitions divided by the sum of the p: both are
+// accumulated with their exact rounding errors (error-free transformations), so the
+// quotient is known to within one unit in the last place, and it is then moved one
+// unit outward, or not at all when no operation rounded (deterministic steps, powers
+// of two: long chains of them stay exact).
+//
+// Knuth's TwoSum: s + e == a + b exactly.
+inline void TwoSum(double a, double b, double& s, double& e) {
+  s = a + b;
+  const double bb = s - a;
+  e = (a - (s - bb)) + (b - bb);
+}
+// x + e == a * b exactly, without underflow (the accumulator flags tiny products).
+// With a fused multiply-add one instruction; without (x86-64-v2 has none, and then
+// nothing can be contracted either) Dekker's product over Veltkamp's halves.
+inline void TwoProduct(double a, double b, double& x, double& e) {
+  x = a * b;
+#if defined(__FMA__) || defined(__ARM_FEATURE_FMA)
+  e = std::fma(a, b, -x);
+#else
+  constexpr double kSplit = 134217729.0;  // 2^27 + 1
+  const double ca = kSplit * a;
+  const double ah = ca - (ca - a);
+  const double al = a - ah;
+  const double cb = kSplit * b;
+  const double bh = cb - (cb - b);
+  const double bl = b - bh;
+  e = ((ah * bh - x) + ah * bl + al * bh) + al * bl;
+#endif
+}
+
+// Terms below kTiny may have lost bits to underflow, which the error terms do not
+// see (at most 2^-950 each): a quotient that involves one is widened to [0, 2 kSmall]
+// when below kSmall (it is then below 2 kSmall), moved one unit when its denominator
+// is at least kLarge (what the error terms miss is then far below a unit), and to
+// [0, 1] otherwise (probabilities below 1e-270 leaving with less than 1e-30: the
+// final width check reports it).
+constexpr double kTiny = 0x1p-900;
+constexpr double kSmall = 0x1p-700;
+constexpr double kLarge = 0x1p-100;
+// What the rounding of one state solved alone can add to a width: its quotient is
+// within one unit in the last place (of a value at most 1: 2^-53) and moves one unit
+// outward on either side.
+constexpr double kRoundingPerComponent = 0x3p-53;
+// The part of epsilon the iterated components may share: the rest covers what the
+// bounds kept tiny (kSmall) and what subtracting two bounds rounds.
+constexpr double kEpsilonShare = 1 - 1e-6;
+
+// A compensated sum (Ogita, Rump and Oishi's Dot2): sum + error is the exact sum of
+// what was added within a relative 2^-100 or so, `inexact` whether anything rounded
+// at all, `tiny` whether a term was below kTiny.
+struct Accumulator {
+  double sum = 0;
+  double error = 0;
+  bool inexact = false;
+  bool tiny = false;
+
+  void Add(double p) {
+    double s, e;
+    TwoSum(sum, p, s, e);
+    tiny |= p < kTiny && p != 0;
+    sum = s;
+    error += e;
+    inexact |= e != 0;
+  }
+  void AddProduct(double p, double v) {
+    double x, e1, s, e2;
+    TwoProduct(p, v, x, e1);
+    tiny |= x < kTiny && p != 0 && v != 0;
+    TwoSum(sum, x, s, e2);
+    sum = s;
+    error += e1 + e2;
+    inexact |= (e1 != 0) | (e2 != 0);
+  }
+};
+
+// numerator / denominator (both nonnegative, the numerator at most the denominator)
+// to within one unit in the last place, and whether it is exact.
+struct Quotient {
+  double value = 0;
+  bool exact = true;
+  bool tiny = false;
+  bool lost = false;  // tiny terms over a tiny denominator: nothing is known
+};
+Quotient Divide(const Accumulator& numerator, const Accumulator& denominator) {
+  Quotient out;
+  out.tiny = numerator.tiny || denominator.tiny;
+  out.lost = out.tiny && denominator.sum < kLarge;
+  if (numerator.sum == 0 && numerator.error == 0 && !out.tiny) return out;  // exact 0
+  const double q = numerator.sum / denominator.sum;
+  // The division's remainder is a double and comes out exactly (Sterbenz: q *
+  // denominator is within a factor 2 of the numerator).
+  double x, e;
+  TwoProduct(q, denominator.sum, x, e);
+  const double remainder = (numerator.sum - x) - e;
+  out.exact = !numerator.inexact && !denominator.inexact && remainder == 0 && !out.tiny;
+  out.value = out.exact ? q
+                        : q + (remainder + numerator.error - q * denominator.error) /
+                                  denominator.sum;
+  return out;
+}
+
+// The neighbours of a double in [0, 1] (bit patterns of nonnegative doubles are
+// ordered as their values).
+inline double Below(double x) {
+  return x > 0 ? std::bit_cast<double>(std::bit_cast<uint64_t>(x) - 1) : 0.0;
+}
+inline double Above(double x) {
+  return x < 1 ? std::bit_cast<double>(std::bit_cast<uint64_t>(x) + 1) : 1.0;
+}
+inline double RoundDown(const Quotient& q) {
+  if (q.exact) return q.value;
+  if (q.lost || (q.tiny && q.value < kSmall)) return 0;
+  return Below(q.value);
+}
+inline double RoundUp(const Quotient& q) {
+  if (q.exact) return q.value;
+  if (q.lost) return 1;
+  if (q.tiny && q.value < kSmall) return 2 * kSmall;
+  return Above(q.value);
+}
+// Whether p * v / p is exact for every v in [0, 1] that is not tiny: p a power of two.
+inline bool PowerOfTwo(double p) {
+  return p > 0 && (std::bit_cast<uint64_t>(p) & ((uint64_t{1} << 52) - 1)) == 0;
+}
+
+absl::Status CannotCertify(double epsilon, const std::string& why) {
+  return absl::OutOfRangeError(
+      absl::StrCat("cannot certify the probabilities to within epsilon = ", epsilon,
+                   " in double precision: ", why, "; a larger epsilon can be certified"));
+}
 
 // What the solver works on: the states whose value is neither 0 nor 1 ("maybe"), the
 // collapsed quotient over them, and the values fixed so far.
@@ -33,6 +163,16 @@ class Solver {
     BuildQuotient();
     if (absl::Status s = SolveComponents(); !s.ok()) return s;
     ChooseStrategy();
+    // The widths add up to at most epsilon by construction (Budget), but for what it
+    // leaves out: chains of more than epsilon / kRoundingPerComponent components
+    // that round (3e5 at 1e-10) where nothing is iterated, and terms below 1e-270.
+    // This says so rather than certify too wide.
+    for (const StateIndex s : maybe_) {
+      if (!(out_.hi[s] - out_.lo[s] <= q_.epsilon)) {
+        return CannotCertify(q_.epsilon, absl::StrCat("state ", s, " is left with [",
+                                                      out_.lo[s], ", ", out_.hi[s], "]"));
+      }
+    }
     return absl::OkStatus();
   }
 
@@ -53,12 +193,11 @@ class Solver {
     rq.target = q_.target;
     rq.enabled = q_.enabled;
     rq.exits = q_.exits;
-    ReachabilityResult computed_positive;
     ReachabilityResult computed_sure;
-    if (q_.positive == nullptr) computed_positive = PositiveRegion(m_, pred_, rq);
+    if (q_.positive == nullptr) computed_positive_ = PositiveRegion(m_, pred_, rq);
     if (q_.almost_sure == nullptr) computed_sure = AlmostSureRegion(m_, pred_, rq);
-    const ReachabilityResult& positive =
-        q_.positive != nullptr ? *q_.positive : computed_positive;
+    positive_ = q_.positive != nullptr ? q_.positive : &computed_positive_;
+    const ReachabilityResult& positive = *positive_;
     const ReachabilityResult& sure =
         q_.almost_sure != nullptr ? *q_.almost_sure : computed_sure;
     out_.positive = positive.region;
@@ -214,14 +353,18 @@ class Solver {
     return choices_.data() + choice_begin_[k + 1];
   }
 
-  // Over choice c's transitions, the sums of p * value for both bounds, where value is
-  // 1 for an exit, the bound of a maybe successor's class (0 for class `self`, whose
-  // probability is `stay`), and the fixed value otherwise. One pass for both bounds:
-  // reading the transitions is the cost.
+  // Over choice c's transitions but those into class `self` (the mass that stays,
+  // left out), the sums of p * value for both bounds, where value is 1 for an exit,
+  // the bound of a maybe successor's class, and the fixed value (0 or 1) otherwise;
+  // and the sum of p, by which they are divided (a choice's doubles need not sum to
+  // 1: the distribution meant is the normalized one). Summing what leaves rather than
+  // subtracting what stays from 1 keeps a state that almost surely stays put exact:
+  // 1 - stay would cancel. One pass for both bounds: reading the transitions is the
+  // cost.
   struct Sums {
-    double lo = 0;
-    double hi = 0;
-    double stay = 0;
+    Accumulator lo;
+    Accumulator hi;
+    Accumulator mass;
   };
   Sums Sum(ChoiceIndex c, uint32_t self) const {
     const StateIndex u = m_.state_of_choice(c);
@@ -230,27 +373,30 @@ class Solver {
       const StateIndex v = m_.successor(t);
       const double p = q_.probability[t];
       if (Exits(u, v)) {
-        sum.lo += p;
-        sum.hi += p;
+        sum.lo.Add(p);
+        sum.hi.Add(p);
       } else if (Maybe(v)) {
         const uint32_t k = cls_[v];
-        if (k == self) {
-          sum.stay += p;
-        } else {
-          sum.lo += p * lo_[k];
-          sum.hi += p * hi_[k];
-        }
-      } else {
-        sum.lo += p * out_.lo[v];  // fixed: lo = hi
-        sum.hi += p * out_.lo[v];
+        if (k == self) continue;
+        sum.lo.AddProduct(p, lo_[k]);
+        sum.hi.AddProduct(p, hi_[k]);
+      } else if (out_.lo[v] != 0) {  // fixed: lo = hi, 0 or 1
+        sum.lo.Add(p);
+        sum.hi.Add(p);
       }
+      sum.mass.Add(p);
     }
     return sum;
   }
 
+  // The positive strategy of the query (SPI's, for the improvement MDP): where the
+  // lower bound is 0 or ties, the strategy plays it, so that a state with a positive
+  // maximum never gets a choice of probability 0.
+  ChoiceIndex PositiveChoice(StateIndex s) const { return positive_->strategy[s]; }
+
   // Step 3: components of the quotient, successors first.
   absl::Status SolveComponents() {
-    if (acyclic_components_.has_value()) return Solve(*acyclic_components_);
+    if (acyclic_components_.has_value()) return Solve(*acyclic_components_, {}, {});
     std::vector<uint32_t> begin(num_classes_ + 1, 0);
     std::vector<uint32_t> edges;
     for (uint32_t k = 0; k < num_classes_; ++k) {
@@ -262,10 +408,62 @@ class Solver {
       }
       begin[k + 1] = static_cast<uint32_t>(edges.size());
     }
-    return Solve(StronglyConnectedComponents(begin, edges));
+    const Components scc = StronglyConnectedComponents(begin, edges);
+    return Solve(scc, begin, edges);
   }
 
-  absl::Status Solve(const Components& scc) {
+  // Whether the single class k is solved without rounding whatever its successors'
+  // bounds are: each of its choices leaves by one transition of probability a power
+  // of two (deterministic steps), so p * v / p is v.
+  bool SolvedExactly(uint32_t k) const {
+    for (const ChoiceIndex* c = ChoicesBegin(k); c != ChoicesEnd(k); ++c) {
+      int leaving = 0;
+      for (size_t t = m_.transition_begin(*c); t < m_.transition_end(*c); ++t) {
+        const StateIndex v = m_.successor(t);
+        if (!Exits(m_.state_of_choice(*c), v) && Maybe(v) && cls_[v] == k) continue;
+        if (++leaving > 1 || !PowerOfTwo(q_.probability[t])) return false;
+      }
+    }
+    return true;
+  }
+
+  // The precision budget (docs/algorithms.md, "Certified bounds"). Along any chain of
+  // components the widths add up: a component solved alone adds what it rounds (at
+  // most kRoundingPerComponent, nothing when exact), an iterated one what it stops
+  // short of its successors' widths. Per component, over the chains that end in it
+  // from above: `iterated_above` the most iterated components on one (itself
+  // included), `rounding_above` the most components solved alone that may round (not
+  // itself). An iterated component takes 1 / iterated_above of what epsilon leaves
+  // after its successors' widths and the rounding reserved for the components above,
+  // so whatever the depth the widths add up to at most epsilon, and each iterated
+  // component gets at least epsilon / (the most iterated components on a chain).
+  void Budget(const Components& scc, const std::vector<uint32_t>& component_begin,
+              const std::vector<uint32_t>& classes, const std::vector<uint32_t>& begin,
+              const std::vector<uint32_t>& edges) {
+    iterated_above_.assign(scc.count, 0);
+    rounding_above_.assign(scc.count, 0);
+    std::vector<uint32_t> iterated_before(scc.count, 0);
+    // Components are numbered successors first: from the last, predecessors first.
+    for (uint32_t i = scc.count; i-- > 0;) {
+      const uint32_t size = component_begin[i + 1] - component_begin[i];
+      const uint32_t first = classes[component_begin[i]];
+      iterated_above_[i] = iterated_before[i] + (size > 1 ? 1 : 0);
+      const uint32_t rounding =
+          rounding_above_[i] + (size == 1 && !SolvedExactly(first) ? 1 : 0);
+      for (uint32_t j = component_begin[i]; j < component_begin[i + 1]; ++j) {
+        const uint32_t k = classes[j];
+        for (uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
+          const uint32_t to = scc.of[edges[e]];
+          if (to == i) continue;
+          iterated_before[to] = std::max(iterated_before[to], iterated_above_[i]);
+          rounding_above_[to] = std::max(rounding_above_[to], rounding);
+        }
+      }
+    }
+  }
+
+  absl::Status Solve(const Components& scc, const std::vector<uint32_t>& begin,
+                     const std::vector<uint32_t>& edges) {
     out_.components = scc.count;
     // The classes of each component, rows of one array in component order.
     std::vector<uint32_t> component_begin(scc.count + 1, 0);
@@ -274,12 +472,14 @@ class Solver {
     std::vector<uint32_t> classes(num_classes_);
     std::vector<uint32_t> next(component_begin.begin(), component_begin.end() - 1);
     for (uint32_t k = 0; k < num_classes_; ++k) classes[next[scc.of[k]]++] = k;
+    // Only iterated components spend the budget (an acyclic quotient has none).
+    if (scc.count < num_classes_) Budget(scc, component_begin, classes, begin, edges);
     for (uint32_t i = 0; i < scc.count; ++i) {
       const uint32_t* first = classes.data() + component_begin[i];
       const uint32_t* last = classes.data() + component_begin[i + 1];
       if (last - first == 1) {
         SolveOne(*first);
-      } else if (absl::Status s = Iterate(first, last); !s.ok()) {
+      } else if (absl::Status s = Iterate(i, scc, first, last); !s.ok()) {
         return s;
       }
     }
@@ -290,38 +490,82 @@ class Solver {
     return absl::OkStatus();
   }
 
-  // A class alone in its component: v = max over choices of r / (1 - q), q the
-  // choice's probability of staying in the class (below 1: staying for sure would be
-  // an end component, collapsed).
-  // Its greedy choice (step 4) is the one of the best lower bound, known here already.
-  void SolveOne(uint32_t k) {
-    double lo = 0;
-    double hi = 0;
-    ChoiceIndex best = kNoChoice;
-    double best_value = -1;
+  // Over class k's choices, with the mass into `self` left out: the largest
+  // lower-bound quotient (its choice: the first of the largest, SPI's among equals)
+  // and the largest upper-bound quotient.
+  struct Best {
+    Quotient lo;
+    Quotient hi;
+    ChoiceIndex choice = kNoChoice;
+  };
+  Best BestOf(uint32_t k, uint32_t self) const {
+    Best best;
+    best.lo.value = -1;
+    best.hi.value = -1;
     for (const ChoiceIndex* choice = ChoicesBegin(k); choice != ChoicesEnd(k); ++choice) {
-      const Sums sum = Sum(*choice, k);
-      const double value = sum.lo / (1 - sum.stay);
-      if (value > best_value) {
-        best_value = value;
-        best = *choice;
+      const Sums sum = Sum(*choice, self);
+      const Quotient lo = Divide(sum.lo, sum.mass);
+      const Quotient hi = Divide(sum.hi, sum.mass);
+      // Rounding is monotone, so rounding the largest quotient rounds the largest
+      // bound; an exact one is preferred among equals, as it is not moved.
+      const bool tie = lo.value == best.lo.value;
+      if (lo.value > best.lo.value || (tie && lo.exact && !best.lo.exact) ||
+          (tie && lo.exact == best.lo.exact &&
+           *choice == PositiveChoice(m_.state_of_choice(*choice)))) {
+        best.lo = lo;
+        best.choice = *choice;
       }
-      lo = std::max(lo, value);
-      hi = std::max(hi, sum.hi / (1 - sum.stay));
+      if (hi.value > best.hi.value || (hi.value == best.hi.value && !hi.exact)) {
+        best.hi = hi;
+      }
     }
-    best_[k] = best;
-    lo_[k] = std::max(0.0, lo - kExactSlack);
-    hi_[k] = std::min(1.0, hi + kExactSlack);
+    return best;
   }
 
-  // Interval iteration over one component: Gauss-Seidel sweeps of both bounds until
-  // every gap is at most epsilon.
-  absl::Status Iterate(const uint32_t* first, const uint32_t* last) {
+  // A class alone in its component: v = max over choices of r / (1 - q), q the
+  // choice's probability of staying in the class (below 1: staying for sure would be
+  // an end component, collapsed), computed as r / (the mass that leaves). The greedy
+  // choice (step 4) is the one of the best lower bound, known here already: the lower
+  // bound is that choice's value rounded down, so the choice attains it.
+  void SolveOne(uint32_t k) {
+    const Best best = BestOf(k, k);
+    best_[k] = best.choice;
+    lo_[k] = std::max(0.0, RoundDown(best.lo));
+    hi_[k] = std::clamp(RoundUp(best.hi), lo_[k], 1.0);
+  }
+
+  // Interval iteration over one component: Gauss-Seidel sweeps of both bounds, each
+  // update rounded outward, until every gap is within the component's share of the
+  // budget above its successors' widths (Budget). A sweep that moves no bound would
+  // repeat forever: the share is then below what double precision resolves, and the
+  // solve says so instead of looping.
+  absl::Status Iterate(uint32_t component, const Components& scc, const uint32_t* first,
+                       const uint32_t* last) {
     ++out_.iterated_components;
-    for (const uint32_t* k = first; k != last; ++k) {
-      lo_[*k] = 0;
-      hi_[*k] = 1;
+    double inherited = 0;  // the widest successor outside the component
+    for (const uint32_t* kp = first; kp != last; ++kp) {
+      lo_[*kp] = 0;
+      hi_[*kp] = 1;
+      for (const ChoiceIndex* c = ChoicesBegin(*kp); c != ChoicesEnd(*kp); ++c) {
+        for (size_t t = m_.transition_begin(*c); t < m_.transition_end(*c); ++t) {
+          const StateIndex v = m_.successor(t);
+          if (Exits(m_.state_of_choice(*c), v) || !Maybe(v)) continue;
+          const uint32_t k = cls_[v];
+          if (scc.of[k] != component) inherited = std::max(inherited, hi_[k] - lo_[k]);
+        }
+      }
     }
+    const double left = q_.epsilon * kEpsilonShare -
+                        kRoundingPerComponent * rounding_above_[component] - inherited;
+    if (!(left > 0)) {
+      return CannotCertify(
+          q_.epsilon,
+          absl::StrCat(rounding_above_[component],
+                       " components that round lie on a chain above a component "
+                       "that inherits a width of ",
+                       inherited));
+    }
+    const double stop = inherited + left / iterated_above_[component];
     for (;;) {
       if (q_.should_stop && q_.should_stop()) {
         return absl::CancelledError(
@@ -329,45 +573,93 @@ class Solver {
       }
       ++out_.sweeps;
       double gap = 0;
+      bool moved = false;
       for (const uint32_t* kp = first; kp != last; ++kp) {
         const uint32_t k = *kp;
-        double lo = 0;
-        double hi = 0;
-        for (const ChoiceIndex* c = ChoicesBegin(k); c != ChoicesEnd(k); ++c) {
-          const Sums sum = Sum(*c, kNone);
-          lo = std::max(lo, sum.lo);
-          hi = std::max(hi, sum.hi);
+        const Best best = BestOf(k, kNone);
+        // Monotone: a bound only ever tightens, and the lower bound's choice is the
+        // one that last raised it, which therefore attains it (step 4).
+        if (const double lo = RoundDown(best.lo); lo > lo_[k]) {
+          lo_[k] = lo;
+          best_[k] = best.choice;
+          moved = true;
         }
-        lo_[k] = std::max(lo_[k], lo);  // monotone: rounding never undoes progress
-        hi_[k] = std::min(hi_[k], hi);
+        if (const double hi = std::min(1.0, RoundUp(best.hi)); hi < hi_[k]) {
+          hi_[k] = hi;
+          moved = true;
+        }
         gap = std::max(gap, hi_[k] - lo_[k]);
       }
-      if (gap <= q_.epsilon - 2 * kIteratedSlack) break;
-    }
-    for (const uint32_t* k = first; k != last; ++k) {
-      lo_[*k] = std::max(0.0, lo_[*k] - kIteratedSlack);
-      hi_[*k] = std::min(1.0, hi_[*k] + kIteratedSlack);
+      if (gap <= stop) break;
+      if (!moved) {
+        return CannotCertify(q_.epsilon,
+                             absl::StrCat("a component of ", last - first,
+                                          " states converges no further than ", gap,
+                                          ", its share of the budget is ", stop));
+      }
     }
     return absl::OkStatus();
   }
 
-  // Step 4: greedy for the lower bounds in the quotient; inside an end component, the
+  // Where the positive strategy leads within the maybe states: the number of its
+  // steps to a state outside them (a target, the almost-sure region, an exit) along
+  // which each step has a positive probability. Breadth first backwards from those
+  // states over the strategy's choices; only needed when an end component's lower
+  // bound is 0 (rare), so computed then.
+  void RankByPositiveStrategy() {
+    rank_.assign(m_.num_states(), kNone);
+    std::deque<StateIndex> queue;
+    for (StateIndex s = 0; s < m_.num_states(); ++s) {
+      if (!Maybe(s) && out_.lo[s] == 1.0) queue.push_back(s);
+    }
+    for (const StateIndex s : maybe_) {
+      const ChoiceIndex c = PositiveChoice(s);
+      for (size_t t = m_.transition_begin(c); t < m_.transition_end(c); ++t) {
+        if (Exits(s, m_.successor(t)) && rank_[s] == kNone) {
+          rank_[s] = 1;
+          queue.push_back(s);
+        }
+      }
+    }
+    for (; !queue.empty(); queue.pop_front()) {
+      const StateIndex v = queue.front();
+      const uint32_t r = Maybe(v) ? rank_[v] : 0;
+      for (const ChoiceIndex* c = pred_.begin(v); c != pred_.end(v); ++c) {
+        const StateIndex w = m_.state_of_choice(*c);
+        if (!Maybe(w) || rank_[w] != kNone || PositiveChoice(w) != *c) continue;
+        rank_[w] = r + 1;
+        queue.push_back(w);
+      }
+    }
+  }
+
+  // Class k's choice when its lower bound is 0 (any choice attains 0): the positive
+  // strategy's, from the member closest to leaving along it, whose choice therefore
+  // leaves the class and gets closer with positive probability.
+  ChoiceIndex ZeroChoice(uint32_t k) {
+    if (ChoicesBegin(k) == ChoicesEnd(k)) return kNoChoice;
+    // A single state: its positive choice leaves (only end components stay).
+    if (!end_component_[k]) return PositiveChoice(m_.state_of_choice(*ChoicesBegin(k)));
+    if (rank_.empty()) RankByPositiveStrategy();
+    ChoiceIndex best = kNoChoice;
+    uint32_t best_rank = kNone;
+    for (const ChoiceIndex* c = ChoicesBegin(k); c != ChoicesEnd(k); ++c) {
+      const StateIndex s = m_.state_of_choice(*c);
+      if (PositiveChoice(s) == *c && rank_[s] < best_rank) {
+        best_rank = rank_[s];
+        best = *c;
+      }
+    }
+    return best;
+  }
+
+  // Step 4: greedy for the lower bounds in the quotient (the choice that set each
+  // bound), the positive strategy where the bound is 0; inside an end component, the
   // members walk to the one that owns the chosen leaving choice.
   void ChooseStrategy() {
     for (uint32_t k = 0; k < num_classes_; ++k) {
-      ChoiceIndex best = best_[k];  // solved alone: chosen then
-      if (best == kNoChoice) {      // iterated: greedy for the final lower bounds
-        double best_value = -1;
-        for (const ChoiceIndex* choice = ChoicesBegin(k); choice != ChoicesEnd(k);
-             ++choice) {
-          const Sums sum = Sum(*choice, k);
-          const double value = sum.lo / (1 - sum.stay);
-          if (value > best_value) {
-            best_value = value;
-            best = *choice;
-          }
-        }
-      }
+      ChoiceIndex best = lo_[k] > 0 ? best_[k] : ZeroChoice(k);
+      if (best == kNoChoice) best = ZeroChoice(k);
       if (best == kNoChoice) continue;
       const StateIndex owner = m_.state_of_choice(best);
       out_.strategy[owner] = best;
@@ -405,7 +697,12 @@ class Solver {
   HugeVector<ChoiceIndex> choices_;  // the quotient's choices, class by class
   HugeVector<double> lo_;            // per class
   HugeVector<double> hi_;
-  HugeVector<ChoiceIndex> best_;  // per class solved alone: its greedy choice
+  HugeVector<ChoiceIndex> best_;  // per class: the choice that set its lower bound
+  ReachabilityResult computed_positive_;  // when the query brings none
+  const ReachabilityResult* positive_ = nullptr;
+  std::vector<uint32_t> iterated_above_;  // per component (Budget)
+  std::vector<uint32_t> rounding_above_;
+  HugeVector<uint32_t> rank_;  // per state, when needed (RankByPositiveStrategy)
 };
 
 }  // namespace
@@ -417,9 +714,9 @@ absl::StatusOr<MaxReachabilityResult> MaxReachability(mdp::GraphView m,
     return absl::InvalidArgumentError("MaxReachability needs a target and probabilities");
   }
   if (!(q.epsilon > 0 && q.epsilon < 1) || q.epsilon < 1e-10) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("epsilon must be in [1e-10, 1), not ", q.epsilon,
-                     " (below 1e-10 the bounds' floating-point slack would exceed it)"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "epsilon must be in [1e-10, 1), not ", q.epsilon,
+        " (below 1e-10 double precision leaves the bounds too little room)"));
   }
   MaxReachabilityResult out;
   Solver solver(m, pred, q, out);

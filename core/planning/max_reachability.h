@@ -14,20 +14,31 @@
 //    (interval iteration: Haddad and Monmege, "Interval iteration algorithm for MDPs
 //    and IMDPs", TCS 2018; Baier et al., CAV 2017).
 // 3. The strongly connected components of the quotient are solved in topological
-//    order (successors first). A component of one state is solved exactly in one step
-//    (v = max over choices of r / (1 - q), q its probability of staying); a larger one
-//    by interval iteration (Gauss-Seidel sweeps of a lower bound from 0 and an upper
-//    bound from 1) until every gap is at most epsilon. Acyclic parts (battery models,
+//    order (successors first). A component of one state is solved in one step
+//    (v = max over choices of r / m, r the choice's probability of reaching the target
+//    through its successors' values and m the probability that it leaves the class:
+//    what leaves is summed, as 1 - stay would cancel); a larger one by interval
+//    iteration (Gauss-Seidel sweeps of a lower bound from 0 and an upper bound from 1)
+//    until its gaps are within its share of epsilon. Acyclic parts (battery models,
 //    most gridworlds) thus take one pass.
-// 4. The strategy plays, in each quotient state, a choice that is greedy for the
-//    lower bounds (ties: the first). The lower bounds are a post-fixed point of the
-//    Bellman operator, so in the end-component-free quotient the greedy strategy
-//    attains at least them. Inside a collapsed end component the members move toward
-//    the member that owns the chosen leaving choice (a breadth-first order over the
-//    component's own choices), so the strategy makes progress instead of circling:
-//    value-optimal choices alone could stay in the component forever.
-// Rounding: computed bounds are widened by 1e-14 so that floating-point error cannot
-// push the true value outside them.
+// 4. The strategy plays, in each quotient state, the choice whose value set its lower
+//    bound (rounded down, so the choice attains it); where the lower bound is 0, the
+//    query's positive strategy (SPI's for the improvement MDP), so that no state with
+//    a positive maximum is given a choice of probability 0. The lower bounds are a
+//    post-fixed point of the Bellman operator, so in the end-component-free quotient
+//    this strategy attains at least them. Inside a collapsed end component the members
+//    move toward the member that owns the chosen leaving choice (a breadth-first order
+//    over the component's own choices), so the strategy makes progress instead of
+//    circling: value-optimal choices alone could stay in the component forever.
+// Rounding and depth (docs/algorithms.md, "Certified bounds"): every bound is computed
+// to within one unit in the last place with error-free transformations and moved one
+// unit outward, or kept where nothing rounded (deterministic steps stay exact), so
+// floating point never pushes the true value outside. Widths add up along chains of
+// components; an iterated component stops within its share of what epsilon leaves
+// above its successors' widths, the share from the most iterated components on a
+// chain through it, so the widths stay within epsilon at any depth. Where double
+// precision cannot resolve a share (10^4 slow cycles in a chain at epsilon 1e-10) the
+// solve fails with OUT_OF_RANGE instead of iterating forever.
 #ifndef OPPORTUNE_CORE_PLANNING_MAX_REACHABILITY_H_
 #define OPPORTUNE_CORE_PLANNING_MAX_REACHABILITY_H_
 
