@@ -491,8 +491,10 @@ class Solver {
   }
 
   // Over class k's choices, with the mass into `self` left out: the largest
-  // lower-bound quotient (its choice: the first of the largest, SPI's among equals)
-  // and the largest upper-bound quotient.
+  // lower-bound quotient with its choice (the first of the largest, as before: among
+  // choices of equal positive value any attains it, and the executors' actions stay
+  // what they were; zeros are settled in ChooseStrategy) and the largest upper-bound
+  // quotient.
   struct Best {
     Quotient lo;
     Quotient hi;
@@ -506,12 +508,10 @@ class Solver {
       const Sums sum = Sum(*choice, self);
       const Quotient lo = Divide(sum.lo, sum.mass);
       const Quotient hi = Divide(sum.hi, sum.mass);
-      // Rounding is monotone, so rounding the largest quotient rounds the largest
-      // bound; an exact one is preferred among equals, as it is not moved.
-      const bool tie = lo.value == best.lo.value;
-      if (lo.value > best.lo.value || (tie && lo.exact && !best.lo.exact) ||
-          (tie && lo.exact == best.lo.exact &&
-           *choice == PositiveChoice(m_.state_of_choice(*choice)))) {
+      // The lower bound is the chosen choice's quotient rounded down, so that the
+      // choice attains it. Rounding is monotone, so rounding the largest upper
+      // quotient up rounds the largest bound (an inexact one among equals: it moves).
+      if (lo.value > best.lo.value) {
         best.lo = lo;
         best.choice = *choice;
       }
@@ -659,7 +659,10 @@ class Solver {
   void ChooseStrategy() {
     for (uint32_t k = 0; k < num_classes_; ++k) {
       ChoiceIndex best = lo_[k] > 0 ? best_[k] : ZeroChoice(k);
-      if (best == kNoChoice) best = ZeroChoice(k);
+      // (A positive strategy given by the caller that does not lead out: any choice
+      // attains a lower bound of 0.)
+      if (best == kNoChoice) best = best_[k];
+      if (best == kNoChoice && ChoicesBegin(k) != ChoicesEnd(k)) best = *ChoicesBegin(k);
       if (best == kNoChoice) continue;
       const StateIndex owner = m_.state_of_choice(best);
       out_.strategy[owner] = best;
