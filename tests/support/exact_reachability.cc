@@ -7,26 +7,35 @@
 namespace opportune::testing {
 namespace {
 
-// The exact probabilities of every choice's transitions, normalized to sum to 1:
-// dist[s][c][j] for transition j of choice c of state s.
-using Distributions = std::vector<std::vector<std::vector<mpq_class>>>;
-
-Distributions Normalized(const ExactMdp& m) {
-  Distributions dist(m.choices.size());
-  for (size_t s = 0; s < m.choices.size(); ++s) {
-    dist[s].resize(m.choices[s].size());
-    for (size_t c = 0; c < m.choices[s].size(); ++c) {
-      std::vector<mpq_class>& p = dist[s][c];
-      mpq_class sum = 0;
-      for (const ExactTransition& t : m.choices[s][c].transitions) {
-        p.emplace_back(t.probability);  // exact: a double is a dyadic rational
-        sum += p.back();
+// The exact probabilities of every choice's transitions, normalized to sum to 1, in
+// one array (chains of 10^5 states: few allocations): At(s, c, j) for transition j
+// of choice c of state s.
+class Distributions {
+ public:
+  explicit Distributions(const ExactMdp& m) : first_choice_(m.choices.size() + 1, 0) {
+    for (size_t s = 0; s < m.choices.size(); ++s) {
+      first_choice_[s + 1] = first_choice_[s] + m.choices[s].size();
+      for (const ExactChoice& c : m.choices[s]) {
+        offset_.push_back(p_.size());
+        mpq_class sum = 0;
+        for (const ExactTransition& t : c.transitions) {
+          p_.emplace_back(t.probability);  // exact: a double is a dyadic rational
+          sum += p_.back();
+        }
+        if (sum == 1) continue;
+        for (size_t j = offset_.back(); j < p_.size(); ++j) p_[j] /= sum;
       }
-      for (mpq_class& x : p) x /= sum;
     }
   }
-  return dist;
-}
+  const mpq_class& At(int s, int c, size_t j) const {
+    return p_[offset_[first_choice_[size_t(s)] + size_t(c)] + j];
+  }
+
+ private:
+  std::vector<size_t> first_choice_;  // per state, and one past the last
+  std::vector<size_t> offset_;        // per choice: its first transition in p_
+  std::vector<mpq_class> p_;
+};
 
 // Whether choice c of state s may be played: every choice, or only the strategy's.
 bool Allowed(const std::vector<int>* strategy, int s, int c) {
@@ -149,6 +158,24 @@ void SolveComponent(const ExactMdp& m, const Distributions& dist,
                     const std::vector<int>& choice, const std::vector<int>& unknown,
                     std::vector<int>& local, std::vector<mpq_class>& x) {
   const int k = static_cast<int>(unknown.size());
+  if (k == 1) {  // most components of a chain: x = b / (1 - stay)
+    const int s = unknown[0];
+    const ExactChoice& c = m.choices[s][choice[s]];
+    mpq_class b = 0, stay = 0;
+    for (size_t j = 0; j < c.transitions.size(); ++j) {
+      const ExactTransition& t = c.transitions[j];
+      const mpq_class& p = dist.At(s, choice[s], j);
+      if (t.exits) {
+        b += p;
+      } else if (t.successor == s) {
+        stay += p;
+      } else if (x[t.successor] != 0) {
+        b += p * x[t.successor];
+      }
+    }
+    x[s] = b / (1 - stay);
+    return;
+  }
   for (int i = 0; i < k; ++i) local[unknown[i]] = i;
   // Rows of (I - A | b).
   std::vector<std::vector<mpq_class>> a(k, std::vector<mpq_class>(k + 1, 0));
@@ -158,7 +185,7 @@ void SolveComponent(const ExactMdp& m, const Distributions& dist,
     const ExactChoice& c = m.choices[s][choice[s]];
     for (size_t j = 0; j < c.transitions.size(); ++j) {
       const ExactTransition& t = c.transitions[j];
-      const mpq_class& p = dist[s][choice[s]][j];
+      const mpq_class& p = dist.At(s, choice[s], j);
       if (t.exits) {
         a[i][k] += p;
       } else if (local[t.successor] >= 0) {
@@ -193,7 +220,7 @@ mpq_class ChoiceValue(const ExactMdp& m, const Distributions& dist, int s, int c
   mpq_class v = 0;
   for (size_t j = 0; j < choice.transitions.size(); ++j) {
     const ExactTransition& t = choice.transitions[j];
-    v += dist[s][c][j] * (t.exits ? mpq_class(1) : x[t.successor]);
+    v += dist.At(s, c, j) * (t.exits ? mpq_class(1) : x[t.successor]);
   }
   return v;
 }
@@ -204,7 +231,7 @@ mpq_class ChoiceValue(const ExactMdp& m, const Distributions& dist, int s, int c
 std::vector<mpq_class> SolveByComponents(const ExactMdp& m,
                                          const std::vector<int>* strategy) {
   const int n = m.num_states();
-  const Distributions dist = Normalized(m);
+  const Distributions dist(m);
   std::vector<int> joined_by;
   const std::vector<bool> positive = Positive(m, strategy, joined_by);
   std::vector<mpq_class> x(n, 0);
