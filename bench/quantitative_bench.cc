@@ -1,4 +1,4 @@
-// Quantitative opportunism (issue 22): p*(v) on the improvement MDP, certified to
+// Quantitative opportunism: p*(v) on the improvement MDP, certified to
 // epsilon = 1e-6 (ImprovementProbability), as a ratio to one backward pass over the
 // same improvement MDP (the positive region of its improving transitions, which is
 // what SPI costs), on the battery family (acyclic apart from absorbing states: the

@@ -1,4 +1,4 @@
-// p*(v), the quantitative side of opportunism (issue 22): on the improvement MDP
+// p*(v), the quantitative side of opportunism: on the improvement MDP
 // (worsening choices disabled, so no strategy can ever worsen), the maximal
 // probability of taking an improving transition from product state v, as a certified
 // interval, with a strategy that attains it (MaxReachability). SASI states have

@@ -2,7 +2,7 @@
 // [lo, hi] that contains Pmax of reaching the target (a target state, or a transition
 // that exits: the improvement MDP's improving transitions), with hi - lo <= epsilon,
 // and a memoryless strategy that attains at least lo. The quantitative side of
-// opportunism (issue 22; paper, future work).
+// opportunism (the paper's future work).
 //
 // The method, each step with its reason:
 // 1. The qualitative precomputation fixes the exact 0s (outside the positive region)
