@@ -390,8 +390,8 @@ class Solver {
   }
 
   // The positive strategy of the query (SPI's, for the improvement MDP): where the
-  // lower bound is 0 or ties, the strategy plays it, so that a state with a positive
-  // maximum never gets a choice of probability 0.
+  // lower bound is 0 the strategy plays it, so that a state with a positive maximum
+  // never gets a choice of probability 0.
   ChoiceIndex PositiveChoice(StateIndex s) const { return positive_->strategy[s]; }
 
   // Step 3: components of the quotient, successors first.
