@@ -118,12 +118,12 @@ expect_run(plan_bad_spec 2 "cannot open" ${OPPORTUNE} plan "${grid}" --spec "${d
 expect_run(simulate_po2 0 "worsening transitions: 0" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state 2,1,4 --episodes 200)
 # Quantitative opportunism: p* and p*_W at a state where an improvement is a gamble,
 # the max-probability executor's rationale, and three policies side by side.
-expect_run(plan_probabilities 0 "p*:          0.499999 (in [0.499999, 0.500001])" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --probabilities)
+expect_run(plan_probabilities 0 "p*:          0.500000 (in [0.500000, 0.500000])" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --probabilities)
 expect_run(plan_node_probabilities 0 "p*_W:        {B~C} in [0.666666, 0.666667], {D} in [0.166666, 0.166667], {F} in [0.499999, 0.500001]" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=2,y=1,battery=4 --probabilities)
-expect_run(plan_max_probability 0 "with probability in [0.499999, 0.500001], the best available" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability)
+expect_run(plan_max_probability 0 "with probability in [0.500000, 0.500000], the best available" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability)
 # Bounds are printed outward (down, up), so 1/6 is inside what is shown.
 expect_run(plan_sixth_outward 0 "p*:          0.166666 (in [0.166666, 0.166667])" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=4,y=0,battery=3 --probabilities)
-expect_run(simulate_p_star_interval 0 "p* in [0.499999, 0.500001]" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability --episodes 10)
+expect_run(simulate_p_star_interval 0 "p* in [0.500000, 0.500000]" ${OPPORTUNE} simulate "${grid}" --spec "${examples}/po2.pref" --state x=0,y=0,battery=2 --opportunism max-probability --episodes 10)
 # The start cell's label is read: (4,0) is region a.
 expect_run(plan_start_satisfied 0 "at (x=4,y=0,battery=3) (satisfied at the start: {A}):" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=4,y=0,battery=3)
 expect_run(plan_start_unsatisfied 0 "at (x=2,y=1,battery=4) (nothing satisfied yet):" ${OPPORTUNE} plan "${grid}" --spec "${examples}/po1.pref" --state x=2,y=1,battery=4)

@@ -58,7 +58,8 @@ TEST(CallPoolTest, ThreadsThenTheQueueThenRefusal) {
   release.Notify();
   ASSERT_TRUE(Eventually([&] { return finished == 5; }));
   EXPECT_EQ(started, 5);  // the refused ones never ran
-  // Room again.
+  // Room again, once the threads are back from their last call.
+  ASSERT_TRUE(Eventually([&] { return pool.busy() == 0; }));
   for (int i = 0; i < 5; ++i) EXPECT_TRUE(pool.Submit([&] { ++finished; }).ok());
   EXPECT_TRUE(Eventually([&] { return finished == 10; }));
   EXPECT_EQ(pool.threads(), 2);

@@ -181,7 +181,7 @@ TEST_F(CliRemoteTest, QuantitativeOpportunismAnswersAsThePlannerOffline) {
       absl::StrCat("act ", session, " --state x=0,y=0,battery=2 --probabilities", at_));
   ASSERT_EQ(remote.status, 0) << remote.out;
   EXPECT_THAT(remote.out, HasSubstr("do:          north"));
-  EXPECT_THAT(remote.out, HasSubstr("p*:          0.499999 (in [0.499999, 0.500001])"));
+  EXPECT_THAT(remote.out, HasSubstr("p*:          0.500000 (in [0.500000, 0.500000])"));
   const Result local = RunCli(absl::StrCat("plan ", files,
                                            " --state x=0,y=0,battery=2 --probabilities "
                                            "--opportunism max-probability"));

@@ -329,7 +329,7 @@ TEST_F(ProbabilitiesServiceTest, QualitativeSessionsCanAskForProbabilitiesAndThe
   EXPECT_EQ(robot->mode(), v1::MODE_MAX_PROBABILITY);
   EXPECT_EQ(robot->decision().action(), "north");
   EXPECT_THAT(robot->decision().explanation(),
-              ::testing::HasSubstr("probability in [0.499999, 0.500001]"));
+              ::testing::HasSubstr("probability in [0.500000, 0.500000]"));
 }
 
 TEST_F(ProbabilitiesServiceTest,

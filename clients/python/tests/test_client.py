@@ -248,7 +248,7 @@ def test_max_probability_sessions_carry_certified_probabilities(server):
         assert (d.rule, d.action) == ("SPI", "north")
         p = d.improvement_probability
         assert p is not None and p.lower <= 0.5 <= p.upper and p.upper - p.lower <= 1e-6
-        assert "probability in [0.499999, 0.500001]" in d.explanation
+        assert "probability in [0.500000, 0.500000]" in d.explanation
         assert list(d.node_probabilities) == d.improvement_targets
         assert all(w.lower <= w.upper and w.lower <= p.upper
                    for w in d.node_probabilities.values())

@@ -250,7 +250,7 @@ test("max-probability sessions carry certified probabilities", () =>
     assert.deepEqual([d.rule, d.action], ["SPI", "north"]);
     const p = d.improvementProbability!;
     assert.ok(p.lower <= 0.5 && 0.5 <= p.upper && p.upper - p.lower <= 1e-6, JSON.stringify(p));
-    assert.match(d.explanation, /probability in \[0\.499999, 0\.500001\]/);
+    assert.match(d.explanation, /probability in \[0\.500000, 0\.500000\]/);
     assert.deepEqual(d.nodeProbabilities.map((n) => n.node), d.improvementTargets);
     assert.ok(d.nodeProbabilities.every((n) => n.probability.lower <= n.probability.upper && n.probability.lower <= p.upper));
     const plain = (await client.act(session.id, "x=0,y=0,battery=2")).decision;
