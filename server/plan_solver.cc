@@ -279,6 +279,13 @@ absl::StatusOr<std::shared_ptr<const Plan>> PlanSolver::SolveUncached(
     auto holder = std::make_shared<Held>(Held{*std::move(plan), std::move(lease)});
     return std::shared_ptr<const Plan>(holder, holder->plan.get());
   }
+  if (!plan.ok() && plan.status().code() == absl::StatusCode::kOutOfRange) {
+    // The sound solver cannot certify this epsilon in double precision on this model
+    // (chains of slowly converging components): the request's precision, not the
+    // server, is at fault.
+    return BadField(absl::InvalidArgumentError(plan.status().message()),
+                    "options.probability_epsilon", "EPSILON_NOT_CERTIFIABLE");
+  }
   if (!plan.ok() && plan.status().GetPayload(planning::kSolveMemoryPayload)) {
     return SolveTooLarge(plan.status());
   }
