@@ -364,6 +364,52 @@ TEST_F(ProbabilitiesServiceTest,
 // solve's memory by the number of nodes; a session whose solve would exceed the budget
 // is refused before its nodes are solved, naming the option that would make it fit,
 // and the server goes on serving.
+// A model on which double precision cannot certify 1e-10: 10,000 two-state cycles in
+// a chain, each keeping 99.9% of its mass per sweep, above a fair lottery for g. The
+// solver says so instead of sweeping for ever, and the service names the option to
+// change.
+std::string ChainOfSlowCyclesJson(int cycles) {
+  // States: 0 = g (absorbing), 1 = sink, 2 = the lottery, then the cycles' pairs.
+  std::string json = R"({"propositions": ["g"], "initial": [)";
+  absl::StrAppend(
+      &json, 2 + 2 * (cycles - 1), R"(], "states": [)",
+      R"({"labels": ["g"], "choices": [{"action": "stay", "transitions": [[0, 1]]}]},)",
+      R"({"labels": [], "choices": [{"action": "stay", "transitions": [[1, 1]]}]},)",
+      R"({"labels": [], "choices": [{"action": "bet", "transitions": [[0, 0.5], [1, 0.5]]}]})");
+  int next = 2;
+  for (int i = 0; i < cycles; ++i) {
+    const int a = 3 + 2 * i;
+    const int b = a + 1;
+    absl::StrAppend(&json,
+                    R"(,{"labels": [], "choices": [{"action": "go", "transitions": [[)",
+                    b, ", 0.999], [", next, R"(, 0.001]]}]})");
+    absl::StrAppend(&json,
+                    R"(,{"labels": [], "choices": [{"action": "go", "transitions": [[)",
+                    a, ", 0.999], [", next, R"(, 0.001]]}]})");
+    next = a;
+  }
+  absl::StrAppend(&json, "]}");
+  return json;
+}
+
+TEST_F(ProbabilitiesServiceTest, AnEpsilonDoublePrecisionCannotCertifyNamesTheOption) {
+  v1::CreateSessionRequest request;
+  request.mutable_model()->mutable_json()->set_inline_(ChainOfSlowCyclesJson(10'000));
+  request.mutable_specification()->set_text("outcome G = F g\n");
+  request.mutable_options()->set_improvement_probabilities(true);
+  request.mutable_options()->set_probability_epsilon(1e-10);
+  absl::StatusOr<v1::Session> refused = client_->CreateSession(request);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument)
+      << refused.status();
+  EXPECT_EQ(rpc::ReasonOf(refused.status()), "EPSILON_NOT_CERTIFIABLE")
+      << refused.status();
+  EXPECT_EQ(rpc::FieldOf(refused.status()), "options.probability_epsilon")
+      << refused.status();
+  EXPECT_THAT(std::string(refused.status().message()),
+              ::testing::HasSubstr("double precision"));
+}
+
 TEST(SolveMemoryServiceTest, ASolveAboveTheBudgetIsRefusedNamingWhatTakesTheMemory) {
   const mdp::GridworldSpec world = WithBattery(24, 12, 6);
   auto model = std::make_shared<const mdp::Mdp>(mdp::BuildGridworld(world).value());
