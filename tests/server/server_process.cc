@@ -13,6 +13,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -156,12 +157,18 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
   rlimit nproc{};
   if (launch.max_user_threads > 0) {
     if (geteuid() == 0) {
+      // A user of its own, that no other process has: RLIMIT_NPROC counts every
+      // thread of the user, so servers of tests running side by side as one user
+      // (`nobody`) would spend each other's threads.
       const passwd* nobody = getpwnam("nobody");
       if (nobody == nullptr) return absl::FailedPreconditionError("no user `nobody`");
-      uid = nobody->pw_uid;
+      static std::atomic<uint32_t> next_user{0};
+      do {
+        uid = uid_t(3'000'000 + (uint32_t(getpid()) % 10'000) * 100 + next_user++ % 100);
+      } while (ThreadsOfUser(uid) != 0);
       gid = nobody->pw_gid;
       if (chown(dir.c_str(), uid, gid) != 0) {
-        return absl::InternalError(absl::StrCat("cannot hand ", dir, " to nobody"));
+        return absl::InternalError(absl::StrCat("cannot hand ", dir, " to user ", uid));
       }
     }
     nproc.rlim_cur = nproc.rlim_max =

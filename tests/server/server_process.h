@@ -44,7 +44,9 @@ struct LaunchOptions {
   // At most this many more threads and processes for the server's user than it has
   // now (RLIMIT_NPROC, as a container's pids limit bounds a server; 0: no limit). The
   // kernel does not hold root to RLIMIT_NPROC, so a test running as root starts the
-  // server as `nobody` (its directory is handed to that user).
+  // server as a user id of its own that no process has (with nobody's group; its
+  // directory is handed to that user), so that servers of tests running side by side
+  // do not spend each other's threads.
   int max_user_threads = 0;
   // > 0: the server runs under this address-space limit (ulimit -v).
   uint64_t address_space_bytes = 0;
