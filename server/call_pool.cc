@@ -9,7 +9,13 @@
 
 namespace opportune::server {
 
-CallPool::CallPool(const Options& options) : options_(options) {}
+CallPool::CallPool(const Options& options) : options_(options) {
+  // One thread from the start: while it lives, a call can always queue for it, even
+  // when the system has no thread left to start (a pids limit spent by solves).
+  absl::MutexLock lock(&mu_);
+  threads_.emplace_back([this] { Run(); });
+  ++idle_;
+}
 
 CallPool::~CallPool() {
   std::vector<std::thread> threads;

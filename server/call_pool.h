@@ -6,9 +6,10 @@
 // is healthy. The unary methods therefore use the callback API and hand their work
 // to this pool: a call that arrives while every thread is busy waits in arrival order
 // instead, up to `max_queued` calls; only beyond that is it refused
-// (RESOURCE_EXHAUSTED / TOO_MANY_CALLS, with the limits in the details). Threads are
-// started as the load needs them, up to `max_threads`; a thread the system refuses to
-// start (a container's pids limit) leaves the call queued for the threads there are.
+// (RESOURCE_EXHAUSTED / TOO_MANY_CALLS, with the limits in the details). One thread
+// starts with the pool (std::system_error when the system has none), more as the load
+// needs them, up to `max_threads`; a thread the system refuses to start (a
+// container's pids limit) leaves the call queued for the threads there are.
 #ifndef OPPORTUNE_SERVER_CALL_POOL_H_
 #define OPPORTUNE_SERVER_CALL_POOL_H_
 

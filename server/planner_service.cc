@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <deque>
+#include <system_error>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -494,22 +495,18 @@ class PlannerService::Streams {
         open_count_(open_count) {
     const int workers = std::max(1, options.workers);
     workers_.reserve(size_t(workers));
-    for (int i = 0; i < workers; ++i) workers_.emplace_back([this] { Work(); });
-    if (options.idle_seconds > 0) sweeper_ = std::thread([this] { Sweep(); });
+    try {
+      for (int i = 0; i < workers; ++i) workers_.emplace_back([this] { Work(); });
+      if (options.idle_seconds > 0) sweeper_ = std::thread([this] { Sweep(); });
+    } catch (const std::system_error&) {
+      // The system has no thread to give (a pids limit): stop the threads that
+      // started rather than leave them joinable, and let the server refuse to start.
+      Stop();
+      throw;
+    }
   }
 
-  ~Streams() {
-    {
-      absl::MutexLock lock(&sweep_mu_);
-      sweep_stop_ = true;
-    }
-    if (sweeper_.joinable()) sweeper_.join();
-    {
-      absl::MutexLock lock(&queue_mu_);
-      stopping_ = true;
-    }
-    for (std::thread& t : workers_) t.join();  // after what is queued has run
-  }
+  ~Streams() { Stop(); }
 
   Streams(const Streams&) = delete;
   Streams& operator=(const Streams&) = delete;
@@ -608,6 +605,20 @@ class PlannerService::Streams {
         }
       }
     }
+  }
+
+  void Stop() {
+    {
+      absl::MutexLock lock(&sweep_mu_);
+      sweep_stop_ = true;
+    }
+    if (sweeper_.joinable()) sweeper_.join();
+    {
+      absl::MutexLock lock(&queue_mu_);
+      stopping_ = true;
+    }
+    for (std::thread& t : workers_) t.join();  // after what is queued has run
+    workers_.clear();
   }
 
   bool HasWorkOrStopping() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(queue_mu_) {

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <memory>
 #include <string>
+#include <system_error>
 #include <thread>
 
 #include "CLI/CLI.hpp"
@@ -365,7 +366,8 @@ uint64_t RaiseOpenFileLimit() {
 // handler that does not return within a second more does not keep the process: the
 // store has every acknowledged write, as after kill -9.
 void DrainThenStop(opportune::server::PlannerService& service, grpc::Server& server,
-                   double window_seconds, double linger_seconds) {
+                   double window_seconds, double linger_seconds,
+                   absl::Notification& shutdown_began, absl::Notification& shut_down) {
   using Clock = std::chrono::steady_clock;
   const auto begin = Clock::now();
   const auto window_end =
@@ -387,16 +389,10 @@ void DrainThenStop(opportune::server::PlannerService& service, grpc::Server& ser
   const auto flushed =
       std::min(window_end, Clock::now() + std::chrono::milliseconds(250));
   if (left == 0) std::this_thread::sleep_until(flushed);
-  absl::Notification stopped;
-  std::thread watchdog([&stopped] {
-    if (stopped.WaitForNotificationWithTimeout(absl::Seconds(1))) return;
-    spdlog::error("calls did not return within a second of their cancellation: exiting");
-    spdlog::shutdown();
-    std::_Exit(0);
-  });
+  // The watchdog (Main's) gives the cancelled calls a second.
+  shutdown_began.Notify();
   server.Shutdown(std::chrono::system_clock::now());
-  stopped.Notify();
-  watchdog.join();
+  shut_down.Notify();
 }
 
 std::shared_ptr<grpc::ServerCredentials> Credentials(const Flags& f, std::string& error) {
@@ -490,6 +486,15 @@ int Main(int argc, char** argv) {
   // workers, the rest left to solves and gRPC's own threads.
   const int cores = Cores();
   const uint64_t thread_limit = ThreadLimit();
+  // Below this gRPC cannot start its own threads (it aborts on an assertion) or the
+  // server cannot start its watchers: refused at once, saying why.
+  constexpr uint64_t kMinThreads = 20;
+  if (thread_limit > 0 && thread_limit < kMinThreads) {
+    return Fail(absl::StrCat("the thread limit is ", thread_limit,
+                             " (ulimit -u, or the cgroup's pids.max), below the ",
+                             kMinThreads,
+                             " threads the server needs to start; raise it"));
+  }
   int call_threads = flags.max_call_threads;
   if (call_threads == 0) {
     call_threads = std::clamp(8 * cores, 16, 256);
@@ -609,29 +614,68 @@ int Main(int argc, char** argv) {
   // A store that is no longer the one opened (a SQLite file deleted or replaced under
   // the server) refuses every write: health says so, and stays so until a restart.
   absl::Notification stopping;
-  std::thread store_watch([&] {
-    while (!stopping.WaitForNotificationWithTimeout(absl::Seconds(1))) {
-      if (absl::Status s = (*manager)->CheckStore(); !s.ok()) {
-        spdlog::error("store check failed, NOT_SERVING until restarted: {}",
-                      std::string(s.message()));
-        server->GetHealthCheckService()->SetServingStatus(false);
-        return;
+  // Once the drain cancels what still runs, calls that do not return within a second
+  // do not keep the process. Started now, as the drainer is: a server whose threads
+  // ran out (a pids limit) must still be able to stop.
+  absl::Notification shutdown_began;
+  absl::Notification shut_down;
+  std::thread store_watch;
+  std::thread watchdog;
+  std::thread drainer;
+  try {
+    store_watch = std::thread([&] {
+      while (!stopping.WaitForNotificationWithTimeout(absl::Seconds(1))) {
+        if (absl::Status s = (*manager)->CheckStore(); !s.ok()) {
+          spdlog::error("store check failed, NOT_SERVING until restarted: {}",
+                        std::string(s.message()));
+          server->GetHealthCheckService()->SetServingStatus(false);
+          return;
+        }
       }
-    }
-  });
-
-  std::thread drainer([&] {
-    int signal = 0;
-    sigwait(&signals, &signal);
-    spdlog::info("signal {}: draining for at most {} s", signal, flags.drain_seconds);
-    DrainThenStop(service, *server, flags.drain_seconds, flags.drain_linger_seconds);
-  });
+    });
+    watchdog = std::thread([&] {
+      shutdown_began.WaitForNotification();
+      if (shut_down.WaitForNotificationWithTimeout(absl::Seconds(1))) return;
+      spdlog::error(
+          "calls did not return within a second of their cancellation: exiting");
+      spdlog::shutdown();
+      std::_Exit(0);
+    });
+    drainer = std::thread([&] {
+      int signal = 0;
+      sigwait(&signals, &signal);
+      spdlog::info("signal {}: draining for at most {} s", signal, flags.drain_seconds);
+      DrainThenStop(service, *server, flags.drain_seconds, flags.drain_linger_seconds,
+                    shutdown_began, shut_down);
+    });
+  } catch (const std::system_error& e) {
+    // Not the threads to serve safely (a thread or process limit): stop what started.
+    stopping.Notify();
+    shut_down.Notify();
+    shutdown_began.Notify();
+    if (store_watch.joinable()) store_watch.join();
+    if (watchdog.joinable()) watchdog.join();
+    server->Shutdown(std::chrono::system_clock::now());
+    throw;
+  }
   server->Wait();
   stopping.Notify();
   store_watch.join();
   drainer.join();
+  watchdog.join();
   if (metrics_http != nullptr) metrics_http->Stop();
   spdlog::info("stopped");
+  // What is destroyed from here on (gRPC's server among it) must not keep a stopped
+  // server: a synchronous pool that could not start its threads (a pids limit) can
+  // wait for them for ever. Everything acknowledged is in the store already.
+  std::signal(SIGALRM, [](int) {
+    static constexpr char kMessage[] =
+        "opportune-server: teardown took over 5 s after stopping: exiting\n";
+    [[maybe_unused]] const ssize_t n =
+        write(STDERR_FILENO, kMessage, sizeof kMessage - 1);
+    _exit(0);
+  });
+  alarm(5);
   return 0;
 }
 
@@ -647,6 +691,15 @@ int main(int argc, char** argv) {
   // a message instead of an abort.
   try {
     return Main(argc, argv);
+  } catch (const std::system_error& e) {
+    // At start-up: the threads the server needs to serve at all (gRPC's, the call
+    // pool's first, the stream workers) could not be started.
+    std::fprintf(stderr,
+                 "opportune-server: cannot start: %s (a thread or process limit: "
+                 "ulimit -u, a container's pids limit; raise it, or lower "
+                 "--stream-workers and --max-call-threads)\n",
+                 e.what());
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "opportune-server: internal error: %s\n", e.what());
     return 1;
