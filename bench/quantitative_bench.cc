@@ -89,7 +89,8 @@ int Run(const std::string& name, const mdp::GridworldSpec& spec, const char* tex
   // probabilities are part of the solve.
   const double solve = Best([&] {
     r = planning::ImprovementProbability(
-        p, pred, planning::ProductProbabilities(p.product(), p.model()), 1e-6, {});
+        {p.product(), p.model(), p.regions(), p.improvement()}, pred,
+        planning::ProductProbabilities(p.product(), p.model()), 1e-6, {});
   });
   if (!r.ok()) return 1;
   double width = 0;

@@ -22,48 +22,53 @@ TransitionProbabilities ProductProbabilities(const Product& product,
 }
 
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
-    const Plan& plan, double epsilon, const std::function<bool()>& should_stop) {
-  const Predecessors pred(plan.product().graph());
-  return ImprovementProbability(plan, pred,
-                                ProductProbabilities(plan.product(), plan.model()),
+    const SolutionParts& solution, double epsilon,
+    const std::function<bool()>& should_stop) {
+  const Predecessors pred(solution.product.graph());
+  return ImprovementProbability(solution, pred,
+                                ProductProbabilities(solution.product, solution.model),
                                 epsilon, should_stop);
 }
 
 absl::StatusOr<MaxReachabilityResult> ImprovementProbability(
-    const Plan& plan, const Predecessors& pred, absl::Span<const double> probability,
-    double epsilon, const std::function<bool()>& should_stop) {
-  const Product& product = plan.product();
+    const SolutionParts& solution, const Predecessors& pred,
+    absl::Span<const double> probability, double epsilon,
+    const std::function<bool()>& should_stop) {
+  const Product& product = solution.product;
   const Bitset none(product.num_states());  // the top copy is reached by exits only
-  const ExitRelation exits = plan.regions().Exits();
+  const ExitRelation exits = solution.regions.Exits();
   MaxReachabilityQuery q;
   q.target = &none;
-  q.enabled = &plan.improvement().enabled;
+  q.enabled = &solution.improvement.enabled;
   q.exits = &exits;
   q.probability = probability.data();
   q.epsilon = epsilon;
   q.should_stop = should_stop;
   // SPI and SASI are this query's positive and almost-sure regions.
-  q.positive = &plan.improvement().spi;
-  q.almost_sure = &plan.improvement().sasi;
+  q.positive = &solution.improvement.spi;
+  q.almost_sure = &solution.improvement.sasi;
   return MaxReachability(product.graph(), pred, q);
 }
 
 absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
-    const Plan& plan, double epsilon, const std::function<bool()>& should_stop) {
-  const Predecessors pred(plan.product().graph());
-  return NodeProbabilities(plan, pred, ProductProbabilities(plan.product(), plan.model()),
+    const SolutionParts& solution, double epsilon,
+    const std::function<bool()>& should_stop) {
+  const Predecessors pred(solution.product.graph());
+  return NodeProbabilities(solution, pred,
+                           ProductProbabilities(solution.product, solution.model),
                            epsilon, should_stop);
 }
 
 absl::StatusOr<std::vector<MaxReachabilityResult>> NodeProbabilities(
-    const Plan& plan, const Predecessors& pred, absl::Span<const double> probability,
-    double epsilon, const std::function<bool()>& should_stop) {
-  const Product& product = plan.product();
+    const SolutionParts& solution, const Predecessors& pred,
+    absl::Span<const double> probability, double epsilon,
+    const std::function<bool()>& should_stop) {
+  const Product& product = solution.product;
   std::vector<MaxReachabilityResult> out;
-  for (const ReachabilityResult& secured : plan.regions().almost_sure) {
+  for (const ReachabilityResult& secured : solution.regions.almost_sure) {
     MaxReachabilityQuery q;
     q.target = &secured.region;
-    q.enabled = &plan.improvement().enabled;
+    q.enabled = &solution.improvement.enabled;
     q.probability = probability.data();
     q.epsilon = epsilon;
     q.should_stop = should_stop;

@@ -94,15 +94,16 @@ absl::StatusOr<std::shared_ptr<const Plan>> Plan::Solve(
   if (options.improvement_probabilities || options.node_probabilities) {
     phase("probabilities", 0.9);
     const TransitionProbabilities probability = ProductProbabilities(p, m);
+    const SolutionParts parts{p, m, plan->regions_, plan->improvement_};
     if (options.improvement_probabilities) {
       absl::StatusOr<MaxReachabilityResult> best = ImprovementProbability(
-          *plan, pred, probability, options.probability_epsilon, options.should_stop);
+          parts, pred, probability, options.probability_epsilon, options.should_stop);
       if (!best.ok()) return best.status();
       plan->improvement_probability_ = *std::move(best);
     }
     if (options.node_probabilities) {
       absl::StatusOr<std::vector<MaxReachabilityResult>> per_node = NodeProbabilities(
-          *plan, pred, probability, options.probability_epsilon, options.should_stop);
+          parts, pred, probability, options.probability_epsilon, options.should_stop);
       if (!per_node.ok()) return per_node.status();
       plan->node_probabilities_ = *std::move(per_node);
     }

@@ -36,7 +36,8 @@ TEST(ImprovementProbability, RunningExampleMatchesTheExactValuesAndTheRegions) {
     SCOPED_TRACE(spec);
     const std::shared_ptr<const Plan> plan = RunningExample(spec);
     const double epsilon = 1e-6;
-    absl::StatusOr<MaxReachabilityResult> r = ImprovementProbability(*plan, epsilon);
+    absl::StatusOr<MaxReachabilityResult> r = ImprovementProbability(
+        {plan->product(), plan->model(), plan->regions(), plan->improvement()}, epsilon);
     ASSERT_TRUE(r.ok()) << r.status();
     const Product& p = plan->product();
     const mdp::GraphView g = p.graph();
@@ -89,7 +90,8 @@ TEST(ImprovementProbability, NodeProbabilitiesMatchTheExactValues) {
   for (const std::string spec : {"po1.pref", "po2.pref"}) {
     SCOPED_TRACE(spec);
     const std::shared_ptr<const Plan> plan = RunningExample(spec);
-    absl::StatusOr<std::vector<MaxReachabilityResult>> r = NodeProbabilities(*plan);
+    absl::StatusOr<std::vector<MaxReachabilityResult>> r = NodeProbabilities(
+        {plan->product(), plan->model(), plan->regions(), plan->improvement()});
     ASSERT_TRUE(r.ok()) << r.status();
     ASSERT_EQ(r->size(), size_t(plan->regions().num_nodes()));
     const Product& p = plan->product();
