@@ -30,6 +30,7 @@ add_library(opportune_server
   robot_updates.cc
   session_manager.cc
   call_pool.cc
+  action_streams.cc
   planner_service.cc
 )
 target_link_libraries(opportune_server

@@ -5,12 +5,9 @@
 // The short streams UploadBlob and CreateSession run on gRPC's synchronous thread
 // pool, which server_main bounds. The unary calls use the callback API and run on the
 // CallPool, where a burst waits its turn instead of being refused. The two action
-// streams use the callback API too: an open stream holds no thread. Each keeps one read
-// outstanding; the work of its messages (SessionManager::Act / ActBatch, which may
-// wait on the store or rebuild a session's plan) runs on the gRPC callback thread
-// that received them while all but one of those threads are free, else on a small
-// pool of stream workers: a slow update holds up its own stream, never the others'
-// reads and writes.
+// streams use the callback API too and are served by ActionStreams
+// (server/action_streams.h): an open stream holds no thread, and a slow update holds
+// up its own stream, never the others' reads and writes.
 #ifndef OPPORTUNE_SERVER_PLANNER_SERVICE_H_
 #define OPPORTUNE_SERVER_PLANNER_SERVICE_H_
 
@@ -23,31 +20,14 @@
 #include "absl/status/statusor.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
-#include "absl/types/span.h"
 #include "opportune/v1/opportune.grpc.pb.h"
+#include "server/action_streams.h"
 #include "server/call_pool.h"
 #include "server/metrics.h"
 #include "server/session_manager.h"
 #include "server/tenants.h"
 
 namespace opportune::server {
-
-// How the action streams are served (server_main's --max-streams, ...).
-struct StreamOptions {
-  // Streams open at once, in all and per tenant (0: max_streams); a stream beyond
-  // either is RESOURCE_EXHAUSTED / TOO_MANY_STREAMS.
-  uint64_t max_streams = 50000;
-  uint64_t max_streams_per_tenant = 0;
-  // A stream that sends no message for this long is ended with UNAVAILABLE /
-  // STREAM_IDLE (0: never).
-  double idle_seconds = 600;
-  // Threads that run the streams' updates, shared by all streams.
-  int workers = 4;
-  // Updates of one StreamActions stream that arrived while its earlier ones were
-  // being decided are decided together and stored in one commit, up to this many
-  // (1: each update its own commit).
-  int group_updates = 32;
-};
 
 // Every method but the two client- and server-streaming ones (UploadBlob,
 // CreateSession) on the callback API: the action streams hold no thread while open,
@@ -87,7 +67,7 @@ class PlannerService final : public PlannerServiceBase {
   // these to finish, within its window.
   int calls_in_flight() const { return in_flight_.load(); }
   // Action streams open now (ServerStatus.open_streams).
-  uint64_t open_streams() const { return open_streams_.load(); }
+  uint64_t open_streams() const { return streams_->open(); }
   // Unary calls waiting for a call thread now (ServerStatus.queued_calls).
   uint64_t queued_calls() const { return calls_.queued(); }
   // Bounds the work of one call whatever its deadline (0: only the deadline does).
@@ -177,13 +157,6 @@ class PlannerService final : public PlannerServiceBase {
                                   const google::protobuf::Message& request, CallLog log,
                                   UnaryWork work);
 
-  // One open action stream, as the registry, the workers and the idle sweep see it
-  // (planner_service.cc); Streams holds them.
-  class Stream;
-  class Streams;
-  template <typename Request, typename Response>
-  friend class StreamReactor;
-
   // Draining and authentication; the caller's tenant.
   absl::StatusOr<std::string> Admit(grpc::ServerContextBase* context) const;
   // CANCELLED, DEADLINE_EXCEEDED or UNAVAILABLE (draining) once the call must stop.
@@ -191,16 +164,6 @@ class PlannerService final : public PlannerServiceBase {
   // StopFor, and DEADLINE_EXCEEDED / SOLVE_TOO_LONG once the call's work (a solve, a
   // translation) has run for --max-solve-seconds.
   StopFn StopWorkFor(grpc::ServerContextBase* context) const;
-  // One streamed update's result (action or error) into `out`, counted and logged.
-  void Report(const v1::RobotUpdate& update, absl::StatusOr<v1::ActionResponse> result,
-              v1::StreamActionsResponse& out) const;
-  // The answers to messages of StreamActions / StreamActionBatches, in order (run on
-  // a stream worker, or inline on a callback thread).
-  void AnswerUpdates(const std::string& tenant, absl::Span<const v1::RobotUpdate> updates,
-                     const StopFn& stop, absl::Span<v1::StreamActionsResponse> out) const;
-  void AnswerBatches(const std::string& tenant,
-                     absl::Span<const v1::RobotUpdateBatch> batches, const StopFn& stop,
-                     absl::Span<v1::ActionBatch> out) const;
   // Counts, logs and maps the result of a call.
   grpc::Status Finish(const char* method, absl::Time start, const absl::Status& status,
                       const std::string& session = "",
@@ -211,10 +174,8 @@ class PlannerService final : public PlannerServiceBase {
   Metrics* metrics_;
   std::atomic<bool> draining_{false};
   mutable std::atomic<int> in_flight_{0};
-  std::atomic<uint64_t> open_streams_{0};  // ServerStatus.open_streams
   double max_work_seconds_ = 0;
-  const StreamOptions stream_options_;
-  std::unique_ptr<Streams> streams_;
+  std::unique_ptr<ActionStreams> streams_;
   // Last: destroyed first, it runs what is queued while everything it uses is alive.
   CallPool calls_;
 };
