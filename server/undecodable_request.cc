@@ -4,6 +4,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 #include "google/protobuf/descriptor.h"
 #include "proto/status_details.h"
 
@@ -57,10 +58,22 @@ class UndecodableRequestInterceptor final : public grpc::experimental::Intercept
   bool known_;
 };
 
+// The action streams: gRPC sends no status of its own for a message of theirs it
+// cannot decode (the read fails, and the stream's reactor finishes with its own
+// status, which always has a message), so there is nothing to rewrite; an intercepted
+// call would cost each of a stream's reads and writes a pass through the interceptor
+// and, for each read, a second trip through the completion queue.
+bool IsActionStream(const char* method) {
+  return method != nullptr &&
+         (absl::string_view(method) == "/opportune.v1.Planner/StreamActions" ||
+          absl::string_view(method) == "/opportune.v1.Planner/StreamActionBatches");
+}
+
 class Factory final : public grpc::experimental::ServerInterceptorFactoryInterface {
  public:
   grpc::experimental::Interceptor* CreateServerInterceptor(
       grpc::experimental::ServerRpcInfo* info) override {
+    if (IsActionStream(info->method())) return nullptr;  // no interceptor for the call
     return new UndecodableRequestInterceptor(info);
   }
 };

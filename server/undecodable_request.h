@@ -3,7 +3,8 @@
 // with an empty message: INTERNAL on a synchronous method, UNIMPLEMENTED on a callback
 // one (as if the method did not exist). That is the client's fault: this
 // interceptor rewrites such a status as INVALID_ARGUMENT / BAD_REQUEST naming the
-// method, with the usual details (proto/status_details.h).
+// method, with the usual details (proto/status_details.h). The action streams are not
+// intercepted: gRPC answers nothing of its own for a stream message it cannot decode.
 #ifndef OPPORTUNE_SERVER_UNDECODABLE_REQUEST_H_
 #define OPPORTUNE_SERVER_UNDECODABLE_REQUEST_H_
 

@@ -189,6 +189,46 @@ class HostileRequestTest : public SuiteServerTest<HostileRequestTest> {
     return rpc::FromGrpcStatus(status);
   }
 
+  // Sends `bytes` as the one message of a bidirectional stream `method`, half-closes,
+  // and reads until the stream ends: the messages read and the status.
+  static std::pair<int, absl::Status> RawStream(const std::string& method,
+                                                const std::string& bytes) {
+    grpc::GenericStub stub(client_->channel());
+    grpc::ClientContext context;
+    Deadline(context, std::chrono::milliseconds(10000));
+    grpc::CompletionQueue cq;
+    auto next = [&cq] {
+      void* tag = nullptr;
+      bool ok = false;
+      cq.Next(&tag, &ok);
+      return ok;
+    };
+    std::unique_ptr<grpc::GenericClientAsyncReaderWriter> call =
+        stub.PrepareCall(&context, method, &cq);
+    call->StartCall(nullptr);
+    next();
+    grpc::Slice slice(bytes);
+    grpc::ByteBuffer message(&slice, 1);
+    call->Write(message, nullptr);
+    next();
+    call->WritesDone(nullptr);
+    next();
+    int read = 0;
+    for (;;) {
+      grpc::ByteBuffer answer;
+      call->Read(&answer, nullptr);
+      if (!next()) break;
+      ++read;
+    }
+    grpc::Status status;
+    call->Finish(&status, nullptr);
+    next();
+    cq.Shutdown();
+    while (next()) {
+    }
+    return {read, rpc::FromGrpcStatus(status)};
+  }
+
   static client::Client* client_;
   static std::string* session_;
   std::unique_ptr<Canary> canary_;
@@ -284,6 +324,19 @@ TEST_F(HostileRequestTest, UndecodableRequestBytesAreInvalidArgument) {
       RawUnary("/opportune.v1.Planner/GetSession", std::string("\x0a\x02\xff\xfe")),
       C::kInvalidArgument, "BAD_REQUEST");
   // A well-formed request still works on the same channel.
+  EXPECT_TRUE(client_->GetSession(*session_).ok());
+}
+
+// On an action stream gRPC answers nothing for a message it cannot decode: the read
+// fails as if the client had half-closed, and the stream ends with what the server
+// answered before (nothing here) and its own status.
+TEST_F(HostileRequestTest, AnUndecodableStreamMessageEndsTheStream) {
+  for (const char* method : {"/opportune.v1.Planner/StreamActions",
+                             "/opportune.v1.Planner/StreamActionBatches"}) {
+    const auto [read, status] = RawStream(method, "\xff\xff\xff\xff garbage");
+    EXPECT_EQ(read, 0) << method;
+    EXPECT_TRUE(status.ok()) << method << ": " << status;
+  }
   EXPECT_TRUE(client_->GetSession(*session_).ok());
 }
 
