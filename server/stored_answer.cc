@@ -24,14 +24,15 @@ void AppendVarint(uint64_t v, std::string& out) {
 }  // namespace
 
 std::string UpdateFingerprint(const v1::GetActionRequest& update) {
-  Sha256 hash;
-  // Length-prefixed, so that no two payloads share a byte stream.
-  hash.Update(absl::StrCat(update.state().size(), ":"));
-  hash.Update(update.state());
-  hash.Update(absl::StrCat(":", update.action().size(), ":"));
-  hash.Update(update.action());
-  hash.Update(update.resync() ? ":resync" : ":observe");
-  return hash.HexDigest();
+  // Length-prefixed, so that no two payloads share a byte stream; hashed in one piece
+  // (the same bytes as when they were hashed part by part, as stored fingerprints
+  // were).
+  std::string payload;
+  payload.reserve(update.state().size() + update.action().size() + 48);
+  absl::StrAppend(&payload, update.state().size(), ":", update.state(), ":",
+                  update.action().size(), ":", update.action(),
+                  update.resync() ? ":resync" : ":observe");
+  return Sha256Hex(payload);
 }
 
 std::string CreationFingerprint(const v1::CreateRobotRequest& request,

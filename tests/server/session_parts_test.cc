@@ -13,6 +13,7 @@
 #include "server/plan_solver.h"
 #include "server/session_store.h"
 #include "server/specification_compiler.h"
+#include "server/stored_answer.h"
 #include "server/update_sequence.h"
 #include "tests/server/server_process.h"
 #include "tests/support/never_stop.h"
@@ -153,6 +154,29 @@ TEST(UpdateSequenceTest, ApplyReplayOrRefuseWithWhereToResume) {
   const auto last = CheckSequence("r", UINT64_MAX, 0, "", "fp");
   EXPECT_EQ(rpc::ReasonOf(last.status()), "STALE_SEQUENCE");
   EXPECT_EQ(rpc::MetadataOf(last.status(), "expected_seq"), "none");
+}
+
+// Fingerprints are stored with each robot's last answer: a retry after an upgrade
+// must hash to what the server before it stored. The SHA-256 of the length-prefixed
+// payload, as `printf '7:x=1,y=2:5:north:observe' | sha256sum` computes it.
+TEST(UpdateSequenceTest, FingerprintsAreTheSha256OfTheLengthPrefixedPayload) {
+  v1::GetActionRequest update;
+  update.set_state("x=1,y=2");
+  update.set_action("north");
+  EXPECT_EQ(UpdateFingerprint(update),
+            "0f11eb6f20e3d9ac3fc29293ea4eea8d5dc07455a98b2b58626042b107d0b2ef");
+  v1::GetActionRequest resync;
+  resync.set_state("1,2");
+  resync.set_resync(true);
+  EXPECT_EQ(UpdateFingerprint(resync),
+            "d16c89643a73db8b997cee6df5ac85f29f96b6b8448489e64dc63e7e59b57443");
+  // The session, robot, seq and what the answer carries are no part of the payload.
+  update.set_session_id("s");
+  update.set_robot_id("r");
+  update.set_seq(9);
+  update.set_with_node_probabilities(true);
+  EXPECT_EQ(UpdateFingerprint(update),
+            "0f11eb6f20e3d9ac3fc29293ea4eea8d5dc07455a98b2b58626042b107d0b2ef");
 }
 
 TEST(MemoryBudgetTest, ReservesRefusesAndGivesBack) {
