@@ -8,6 +8,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 #include "core/mdp/mdp.h"
 #include "core/util/bounded_text.h"
 #include "proto/status_details.h"
@@ -234,10 +235,10 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Act(SessionState& session,
   if (!claim.ok()) return claim.status();
   bool refreshed = false;
   for (int attempt = 0;; ++attempt) {
-    RobotRecord next = robot.record;
+    RobotRecord next;
     bool applied = false;
     absl::StatusOr<v1::ActionResponse> out =
-        Decide(session, *plan, next, request, &applied);
+        Decide(session, *plan, robot.record, request, next, &applied);
     if (applied) {
       absl::Status s = store_.UpdateRobot(next.stored, robot.record.stored.seq);
       if (s.ok()) {
@@ -310,8 +311,9 @@ std::vector<absl::StatusOr<v1::ActionResponse>> RobotUpdates::ActBatch(
     claims.push_back(*std::move(claim));
   }
 
-  // Each robot's updates are decided on a copy of its record, in order; the copies
-  // replace the records only once the store has committed them all.
+  // Each robot's updates are decided in order, each on the robot as the one before it
+  // left it (its record, or what an earlier update of the batch made of it); what
+  // they make replaces the records only once the store has committed them all.
   absl::flat_hash_map<RobotState*, RobotRecord> next_of;
   std::vector<bool> on_commit(items.size(), false);  // answers that need the commit
   auto decide_all = [&]() {
@@ -320,12 +322,16 @@ std::vector<absl::StatusOr<v1::ActionResponse>> RobotUpdates::ActBatch(
     for (size_t i = 0; i < items.size(); ++i) {
       RobotState* r = robot_of[i];
       if (r == nullptr) continue;
-      auto [it, fresh] = next_of.try_emplace(r);
-      if (fresh) it->second = r->record;
+      auto it = next_of.find(r);
+      RobotRecord& current = it != next_of.end() ? it->second : r->record;
+      RobotRecord next;
       bool applied = false;
-      out[i] =
-          Decide(*items[i].session, plan_of[i], it->second, *items[i].request, &applied);
-      if (applied) changed.insert(r);
+      out[i] = Decide(*items[i].session, plan_of[i], current, *items[i].request, next,
+                      &applied);
+      if (applied) {
+        next_of.insert_or_assign(r, std::move(next));
+        changed.insert(r);
+      }
       // A replay or a refusal after an update of this batch answers what is not
       // stored yet: it stands or falls with the commit.
       on_commit[i] = changed.contains(r);
@@ -400,19 +406,20 @@ absl::StatusOr<bool> RobotUpdates::Refresh(SessionState& session, RobotState& ro
 
 absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
     SessionState& session, const std::shared_ptr<const Plan>& plan_ptr,
-    RobotRecord& record, const v1::GetActionRequest& request, bool* applied) const {
+    RobotRecord& record, const v1::GetActionRequest& request, RobotRecord& after,
+    bool* applied) const {
   *applied = false;
   const Plan& plan = *plan_ptr;
   const uint64_t current = record.stored.seq;
   std::string fingerprint = UpdateFingerprint(request);
-  std::string last = record.last_update;
+  absl::string_view last = record.last_update;
   if (last.empty() && current == 0 && request.seq() == 0) {
     // A creation stored before creations had fingerprints: seq 0 repeats it only with
     // its start state, observed, without an action.
     absl::StatusOr<mdp::StateIndex> s = mdp::ParseState(plan.model(), request.state());
     const bool same = s.ok() && *s == record.stored.model_state &&
                       request.action().empty() && !request.resync();
-    last = same ? fingerprint : "another update";
+    last = same ? absl::string_view(fingerprint) : "another update";
   }
   absl::StatusOr<SequenceStep> step =
       CheckSequence(record.stored.robot_id, current, request.seq(), last, fingerprint);
@@ -451,7 +458,8 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
     return BadField(d.status(), impossible ? "state" : "action",
                     impossible ? "IMPOSSIBLE_OBSERVATION" : "BAD_ACTION");
   }
-  StoredRobot& r = record.stored;
+  StoredRobot& r = after.stored;
+  r = record.stored;
   r.seq = request.seq();
   r.model_state = d->model_state;
   r.automaton_state = d->automaton_state;
@@ -464,9 +472,9 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
   out.set_seq(r.seq);
   *out.mutable_decision() = DecisionToProto(plan, *d);
   r.last_response = EncodeStoredAnswer(out, fingerprint);
-  record.executor = std::move(stepped);
-  record.last = out;
-  record.last_update = std::move(fingerprint);
+  after.executor = std::move(stepped);
+  after.last = out;
+  after.last_update = std::move(fingerprint);
   *applied = true;
   if (request.with_node_probabilities()) {
     AddNodeProbabilities(plan, *d, out.mutable_decision());

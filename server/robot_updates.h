@@ -82,11 +82,13 @@ class RobotUpdates {
                                    bool with_node_probabilities);
 
  private:
-  // What one update does to `record`: the answer, with `record` changed to the robot
-  // after the update when it applies (*applied set) and unchanged otherwise.
+  // What one update does to the robot `record` holds: the answer, and when the update
+  // applies (*applied set), the robot after it in `after`. `record` is left as it was
+  // but for its executor, restored from what it stores if it had none.
   absl::StatusOr<v1::ActionResponse> Decide(
       SessionState& session, const std::shared_ptr<const planning::Plan>& plan,
-      RobotRecord& record, const v1::GetActionRequest& request, bool* applied) const;
+      RobotRecord& record, const v1::GetActionRequest& request, RobotRecord& after,
+      bool* applied) const;
   // The checks of an update that need no robot: the session serves what it asks.
   static absl::Status CheckUpdate(const SessionState& session,
                                   const v1::GetActionRequest& request);
