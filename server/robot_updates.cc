@@ -101,6 +101,21 @@ absl::Status EnsureExecutor(const SessionState& session,
   return absl::OkStatus();
 }
 
+// The robot's last answer (RobotRecord::last), decoded from what it stores if it is
+// not at hand; DATA_LOSS if the stored bytes are unreadable.
+absl::StatusOr<const v1::ActionResponse*> LastAnswer(RobotRecord& record) {
+  if (!record.last.has_value()) {
+    absl::StatusOr<StoredAnswer> stored = DecodeStoredAnswer(record.stored.last_response);
+    if (!stored.ok()) {
+      return absl::DataLossError(absl::StrCat("the last answer of robot ",
+                                              QuoteExcerpt(record.stored.robot_id),
+                                              " is unreadable"));
+    }
+    record.last = std::move(stored->response);
+  }
+  return &*record.last;
+}
+
 absl::Status Concurrent(absl::Status s) {
   return s.code() == absl::StatusCode::kAborted ? rpc::WithReason(s, "CONCURRENT_UPDATE")
                                                 : s;
@@ -135,19 +150,20 @@ absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
   r.rule = static_cast<int>(d.rule);
   r.aim = d.aim;
   r.improved = d.improved;
-  record.last.set_session_id(session.id);
-  record.last.set_robot_id(robot_id);
-  record.last.set_seq(0);
-  *record.last.mutable_decision() = DecisionToProto(*start->plan, d);
+  v1::ActionResponse& last = record.last.emplace();
+  last.set_session_id(session.id);
+  last.set_robot_id(robot_id);
+  last.set_seq(0);
+  *last.mutable_decision() = DecisionToProto(*start->plan, d);
   record.last_update = CreationUpdateFingerprint(request.state());
-  r.last_response = EncodeStoredAnswer(record.last, record.last_update,
+  r.last_response = EncodeStoredAnswer(last, record.last_update,
                                        CreationFingerprint(request, robot_id));
   record.executor = std::move(start->executor);
   // The per-node probabilities are the caller's view, not part of the stored answer.
   const v1::Robot out = RobotProto(session.id, robot_id, 0, mode,
                                    request.with_node_probabilities()
                                        ? DecisionToProto(*start->plan, d, true)
-                                       : record.last.decision());
+                                       : last.decision());
   absl::Status added = registry_.AddRobot(session, robot, max_robots);
   if (added.code() == absl::StatusCode::kAlreadyExists && !request.request_id().empty()) {
     return Recreated(session, request, robot_id, start->plan, added, stop);
@@ -180,7 +196,7 @@ absl::StatusOr<v1::Robot> RobotUpdates::Recreated(SessionState& session,
         "(a retry of a creation repeats its request_id, state and mode, and "
         "finds the robot only while it is at seq 0)");
   }
-  v1::Decision decision = record.last.decision();
+  v1::Decision decision = stored->response.decision();
   if (request.with_node_probabilities()) {  // as asked now, as a replay would
     if (absl::Status s = EnsureExecutor(session, plan, record); !s.ok()) return s;
     AddNodeProbabilities(*plan, *record.executor->last(), &decision);
@@ -200,9 +216,10 @@ absl::StatusOr<v1::Robot> RobotUpdates::View(SessionState& session,
   if (store_.shared()) {  // another replica may have moved it: the store knows
     if (absl::StatusOr<bool> s = Refresh(session, r); !s.ok()) return s.status();
   }
+  absl::StatusOr<const v1::ActionResponse*> last = LastAnswer(r.record);
+  if (!last.ok()) return last.status();
   const StoredRobot& stored = r.record.stored;
-  return RobotProto(session.id, robot_id, stored.seq, stored.mode,
-                    r.record.last.decision());
+  return RobotProto(session.id, robot_id, stored.seq, stored.mode, (*last)->decision());
 }
 
 absl::Status RobotUpdates::CheckUpdate(const SessionState& session,
@@ -425,7 +442,9 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
       CheckSequence(record.stored.robot_id, current, request.seq(), last, fingerprint);
   if (!step.ok()) return step.status();
   if (*step == SequenceStep::kReplay) {  // a retry of the last update: the same answer
-    v1::ActionResponse replay = record.last;
+    absl::StatusOr<const v1::ActionResponse*> last_answer = LastAnswer(record);
+    if (!last_answer.ok()) return last_answer.status();
+    v1::ActionResponse replay = **last_answer;
     replay.set_replayed(true);
     if (request.with_node_probabilities()) {  // as asked now: the robot is still there
       if (absl::Status s = EnsureExecutor(session, plan_ptr, record); !s.ok()) return s;
@@ -473,8 +492,7 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
   *out.mutable_decision() = DecisionToProto(plan, *d);
   r.last_response = EncodeStoredAnswer(out, fingerprint);
   after.executor = std::move(stepped);
-  after.last = out;
-  after.last_update = std::move(fingerprint);
+  after.last_update = std::move(fingerprint);  // `last`: decoded from the stored bytes
   *applied = true;
   if (request.with_node_probabilities()) {
     AddNodeProbabilities(plan, *d, out.mutable_decision());

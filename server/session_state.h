@@ -32,8 +32,10 @@ namespace opportune::server {
 struct RobotRecord {
   StoredRobot stored;
   std::optional<planning::Executor> executor;  // restored from `stored` when needed
-  v1::ActionResponse last;                     // the answer to update `stored.seq`
-  std::string last_update;                     // its UpdateFingerprint, or ""
+  // The answer to update `stored.seq`, decoded from stored.last_response when first
+  // needed (a replay, GetRobot): an update keeps no second copy of what it answered.
+  std::optional<v1::ActionResponse> last;
+  std::string last_update;  // its UpdateFingerprint, or ""
 };
 
 struct RobotState {
