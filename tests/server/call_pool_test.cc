@@ -58,7 +58,9 @@ TEST(CallPoolTest, ThreadsThenTheQueueThenRefusal) {
   release.Notify();
   ASSERT_TRUE(Eventually([&] { return finished == 5; }));
   EXPECT_EQ(started, 5);  // the refused ones never ran
-  // Room again.
+  // Room again, once both threads are back from their calls (a call that has done its
+  // work still holds its thread until it returns).
+  ASSERT_TRUE(Eventually([&] { return pool.busy() == 0; }));
   for (int i = 0; i < 5; ++i) EXPECT_TRUE(pool.Submit([&] { ++finished; }).ok());
   EXPECT_TRUE(Eventually([&] { return finished == 10; }));
   EXPECT_EQ(pool.threads(), 2);
