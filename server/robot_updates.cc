@@ -8,6 +8,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 #include "core/mdp/mdp.h"
 #include "core/util/bounded_text.h"
 #include "proto/status_details.h"
@@ -100,6 +101,21 @@ absl::Status EnsureExecutor(const SessionState& session,
   return absl::OkStatus();
 }
 
+// The robot's last answer (RobotRecord::last), decoded from what it stores if it is
+// not at hand; DATA_LOSS if the stored bytes are unreadable.
+absl::StatusOr<const v1::ActionResponse*> LastAnswer(RobotRecord& record) {
+  if (!record.last.has_value()) {
+    absl::StatusOr<StoredAnswer> stored = DecodeStoredAnswer(record.stored.last_response);
+    if (!stored.ok()) {
+      return absl::DataLossError(absl::StrCat("the last answer of robot ",
+                                              QuoteExcerpt(record.stored.robot_id),
+                                              " is unreadable"));
+    }
+    record.last = std::move(stored->response);
+  }
+  return &*record.last;
+}
+
 absl::Status Concurrent(absl::Status s) {
   return s.code() == absl::StatusCode::kAborted ? rpc::WithReason(s, "CONCURRENT_UPDATE")
                                                 : s;
@@ -134,19 +150,20 @@ absl::StatusOr<v1::Robot> RobotUpdates::Create(SessionState& session,
   r.rule = static_cast<int>(d.rule);
   r.aim = d.aim;
   r.improved = d.improved;
-  record.last.set_session_id(session.id);
-  record.last.set_robot_id(robot_id);
-  record.last.set_seq(0);
-  *record.last.mutable_decision() = DecisionToProto(*start->plan, d);
+  v1::ActionResponse& last = record.last.emplace();
+  last.set_session_id(session.id);
+  last.set_robot_id(robot_id);
+  last.set_seq(0);
+  *last.mutable_decision() = DecisionToProto(*start->plan, d);
   record.last_update = CreationUpdateFingerprint(request.state());
-  r.last_response = EncodeStoredAnswer(record.last, record.last_update,
+  r.last_response = EncodeStoredAnswer(last, record.last_update,
                                        CreationFingerprint(request, robot_id));
   record.executor = std::move(start->executor);
   // The per-node probabilities are the caller's view, not part of the stored answer.
   const v1::Robot out = RobotProto(session.id, robot_id, 0, mode,
                                    request.with_node_probabilities()
                                        ? DecisionToProto(*start->plan, d, true)
-                                       : record.last.decision());
+                                       : last.decision());
   absl::Status added = registry_.AddRobot(session, robot, max_robots);
   if (added.code() == absl::StatusCode::kAlreadyExists && !request.request_id().empty()) {
     return Recreated(session, request, robot_id, start->plan, added, stop);
@@ -179,7 +196,7 @@ absl::StatusOr<v1::Robot> RobotUpdates::Recreated(SessionState& session,
         "(a retry of a creation repeats its request_id, state and mode, and "
         "finds the robot only while it is at seq 0)");
   }
-  v1::Decision decision = record.last.decision();
+  v1::Decision decision = stored->response.decision();
   if (request.with_node_probabilities()) {  // as asked now, as a replay would
     if (absl::Status s = EnsureExecutor(session, plan, record); !s.ok()) return s;
     AddNodeProbabilities(*plan, *record.executor->last(), &decision);
@@ -199,9 +216,10 @@ absl::StatusOr<v1::Robot> RobotUpdates::View(SessionState& session,
   if (store_.shared()) {  // another replica may have moved it: the store knows
     if (absl::StatusOr<bool> s = Refresh(session, r); !s.ok()) return s.status();
   }
+  absl::StatusOr<const v1::ActionResponse*> last = LastAnswer(r.record);
+  if (!last.ok()) return last.status();
   const StoredRobot& stored = r.record.stored;
-  return RobotProto(session.id, robot_id, stored.seq, stored.mode,
-                    r.record.last.decision());
+  return RobotProto(session.id, robot_id, stored.seq, stored.mode, (*last)->decision());
 }
 
 absl::Status RobotUpdates::CheckUpdate(const SessionState& session,
@@ -234,10 +252,10 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Act(SessionState& session,
   if (!claim.ok()) return claim.status();
   bool refreshed = false;
   for (int attempt = 0;; ++attempt) {
-    RobotRecord next = robot.record;
+    RobotRecord next;
     bool applied = false;
     absl::StatusOr<v1::ActionResponse> out =
-        Decide(session, *plan, next, request, &applied);
+        Decide(session, *plan, robot.record, request, next, &applied);
     if (applied) {
       absl::Status s = store_.UpdateRobot(next.stored, robot.record.stored.seq);
       if (s.ok()) {
@@ -310,8 +328,9 @@ std::vector<absl::StatusOr<v1::ActionResponse>> RobotUpdates::ActBatch(
     claims.push_back(*std::move(claim));
   }
 
-  // Each robot's updates are decided on a copy of its record, in order; the copies
-  // replace the records only once the store has committed them all.
+  // Each robot's updates are decided in order, each on the robot as the one before it
+  // left it (its record, or what an earlier update of the batch made of it); what
+  // they make replaces the records only once the store has committed them all.
   absl::flat_hash_map<RobotState*, RobotRecord> next_of;
   std::vector<bool> on_commit(items.size(), false);  // answers that need the commit
   auto decide_all = [&]() {
@@ -320,12 +339,16 @@ std::vector<absl::StatusOr<v1::ActionResponse>> RobotUpdates::ActBatch(
     for (size_t i = 0; i < items.size(); ++i) {
       RobotState* r = robot_of[i];
       if (r == nullptr) continue;
-      auto [it, fresh] = next_of.try_emplace(r);
-      if (fresh) it->second = r->record;
+      auto it = next_of.find(r);
+      RobotRecord& current = it != next_of.end() ? it->second : r->record;
+      RobotRecord next;
       bool applied = false;
-      out[i] =
-          Decide(*items[i].session, plan_of[i], it->second, *items[i].request, &applied);
-      if (applied) changed.insert(r);
+      out[i] = Decide(*items[i].session, plan_of[i], current, *items[i].request, next,
+                      &applied);
+      if (applied) {
+        next_of.insert_or_assign(r, std::move(next));
+        changed.insert(r);
+      }
       // A replay or a refusal after an update of this batch answers what is not
       // stored yet: it stands or falls with the commit.
       on_commit[i] = changed.contains(r);
@@ -400,25 +423,28 @@ absl::StatusOr<bool> RobotUpdates::Refresh(SessionState& session, RobotState& ro
 
 absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
     SessionState& session, const std::shared_ptr<const Plan>& plan_ptr,
-    RobotRecord& record, const v1::GetActionRequest& request, bool* applied) const {
+    RobotRecord& record, const v1::GetActionRequest& request, RobotRecord& after,
+    bool* applied) const {
   *applied = false;
   const Plan& plan = *plan_ptr;
   const uint64_t current = record.stored.seq;
   std::string fingerprint = UpdateFingerprint(request);
-  std::string last = record.last_update;
+  absl::string_view last = record.last_update;
   if (last.empty() && current == 0 && request.seq() == 0) {
     // A creation stored before creations had fingerprints: seq 0 repeats it only with
     // its start state, observed, without an action.
     absl::StatusOr<mdp::StateIndex> s = mdp::ParseState(plan.model(), request.state());
     const bool same = s.ok() && *s == record.stored.model_state &&
                       request.action().empty() && !request.resync();
-    last = same ? fingerprint : "another update";
+    last = same ? absl::string_view(fingerprint) : "another update";
   }
   absl::StatusOr<SequenceStep> step =
       CheckSequence(record.stored.robot_id, current, request.seq(), last, fingerprint);
   if (!step.ok()) return step.status();
   if (*step == SequenceStep::kReplay) {  // a retry of the last update: the same answer
-    v1::ActionResponse replay = record.last;
+    absl::StatusOr<const v1::ActionResponse*> last_answer = LastAnswer(record);
+    if (!last_answer.ok()) return last_answer.status();
+    v1::ActionResponse replay = **last_answer;
     replay.set_replayed(true);
     if (request.with_node_probabilities()) {  // as asked now: the robot is still there
       if (absl::Status s = EnsureExecutor(session, plan_ptr, record); !s.ok()) return s;
@@ -451,7 +477,8 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
     return BadField(d.status(), impossible ? "state" : "action",
                     impossible ? "IMPOSSIBLE_OBSERVATION" : "BAD_ACTION");
   }
-  StoredRobot& r = record.stored;
+  StoredRobot& r = after.stored;
+  r = record.stored;
   r.seq = request.seq();
   r.model_state = d->model_state;
   r.automaton_state = d->automaton_state;
@@ -464,9 +491,8 @@ absl::StatusOr<v1::ActionResponse> RobotUpdates::Decide(
   out.set_seq(r.seq);
   *out.mutable_decision() = DecisionToProto(plan, *d);
   r.last_response = EncodeStoredAnswer(out, fingerprint);
-  record.executor = std::move(stepped);
-  record.last = out;
-  record.last_update = std::move(fingerprint);
+  after.executor = std::move(stepped);
+  after.last_update = std::move(fingerprint);  // `last`: decoded from the stored bytes
   *applied = true;
   if (request.with_node_probabilities()) {
     AddNodeProbabilities(plan, *d, out.mutable_decision());
