@@ -21,6 +21,7 @@
 #include "core/planning/simulation.h"
 #include "core/util/outward_decimal.h"
 #include "gtest/gtest.h"
+#include "tests/support/exact_decimal.h"
 #include "tests/support/exact_reachability.h"
 #include "tests/support/examples.h"
 #include "tests/support/running_example.h"
@@ -77,20 +78,7 @@ std::vector<mpq_class> Exact(const Plan& plan, int node) {
   return testing::ExactMaxReachability(m);
 }
 
-mpq_class Decimal(const std::string& text) {
-  std::string digits = text;
-  const size_t point = digits.find('.');
-  size_t places = 0;
-  if (point != std::string::npos) {
-    places = digits.size() - point - 1;
-    digits.erase(point, 1);
-  }
-  mpz_class scale;
-  mpz_ui_pow_ui(scale.get_mpz_t(), 10, places);
-  mpq_class value(mpz_class(digits, 10), scale);
-  value.canonicalize();
-  return value;
-}
+using testing::ExactDecimal;
 
 // Every number the text shows as a probability: "in [a, b]" intervals, and points
 // "probability 0.17" (a point is a claim that both bounds are that number).
@@ -107,12 +95,12 @@ std::vector<Shown> BoundsIn(const std::string& text) {
   static const std::regex interval(R"(\[([0-9.]+), ([0-9.]+)\])");
   for (auto it = std::sregex_iterator(text.begin(), text.end(), interval);
        it != std::sregex_iterator(); ++it) {
-    out.push_back({Decimal((*it)[1]), Decimal((*it)[2])});
+    out.push_back({ExactDecimal((*it)[1]), ExactDecimal((*it)[2])});
   }
   static const std::regex point(R"(probability ([0-9]+\.[0-9]+))");
   for (auto it = std::sregex_iterator(text.begin(), text.end(), point);
        it != std::sregex_iterator(); ++it) {
-    out.push_back({Decimal((*it)[1]), Decimal((*it)[1])});
+    out.push_back({ExactDecimal((*it)[1]), ExactDecimal((*it)[1])});
   }
   return out;
 }

@@ -14,26 +14,12 @@
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "tests/support/exact_decimal.h"
 
 namespace opportune {
 namespace {
 
-// The exact rational a printed decimal ("-0.166667", "1", "12.50") stands for.
-mpq_class Decimal(const std::string& text) {
-  const bool negative = !text.empty() && text[0] == '-';
-  std::string digits = text.substr(negative ? 1 : 0);
-  const size_t point = digits.find('.');
-  size_t places = 0;
-  if (point != std::string::npos) {
-    places = digits.size() - point - 1;
-    digits.erase(point, 1);
-  }
-  mpz_class scale;
-  mpz_ui_pow_ui(scale.get_mpz_t(), 10, places);
-  mpq_class value(mpz_class(digits, 10), scale);
-  value.canonicalize();
-  return negative ? mpq_class(-value) : value;
-}
+using testing::ExactDecimal;
 
 size_t Places(const std::string& text) {
   const size_t point = text.find('.');
@@ -47,14 +33,14 @@ void ExpectBrackets(double x, int digits) {
   mpz_class scale;
   mpz_ui_pow_ui(scale.get_mpz_t(), 10, size_t(digits));
   const mpq_class unit(1, scale);
-  EXPECT_LE(Decimal(down), exact) << x << " down to " << digits << ": " << down;
-  EXPECT_GE(Decimal(up), exact) << x << " up to " << digits << ": " << up;
-  EXPECT_LT(exact - Decimal(down), unit) << x << " " << down;
-  EXPECT_LT(Decimal(up) - exact, unit) << x << " " << up;
+  EXPECT_LE(ExactDecimal(down), exact) << x << " down to " << digits << ": " << down;
+  EXPECT_GE(ExactDecimal(up), exact) << x << " up to " << digits << ": " << up;
+  EXPECT_LT(exact - ExactDecimal(down), unit) << x << " " << down;
+  EXPECT_LT(ExactDecimal(up) - exact, unit) << x << " " << up;
   EXPECT_EQ(Places(down), size_t(digits)) << down;
   EXPECT_EQ(Places(up), size_t(digits)) << up;
   // Equal exactly when the double is a decimal of that many places.
-  EXPECT_EQ(down == up, Decimal(down) == exact) << x << " " << down << " " << up;
+  EXPECT_EQ(down == up, ExactDecimal(down) == exact) << x << " " << down << " " << up;
 }
 
 TEST(OutwardDecimal, SixthsAndThirdsAreBracketedNotRoundedToNearest) {
@@ -71,8 +57,8 @@ TEST(OutwardDecimal, SixthsAndThirdsAreBracketedNotRoundedToNearest) {
   for (const auto& [p, q] : {std::pair{1, 6}, {1, 3}, {2, 3}, {5, 6}, {1, 7}}) {
     const double x = double(p) / q;
     for (double d : {std::nextafter(x, 0.0), x, std::nextafter(x, 1.0)}) {
-      EXPECT_LE(Decimal(RoundDown(d)), mpq_class(p, q)) << p << "/" << q;
-      EXPECT_GE(Decimal(RoundUp(d)), mpq_class(p, q)) << p << "/" << q;
+      EXPECT_LE(ExactDecimal(RoundDown(d)), mpq_class(p, q)) << p << "/" << q;
+      EXPECT_GE(ExactDecimal(RoundUp(d)), mpq_class(p, q)) << p << "/" << q;
     }
   }
 }
