@@ -116,8 +116,11 @@ TEST(MemoryLimitTest, AProductTooLargeForTheBudgetIsRefusedWhileItGrows) {
   std::cout << "peak resident memory " << (before >> 20) << " -> " << (after >> 20)
             << " MiB\n";
   // The model and the product up to the budget, with slack for the allocator: well
-  // below what the whole product takes.
+  // below what the whole product takes. (AddressSanitizer's redzones and quarantine
+  // double what a process keeps resident: there the refusal is what is checked.)
+#if !defined(__SANITIZE_ADDRESS__)
   EXPECT_LT(after - before, uint64_t{2} * (kBudgetMiB << 20));
+#endif
   // Still serving; the small session is there.
   absl::StatusOr<v1::ServerStatus> status = (*c)->GetServerStatus();
   ASSERT_TRUE(status.ok()) << status.status();
