@@ -500,7 +500,8 @@ class Solver {
     Quotient hi;
     ChoiceIndex choice = kNoChoice;
   };
-  Best BestOf(uint32_t k, uint32_t self) const {
+  // `preferred` (or kNoChoice) wins a tie of the lower quotients.
+  Best BestOf(uint32_t k, uint32_t self, ChoiceIndex preferred = kNoChoice) const {
     Best best;
     best.lo.value = -1;
     best.hi.value = -1;
@@ -511,7 +512,9 @@ class Solver {
       // The lower bound is the chosen choice's quotient rounded down, so that the
       // choice attains it. Rounding is monotone, so rounding the largest upper
       // quotient up rounds the largest bound (an inexact one among equals: it moves).
-      if (lo.value > best.lo.value) {
+      if (lo.value > best.lo.value ||
+          (*choice == preferred && lo.value == best.lo.value &&
+           RoundDown(lo) == RoundDown(best.lo))) {
         best.lo = lo;
         best.choice = *choice;
       }
@@ -528,7 +531,16 @@ class Solver {
   // choice (step 4) is the one of the best lower bound, known here already: the lower
   // bound is that choice's value rounded down, so the choice attains it.
   void SolveOne(uint32_t k) {
-    const Best best = BestOf(k, k);
+    // Ties go to the positive strategy's choice (SPI's, on the improvement MDP), so
+    // that the max-probability executor differs from the qualitative one only where
+    // it does better. Safe here: a class alone in its component and no end component
+    // is one state whose choices' successors are solved, so any choice whose quotient
+    // set the lower bound attains it.
+    const ChoiceIndex preferred =
+        end_component_[k] || ChoicesBegin(k) == ChoicesEnd(k)
+            ? kNoChoice
+            : PositiveChoice(m_.state_of_choice(*ChoicesBegin(k)));
+    const Best best = BestOf(k, k, preferred);
     best_[k] = best.choice;
     lo_[k] = std::max(0.0, RoundDown(best.lo));
     hi_[k] = std::clamp(RoundUp(best.hi), lo_[k], 1.0);

@@ -154,9 +154,10 @@ TEST_F(ProbabilitiesServiceTest, RunningExampleProbabilitiesAreTheExactOnes) {
     const char* action;
   };
   const Row rows[] = {
-      {"po1.pref", "x=3,y=0,battery=4", 1.0 / 2, "north"},
-      {"po1.pref", "x=4,y=0,battery=3", 1.0 / 6, "north"},
-      {"po1.pref", "x=4,y=0,battery=4", 7.0 / 12, "north"},
+      // Ties of p* go to SPI's action: north is as good as west here.
+      {"po1.pref", "x=3,y=0,battery=4", 1.0 / 2, "west"},
+      {"po1.pref", "x=4,y=0,battery=3", 1.0 / 6, "west"},
+      {"po1.pref", "x=4,y=0,battery=4", 7.0 / 12, "west"},
       {"po1.pref", "x=2,y=1,battery=2", 5.0 / 6, "west"},
       {"po2.pref", "x=0,y=0,battery=2", 1.0 / 2, "north"},
       {"po2.pref", "x=2,y=1,battery=2", 11.0 / 18, "north"},
